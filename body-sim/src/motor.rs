@@ -1,0 +1,98 @@
+//! A geared DC motor at a joint, expressed as the implicit joint motor rapier solves.
+//!
+//! Torque at the joint: τ = τ_stall·duty − (τ_stall/ω₀)·ω − b·ω, saturated at ±τ_stall, where ω₀
+//! is the no-load speed (back-EMF) and b the gearbox drag. That is a velocity motor with target
+//! τ_stall·duty/D and damping D = τ_stall/ω₀ + b, which rapier integrates implicitly (stable at
+//! any gain). Without drive only the gearbox drags; a sheared shaft transmits nothing.
+
+use robot_model::config::MotorParams;
+
+/// What drives a joint this step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum JointDrive {
+    /// The motor gets this duty cycle in [-1, 1].
+    Duty(f32),
+    /// No drive (a silent leg-proc, or cut motor wires): the gearbox still drags.
+    Unpowered,
+    /// The output shaft sheared: the joint swings free.
+    Sheared,
+}
+
+/// The motor rapier applies: target velocity, damping and torque limit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RapierMotor {
+    pub target_velocity: f32,
+    pub damping: f32,
+    pub max_torque: f32,
+}
+
+/// The DC motor of one joint.
+#[derive(Debug, Clone, Copy)]
+pub struct DcMotor {
+    pub stall_torque: f32,
+    pub no_load_speed: f32,
+    pub gearbox_drag: f32,
+}
+
+impl DcMotor {
+    pub fn new(params: &MotorParams, joint: usize) -> Self {
+        DcMotor {
+            stall_torque: params.stall_torque_nm[joint],
+            no_load_speed: params.no_load_speed_rad_s,
+            gearbox_drag: params.gearbox_drag_nm_s,
+        }
+    }
+
+    pub fn rapier_motor(&self, drive: JointDrive) -> RapierMotor {
+        match drive {
+            JointDrive::Duty(duty) => {
+                let duty = if duty.is_finite() { duty.clamp(-1.0, 1.0) } else { 0.0 };
+                let damping = self.stall_torque / self.no_load_speed + self.gearbox_drag;
+                RapierMotor {
+                    target_velocity: self.stall_torque * duty / damping,
+                    damping,
+                    max_torque: self.stall_torque,
+                }
+            }
+            JointDrive::Unpowered => RapierMotor {
+                target_velocity: 0.0,
+                damping: self.gearbox_drag,
+                max_torque: self.stall_torque,
+            },
+            JointDrive::Sheared => RapierMotor {
+                target_velocity: 0.0,
+                damping: 0.0,
+                max_torque: 0.0,
+            },
+        }
+    }
+
+    /// The torque this motor gives at joint speed `omega` (the same law, explicit; for tests).
+    pub fn torque(&self, drive: JointDrive, omega: f32) -> f32 {
+        let m = self.rapier_motor(drive);
+        (m.damping * (m.target_velocity - omega)).clamp(-m.max_torque, m.max_torque)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn full_duty_stalls_at_the_stall_torque_and_back_emf_limits_speed() {
+        let m = DcMotor::new(&MotorParams::default(), 1);
+        let stall = m.torque(JointDrive::Duty(1.0), 0.0);
+        assert!((stall - m.stall_torque).abs() < 1e-4 * m.stall_torque + 1e-3);
+        // At the no-load speed only the gearbox drag is left to overcome.
+        let at_speed = m.torque(JointDrive::Duty(1.0), m.no_load_speed);
+        assert!(at_speed < 0.0 && at_speed > -m.gearbox_drag * m.no_load_speed - 1e-4);
+    }
+
+    #[test]
+    fn an_unpowered_joint_only_drags_and_a_sheared_one_is_free() {
+        let m = DcMotor::new(&MotorParams::default(), 0);
+        assert!((m.torque(JointDrive::Unpowered, 2.0) + 2.0 * m.gearbox_drag).abs() < 1e-6);
+        assert_eq!(m.torque(JointDrive::Sheared, 2.0), 0.0);
+        assert_eq!(m.torque(JointDrive::Duty(f32::NAN), 0.0), 0.0);
+    }
+}

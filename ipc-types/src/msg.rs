@@ -1,0 +1,413 @@
+//! Every payload of DESIGN §3, as `#[repr(C)]`, fixed-size, plain-array structs that travel
+//! zero-copy through iceoryx2.
+//!
+//! Every message starts with a [`Stamp`]: the sequence number, the simulation time (the clock all
+//! controllers run on) and a CLOCK_MONOTONIC time (for latency measurements only; every process on
+//! one host shares that clock). A message read from shared memory is untrusted: each payload has a
+//! `validate` that names what is wrong with it, and receivers drop (and log) what fails it.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::names::{CHANNELS_PER_LEG, JOINTS_PER_LEG, LEG_COUNT, Leg, StepPhase, WalkState};
+
+/// Why a received message was rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InvalidMessage {
+    /// A leg index outside 0..6.
+    #[error("{message}: leg index {index} does not exist (legs are 0..6)")]
+    BadLeg { message: &'static str, index: u8 },
+    /// A number that is NaN or infinite.
+    #[error("{message}: field `{field}` is not a finite number ({value})")]
+    NotFinite {
+        message: &'static str,
+        field: &'static str,
+        value: f32,
+    },
+    /// An enumeration code that is not defined.
+    #[error("{message}: field `{field}` has undefined code {code}")]
+    BadCode {
+        message: &'static str,
+        field: &'static str,
+        code: u8,
+    },
+    /// A value outside its allowed range.
+    #[error("{message}: field `{field}` = {value} is outside {min}..={max}")]
+    OutOfRange {
+        message: &'static str,
+        field: &'static str,
+        value: f32,
+        min: f32,
+        max: f32,
+    },
+}
+
+fn check_leg(message: &'static str, index: u8) -> Result<Leg, InvalidMessage> {
+    Leg::from_index(index as usize).ok_or(InvalidMessage::BadLeg { message, index })
+}
+
+fn check_finite(message: &'static str, field: &'static str, values: &[f32]) -> Result<(), InvalidMessage> {
+    match values.iter().find(|v| !v.is_finite()) {
+        Some(&value) => Err(InvalidMessage::NotFinite { message, field, value }),
+        None => Ok(()),
+    }
+}
+
+fn check_range(
+    message: &'static str,
+    field: &'static str,
+    values: &[f32],
+    min: f32,
+    max: f32,
+) -> Result<(), InvalidMessage> {
+    check_finite(message, field, values)?;
+    match values.iter().find(|v| **v < min || **v > max) {
+        Some(&value) => Err(InvalidMessage::OutOfRange {
+            message,
+            field,
+            value,
+            min,
+            max,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Sequence number and the two clocks every message carries.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.Stamp")]
+pub struct Stamp {
+    /// The body-sim tick this message belongs to (sensor frames count ticks; answers echo them).
+    pub seq: u64,
+    /// Simulation time in nanoseconds.
+    pub sim_time_ns: u64,
+    /// CLOCK_MONOTONIC nanoseconds when the message was published (latency measurement only).
+    pub mono_ns: u64,
+}
+
+impl Stamp {
+    /// Simulation time in seconds.
+    pub fn sim_seconds(&self) -> f64 {
+        self.sim_time_ns as f64 * 1e-9
+    }
+}
+
+/// Raw 8-bit A/D counts of one leg's ten channels, body-sim → that leg's leg-proc, 200 Hz.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.SensorFrame")]
+pub struct SensorFrame {
+    pub stamp: Stamp,
+    /// Index of the leg ([`Leg::index`]).
+    pub leg: u8,
+    /// One count per channel, in [`crate::names::Channel`] order.
+    pub counts: [u8; CHANNELS_PER_LEG],
+    pub reserved: [u8; 5],
+}
+
+impl SensorFrame {
+    pub fn validate(&self) -> Result<Leg, InvalidMessage> {
+        check_leg("sensor frame", self.leg)
+    }
+}
+
+/// Duty cycles for one leg's three motors, leg-proc → body-sim, one per sensor frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.ServoCommand")]
+pub struct ServoCommand {
+    /// `seq` and `sim_time_ns` echo the sensor frame this command answers; `mono_ns` is when it was sent.
+    pub stamp: Stamp,
+    /// The `mono_ns` of the sensor frame it answers (servo-loop latency).
+    pub frame_mono_ns: u64,
+    pub leg: u8,
+    pub reserved: [u8; 3],
+    /// Duty cycle per joint ([`crate::names::Joint`] order), each in [-1, 1].
+    pub duty: [f32; JOINTS_PER_LEG],
+}
+
+impl ServoCommand {
+    pub fn validate(&self) -> Result<Leg, InvalidMessage> {
+        let leg = check_leg("servo command", self.leg)?;
+        check_range("servo command", "duty", &self.duty, -1.0, 1.0)?;
+        Ok(leg)
+    }
+}
+
+/// A leg's virtual sensors, state and pains, leg-proc → main-proc, one per sensor frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.LegStatus")]
+pub struct LegStatus {
+    /// `seq` and `sim_time_ns` echo the sensor frame this status was computed from.
+    pub stamp: Stamp,
+    /// The `mono_ns` of that sensor frame (upward-path latency).
+    pub frame_mono_ns: u64,
+    /// The `seq` of the gait command the leg was executing.
+    pub gait_seq: u64,
+    pub leg: u8,
+    /// The step phase being executed ([`StepPhase`] code).
+    pub phase: u8,
+    /// Output of the ground-contact virtual sensor (0 or 1).
+    pub ground_contact: u8,
+    /// Output of the step-in-hole virtual sensor (0 or 1).
+    pub step_in_hole: u8,
+    /// Number of sensors the ground-contact virtual sensor is using.
+    pub contact_sensors_used: u8,
+    pub reserved: [u8; 1],
+    /// Bit i set: channel i is declared broken by its injury agent.
+    pub broken_channels: u16,
+    /// Pain level per channel, 0..=15.
+    pub pain: [u8; CHANNELS_PER_LEG],
+    pub reserved2: [u8; 2],
+    /// Sensed joint angles (rad), from the potentiometers.
+    pub joint_angle: [f32; JOINTS_PER_LEG],
+    /// Sensed foot position in the body frame (m), from the potentiometers.
+    pub foot_position: [f32; 3],
+    /// Duty cycles sent with the matching servo command.
+    pub duty: [f32; JOINTS_PER_LEG],
+}
+
+impl LegStatus {
+    pub fn validate(&self) -> Result<Leg, InvalidMessage> {
+        let leg = check_leg("leg status", self.leg)?;
+        if StepPhase::from_index(self.phase as usize).is_none() {
+            return Err(InvalidMessage::BadCode {
+                message: "leg status",
+                field: "phase",
+                code: self.phase,
+            });
+        }
+        check_finite("leg status", "joint_angle", &self.joint_angle)?;
+        check_finite("leg status", "foot_position", &self.foot_position)?;
+        check_range("leg status", "duty", &self.duty, -1.0, 1.0)?;
+        Ok(leg)
+    }
+
+    pub fn phase(&self) -> StepPhase {
+        StepPhase::from_index(self.phase as usize).unwrap_or(StepPhase::Stance)
+    }
+}
+
+/// The low-level potentiometer injury message, leg-proc → main-proc, every 0.1 s (paper §7.5.3).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.InjuryMessage")]
+pub struct InjuryMessage {
+    pub stamp: Stamp,
+    pub leg: u8,
+    /// Per joint potentiometer: 1 if its injury agent declares it broken.
+    pub potentiometer_broken: [u8; JOINTS_PER_LEG],
+    /// Per joint potentiometer: its pain level, 0..=15.
+    pub potentiometer_pain: [u8; JOINTS_PER_LEG],
+    pub reserved: [u8; 1],
+}
+
+impl InjuryMessage {
+    pub fn validate(&self) -> Result<Leg, InvalidMessage> {
+        check_leg("injury message", self.leg)
+    }
+}
+
+/// What one leg is told to do.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.LegCommand")]
+pub struct LegCommand {
+    /// [`StepPhase`] code.
+    pub phase: u8,
+    /// 1 if the leg is lesioned: it is held up out of the way and not used.
+    pub lesioned: u8,
+    pub reserved: [u8; 2],
+    /// Progress through the phase, 0..=1 (for step-down: time since it began, in phase units).
+    pub progress: f32,
+    /// Fore-aft offset (m) of the foothold from its nominal place; used to re-place a foot.
+    pub foothold_dx: f32,
+    /// Fore-aft travel of a foot during a whole stance (m).
+    pub stride: f32,
+}
+
+/// The gait, main-proc → every leg-proc, one per body frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.GaitCommand")]
+pub struct GaitCommand {
+    /// `seq` and `sim_time_ns` echo the body frame it answers (body-sim waits on it in lockstep).
+    pub stamp: Stamp,
+    pub legs: [LegCommand; LEG_COUNT],
+    /// Step cycles completed.
+    pub step_cycles: u64,
+    /// Additional waiting intervals taken because a stepping leg lacked ground contact.
+    pub pauses: u64,
+    /// Feet re-placed after stepping in a hole.
+    pub hole_replacements: u32,
+    /// [`WalkState`] code.
+    pub walk_state: u8,
+    /// Bit i set: leg i is lesioned.
+    pub lesioned_legs: u8,
+    pub reserved: [u8; 2],
+}
+
+impl GaitCommand {
+    pub fn validate(&self) -> Result<(), InvalidMessage> {
+        const M: &str = "gait command";
+        if WalkState::from_index(self.walk_state as usize).is_none() {
+            return Err(InvalidMessage::BadCode {
+                message: M,
+                field: "walk_state",
+                code: self.walk_state,
+            });
+        }
+        for leg in &self.legs {
+            if StepPhase::from_index(leg.phase as usize).is_none() {
+                return Err(InvalidMessage::BadCode {
+                    message: M,
+                    field: "legs.phase",
+                    code: leg.phase,
+                });
+            }
+            check_range(M, "legs.progress", &[leg.progress], 0.0, 1.0e3)?;
+            check_range(M, "legs.foothold_dx", &[leg.foothold_dx], -0.5, 0.5)?;
+            check_range(M, "legs.stride", &[leg.stride], -0.5, 0.5)?;
+        }
+        Ok(())
+    }
+
+    pub fn walk_state(&self) -> WalkState {
+        WalkState::from_index(self.walk_state as usize).unwrap_or(WalkState::Standing)
+    }
+}
+
+/// The inclinometer and the tick, body-sim → main-proc, one per sensor frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.BodyFrame")]
+pub struct BodyFrame {
+    pub stamp: Stamp,
+    /// Inclinometer roll, raw 8-bit counts over ±45°.
+    pub roll_counts: u8,
+    /// Inclinometer pitch, raw 8-bit counts over 360°.
+    pub pitch_counts: u8,
+    pub reserved: [u8; 6],
+}
+
+/// Ground truth, body-sim → evaluators only (the launcher, tests). Controllers never read it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.GroundTruth")]
+pub struct GroundTruth {
+    pub stamp: Stamp,
+    /// Body centre in the world frame (m); x is the walking direction.
+    pub body_position: [f32; 3],
+    /// Body orientation as a unit quaternion (x, y, z, w).
+    pub body_orientation: [f32; 4],
+    pub roll_deg: f32,
+    pub pitch_deg: f32,
+    pub yaw_deg: f32,
+    /// Forward travel of the body since the start (m).
+    pub distance_m: f32,
+    /// Largest |roll| and |pitch| seen since the start (degrees).
+    pub max_abs_roll_deg: f32,
+    pub max_abs_pitch_deg: f32,
+    /// Longest time any foot has stayed continuously inside a hole (s).
+    pub max_foot_in_hole_s: f32,
+    /// x of the world's cliff edge (m), or +inf-free sentinel 1e9 if the world has none.
+    pub cliff_x: f32,
+    /// World position of every foot (m).
+    pub foot_position: [[f32; 3]; LEG_COUNT],
+    /// True joint angles (rad).
+    pub joint_angle: [[f32; JOINTS_PER_LEG]; LEG_COUNT],
+    /// Per leg: 1 if the foot touches the ground.
+    pub foot_contact: [u8; LEG_COUNT],
+    /// Per leg: 1 if the foot is inside a hole, below the ground surface.
+    pub foot_in_hole: [u8; LEG_COUNT],
+    /// Per leg: 1 if its motors get drive (its leg-proc is answering).
+    pub leg_driven: [u8; LEG_COUNT],
+    /// 1 once the body has touched the ground or rolled over.
+    pub fell: u8,
+    /// 1 once the run's simulated duration is reached and the physics is held.
+    pub finished: u8,
+}
+
+/// A fault to inject into body-sim, or to clear (DESIGN §5), from the launcher's commands.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.FaultCommand")]
+pub struct FaultCommand {
+    pub stamp: Stamp,
+    pub leg: u8,
+    /// 0: the target is a channel; 1: the target is a joint.
+    pub target_is_joint: u8,
+    /// Channel or joint index.
+    pub target: u8,
+    /// [`crate::names::FaultMode`] code; ignored when `clear` is set.
+    pub mode: u8,
+    /// 1: clear (repair) whatever fault the target has.
+    pub clear: u8,
+    pub reserved: [u8; 3],
+    /// `offset N` counts, `drift R` counts/s, `noise P` probability.
+    pub value: f32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{align_of, size_of};
+
+    /// Pins the shared-memory layout: a change here must bump [`crate::service::LAYOUT_VERSION`].
+    #[test]
+    fn payload_sizes_are_pinned_to_the_layout_version() {
+        assert_eq!(size_of::<Stamp>(), 24);
+        assert_eq!(size_of::<SensorFrame>(), 40);
+        assert_eq!(size_of::<ServoCommand>(), 48);
+        assert_eq!(size_of::<LegStatus>(), 96);
+        assert_eq!(size_of::<InjuryMessage>(), 32);
+        assert_eq!(size_of::<LegCommand>(), 16);
+        assert_eq!(size_of::<GaitCommand>(), 144);
+        assert_eq!(size_of::<BodyFrame>(), 32);
+        assert_eq!(size_of::<GroundTruth>(), 248);
+        assert_eq!(size_of::<FaultCommand>(), 40);
+        assert_eq!(align_of::<GroundTruth>(), 8);
+    }
+
+    #[test]
+    fn a_nan_duty_is_rejected_with_its_field_named() {
+        let cmd = ServoCommand {
+            leg: 2,
+            duty: [0.1, f32::NAN, 0.0],
+            ..Default::default()
+        };
+        let err = cmd.validate().unwrap_err().to_string();
+        assert!(err.contains("duty") && err.contains("NaN"), "{err}");
+    }
+
+    #[test]
+    fn a_leg_that_does_not_exist_is_rejected() {
+        let frame = SensorFrame {
+            leg: 6,
+            ..Default::default()
+        };
+        assert_eq!(
+            frame.validate(),
+            Err(InvalidMessage::BadLeg {
+                message: "sensor frame",
+                index: 6
+            })
+        );
+        let frame = SensorFrame {
+            leg: 5,
+            ..Default::default()
+        };
+        assert_eq!(frame.validate(), Ok(Leg::R3));
+    }
+
+    #[test]
+    fn an_undefined_walk_state_is_rejected() {
+        let gait = GaitCommand {
+            walk_state: 99,
+            ..Default::default()
+        };
+        assert!(gait.validate().unwrap_err().to_string().contains("walk_state"));
+        assert!(GaitCommand::default().validate().is_ok());
+    }
+}

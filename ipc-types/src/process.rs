@@ -1,0 +1,58 @@
+//! What every stack process does the same way at start-up: the common command-line options and
+//! the `tracing` set-up (one line per event on stderr, which the launcher writes to the process's
+//! log file in the run folder).
+
+use std::path::PathBuf;
+
+use crate::service::{DEFAULT_NAMESPACE, Namespace};
+
+/// Options every stack process takes.
+#[derive(Debug, Clone, clap::Args)]
+pub struct CommonArgs {
+    /// The stack's namespace: processes of different namespaces never see each other.
+    #[arg(long = "ns", default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
+    pub namespace: Namespace,
+    /// A TOML file overriding the stack's default configuration.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Lockstep: run as fast as the slowest process allows instead of paced to real time.
+    #[arg(long)]
+    pub lockstep: bool,
+}
+
+/// Parses a namespace for clap.
+pub fn parse_namespace(s: &str) -> Result<Namespace, String> {
+    Namespace::new(s).map_err(|e| e.to_string())
+}
+
+/// Sets up `tracing` to stderr, filtered by `RUST_LOG` (default `info`), and iceoryx2's own
+/// log level to warnings.
+pub fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .try_init();
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
+}
+
+/// Logs rejected messages without flooding the log: the first few, then every hundredth.
+#[derive(Debug, Default)]
+pub struct RejectLog {
+    count: u64,
+}
+
+impl RejectLog {
+    pub fn reject(&mut self, what: &dyn std::fmt::Display) {
+        self.count += 1;
+        if self.count <= 5 || self.count.is_multiple_of(100) {
+            tracing::warn!(rejected = self.count, "rejected message: {what}");
+        }
+    }
+
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+}

@@ -1,0 +1,95 @@
+//! One leg's whole per-frame computation: decode the sensors, follow the commanded step phase,
+//! run the virtual sensors, and close the servo.
+
+use ipc_types::msg::LegCommand;
+use ipc_types::{CHANNELS_PER_LEG, Leg, StepPhase};
+use robot_model::StackConfig;
+use robot_model::kinematics::{LegKinematics, Vec3};
+
+use crate::sensing::{Decoder, SensedLeg};
+use crate::servo::JointServo;
+use crate::trajectory::FootTrajectory;
+use crate::virtual_sensors::{ContactDecision, ContactSensorsWorking, GroundContactSensor, LegContext, step_in_hole};
+
+/// The result of one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegOutput {
+    pub duty: [f32; 3],
+    pub phase: StepPhase,
+    pub ground_contact: bool,
+    pub step_in_hole: bool,
+    pub contact: ContactDecision,
+    pub sensed: SensedLeg,
+    pub foot_target: Vec3,
+}
+
+/// A leg processor's controller, free of IPC.
+#[derive(Debug, Clone)]
+pub struct LegController {
+    kinematics: LegKinematics,
+    decoder: Decoder,
+    servo: JointServo,
+    trajectory: FootTrajectory,
+    ground_contact: GroundContactSensor,
+    working: ContactSensorsWorking,
+    last_contact: bool,
+    last_target: Option<([f32; 3], f64)>,
+}
+
+impl LegController {
+    pub fn new(leg: Leg, config: &StackConfig) -> Self {
+        let kinematics = LegKinematics::new(leg, &config.body);
+        let neutral = kinematics.neutral_foot(config.gait.foot_reach_m, config.gait.stance_z_m);
+        LegController {
+            kinematics,
+            decoder: Decoder::new(&config.sensors, kinematics),
+            servo: JointServo::new(config.servo.clone()),
+            trajectory: FootTrajectory::new(config.gait.clone(), neutral),
+            ground_contact: GroundContactSensor::new(config.contact.clone()),
+            working: ContactSensorsWorking::ALL,
+            last_contact: false,
+            last_target: None,
+        }
+    }
+
+    /// Which contact sensors the virtual sensors may use (set from the injury agents).
+    pub fn set_working(&mut self, working: ContactSensorsWorking) {
+        self.working = working;
+    }
+
+    /// One frame: raw counts at simulation time `now_s`, under gait command `cmd`.
+    pub fn step(&mut self, counts: &[u8; CHANNELS_PER_LEG], now_s: f64, cmd: &LegCommand) -> LegOutput {
+        let sensed = self.decoder.decode(counts);
+        let foot_target = self.trajectory.update(cmd, now_s, self.last_contact);
+        let previous = self.last_target.map(|(q, _)| q).unwrap_or(sensed.joint_angle);
+        let target = self.kinematics.inverse(foot_target).unwrap_or(previous);
+        let lowest_foot = [foot_target[0], foot_target[1], self.trajectory.lowest_z()];
+        let lowest_shoulder = self.kinematics.inverse(lowest_foot).map(|q| q[1]).unwrap_or(target[1]);
+        let ctx = LegContext {
+            phase: self.trajectory.phase(),
+            commanded_shoulder: target[1],
+            lowest_shoulder,
+            probe_at_bottom: self.trajectory.probe_at_bottom(),
+        };
+        let contact = self.ground_contact.update(&sensed, &ctx, self.working);
+        let hole = step_in_hole(&ctx, &contact, self.working);
+        self.last_contact = contact.contact;
+        let target_velocity = match self.last_target {
+            Some((q, t)) if now_s > t => std::array::from_fn(|j| (target[j] - q[j]) / (now_s - t) as f32),
+            _ => [0.0; 3],
+        };
+        self.last_target = Some((target, now_s));
+        let duty = self
+            .servo
+            .duty(target, target_velocity, sensed.joint_angle, sensed.joint_velocity);
+        LegOutput {
+            duty,
+            phase: self.trajectory.phase(),
+            ground_contact: contact.contact,
+            step_in_hole: hole,
+            contact,
+            sensed,
+            foot_target,
+        }
+    }
+}

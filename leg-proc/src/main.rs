@@ -1,0 +1,133 @@
+//! `leg-proc --leg L1..R3`: the local processor of one leg. One event loop: wait for this leg's
+//! sensor frame, run the leg controller on it, answer with a servo command and a leg status, and
+//! send the potentiometer injury message every 0.1 s of simulation time.
+
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use ipc_types::bus::{Bus, Signals, Wake, Woken};
+use ipc_types::msg::{GaitCommand, InjuryMessage, LegCommand, LegStatus, SensorFrame, ServoCommand, Stamp};
+use ipc_types::process::{CommonArgs, RejectLog, init_tracing};
+use ipc_types::{Leg, StepPhase, Topic, monotonic_ns};
+use leg_proc::controller::LegController;
+use robot_model::StackConfig;
+use tracing::info;
+
+/// The local processor of one Hannibal leg.
+#[derive(Debug, Parser)]
+#[command(name = "leg-proc", version)]
+struct Args {
+    /// Which leg: L1 L2 L3 (left front, middle, rear) or R1 R2 R3.
+    #[arg(long)]
+    leg: Leg,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+fn main() -> std::process::ExitCode {
+    let args = Args::parse();
+    init_tracing();
+    let span = tracing::info_span!("leg-proc", leg = %args.leg, ns = %args.common.namespace);
+    let _guard = span.enter();
+    match run(&args) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<()> {
+    let leg = args.leg;
+    let config = StackConfig::load_or_default(args.common.config.as_deref())?;
+    let bus = Bus::open(&args.common.namespace, &format!("leg-{leg}"), Signals::Handle)?;
+    let sensor_in = bus.inbox::<SensorFrame>(Topic::Sensor(leg))?;
+    let gait_in = bus.inbox::<GaitCommand>(Topic::Gait)?;
+    let servo_out = bus.outbox::<ServoCommand>(Topic::Servo)?;
+    let status_out = bus.outbox::<LegStatus>(Topic::LegStatus)?;
+    let injury_out = bus.outbox::<InjuryMessage>(Topic::Injury)?;
+    let waker = bus.waker(Wake::Leg(leg))?;
+    let idle = Duration::from_millis(config.timing.idle_wake_ms);
+    info!("leg processor up");
+
+    let mut controller = LegController::new(leg, &config);
+    let standing = LegCommand {
+        phase: StepPhase::Stance as u8,
+        ..Default::default()
+    };
+    let mut gait = (0u64, standing);
+    let mut next_injury_s = 0.0;
+    let mut rejected = RejectLog::default();
+
+    while !bus.stop_requested() {
+        if waker.wait(idle) == Woken::Interrupted {
+            continue;
+        }
+        // The newest gait command first: in lockstep it was published before this frame.
+        while let Some(g) = gait_in.receive()? {
+            match g.validate() {
+                Ok(()) => gait = (g.stamp.seq, g.legs[leg.index()]),
+                Err(e) => rejected.reject(&e),
+            }
+        }
+        let Some(frame) = sensor_in.latest()? else { continue };
+        match frame.validate() {
+            Ok(l) if l == leg => {}
+            Ok(other) => {
+                reject(
+                    &mut rejected,
+                    &format!("sensor frame for leg {other} on {}", sensor_in.service()),
+                );
+                continue;
+            }
+            Err(e) => {
+                rejected.reject(&e);
+                continue;
+            }
+        }
+        let now_s = frame.stamp.sim_seconds();
+        let out = controller.step(&frame.counts, now_s, &gait.1);
+        let answer = Stamp {
+            seq: frame.stamp.seq,
+            sim_time_ns: frame.stamp.sim_time_ns,
+            mono_ns: monotonic_ns(),
+        };
+        servo_out
+            .send(ServoCommand {
+                stamp: answer,
+                frame_mono_ns: frame.stamp.mono_ns,
+                leg: leg as u8,
+                duty: out.duty,
+                ..Default::default()
+            })
+            .context("servo command")?;
+        status_out
+            .send(LegStatus {
+                stamp: answer,
+                frame_mono_ns: frame.stamp.mono_ns,
+                gait_seq: gait.0,
+                leg: leg as u8,
+                phase: out.phase as u8,
+                ground_contact: out.ground_contact as u8,
+                step_in_hole: out.step_in_hole as u8,
+                contact_sensors_used: out.contact.sensors_used,
+                joint_angle: out.sensed.joint_angle,
+                foot_position: out.sensed.foot,
+                duty: out.duty,
+                ..Default::default()
+            })
+            .context("leg status")?;
+        if now_s >= next_injury_s {
+            next_injury_s = now_s + config.rates.injury_period_s;
+            injury_out.publish(InjuryMessage {
+                stamp: answer,
+                leg: leg as u8,
+                ..Default::default()
+            })?;
+        }
+    }
+    info!("stop requested; leg processor exits");
+    Ok(())
+}

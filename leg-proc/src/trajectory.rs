@@ -1,0 +1,180 @@
+//! The foot trajectory of each step phase (lift, swing, step-down, stance), as main-proc
+//! commands them: main-proc says which phase and how far through it; the leg decides the path.
+//!
+//! - lift: straight up from where the foot was, to the lift height;
+//! - swing: forward through the air to the foothold;
+//! - step-down: down at a constant speed until the ground-contact virtual sensor says contact
+//!   (then the command holds, pressing), or until the probe depth (a hole);
+//! - stance: the planted foot moves back at the stride rate, which propels the body.
+
+use ipc_types::StepPhase;
+use ipc_types::msg::LegCommand;
+use robot_model::config::GaitParams;
+use robot_model::kinematics::Vec3;
+
+fn smoothstep(t: f32) -> f32 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+fn lerp(a: f32, b: f32, t: f32) -> f32 {
+    a + (b - a) * t
+}
+
+/// One leg's foot trajectory generator.
+#[derive(Debug, Clone)]
+pub struct FootTrajectory {
+    params: GaitParams,
+    neutral: Vec3,
+    phase: StepPhase,
+    target: Vec3,
+    /// Where the foot was when the current phase began.
+    phase_start: Vec3,
+    /// Simulation time the current phase began (s).
+    phase_start_s: f64,
+    /// Stance: progress at which the stance began (the anchor of the foot's backward sweep).
+    stance_start_progress: f32,
+    /// Step-down: contact has been found, the command is held.
+    contact_latched: bool,
+}
+
+impl FootTrajectory {
+    /// Starts standing, foot at its neutral place.
+    pub fn new(params: GaitParams, neutral: Vec3) -> Self {
+        FootTrajectory {
+            params,
+            neutral,
+            phase: StepPhase::Stance,
+            target: neutral,
+            phase_start: neutral,
+            phase_start_s: 0.0,
+            stance_start_progress: 0.0,
+            contact_latched: false,
+        }
+    }
+
+    pub fn phase(&self) -> StepPhase {
+        self.phase
+    }
+
+    /// The current foot target (body frame).
+    pub fn target(&self) -> Vec3 {
+        self.target
+    }
+
+    /// The deepest the foot goes in step-down before the leg concludes it is over a hole.
+    pub fn lowest_z(&self) -> f32 {
+        self.params.stance_z_m - self.params.hole_probe_depth_m
+    }
+
+    /// True once the step-down command has reached the probe depth.
+    pub fn probe_at_bottom(&self) -> bool {
+        self.phase == StepPhase::StepDown && self.target[2] <= self.lowest_z() + 1e-5
+    }
+
+    fn foothold_x(&self, cmd: &LegCommand) -> f32 {
+        let dx = (0.5 * cmd.stride + cmd.foothold_dx).clamp(-self.params.max_foot_dx_m, self.params.max_foot_dx_m);
+        self.neutral[0] + dx
+    }
+
+    /// Advances to `now_s` under command `cmd`; `ground_contact` is the leg's current
+    /// ground-contact decision. Returns the new foot target.
+    pub fn update(&mut self, cmd: &LegCommand, now_s: f64, ground_contact: bool) -> Vec3 {
+        let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
+        if phase != self.phase {
+            self.phase = phase;
+            self.phase_start = self.target;
+            self.phase_start_s = now_s;
+            self.stance_start_progress = cmd.progress;
+            self.contact_latched = false;
+        }
+        let p = &self.params;
+        let top = p.stance_z_m + p.lift_height_m;
+        let start = self.phase_start;
+        if cmd.lesioned != 0 {
+            self.target = [self.neutral[0], self.neutral[1], top + 0.5 * p.lift_height_m];
+            return self.target;
+        }
+        self.target = match phase {
+            StepPhase::Lift => [start[0], start[1], lerp(start[2], top, smoothstep(cmd.progress))],
+            StepPhase::Swing => {
+                let s = smoothstep(cmd.progress);
+                let rise = smoothstep(cmd.progress / 0.2);
+                [
+                    lerp(start[0], self.foothold_x(cmd), s),
+                    lerp(start[1], self.neutral[1], s),
+                    lerp(start[2], top, rise),
+                ]
+            }
+            StepPhase::StepDown => {
+                let x = self.foothold_x(cmd);
+                if ground_contact {
+                    self.contact_latched = true;
+                }
+                let z = if self.contact_latched {
+                    self.target[2]
+                } else {
+                    let elapsed = (now_s - self.phase_start_s) as f32;
+                    (start[2] - p.step_down_speed_m_s * elapsed).max(self.lowest_z())
+                };
+                [x, self.neutral[1], z]
+            }
+            StepPhase::Stance => {
+                let travelled = cmd.stride * (cmd.progress - self.stance_start_progress);
+                let x =
+                    (start[0] - travelled).clamp(self.neutral[0] - p.max_foot_dx_m, self.neutral[0] + p.max_foot_dx_m);
+                let settle = smoothstep((cmd.progress - self.stance_start_progress) / 0.3);
+                let settle = if cmd.stride == 0.0 { 1.0 } else { settle };
+                let z = lerp(start[2], p.stance_z_m - p.stance_preload_m, settle);
+                [x, start[1], z]
+            }
+        };
+        self.target
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(phase: StepPhase, progress: f32) -> LegCommand {
+        LegCommand {
+            phase: phase as u8,
+            progress,
+            stride: 0.05,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_step_lifts_swings_forward_steps_down_and_then_sweeps_back_in_stance() {
+        let params = GaitParams::default();
+        let neutral = [0.13, 0.18, params.stance_z_m];
+        let mut t = FootTrajectory::new(params.clone(), neutral);
+        let lifted = t.update(&cmd(StepPhase::Lift, 1.0), 0.1, false);
+        assert!((lifted[2] - (params.stance_z_m + params.lift_height_m)).abs() < 1e-6);
+        t.update(&cmd(StepPhase::Swing, 0.0), 0.1, false);
+        let swung = t.update(&cmd(StepPhase::Swing, 1.0), 0.35, false);
+        assert!((swung[0] - (neutral[0] + 0.025)).abs() < 1e-6);
+        t.update(&cmd(StepPhase::StepDown, 0.0), 0.35, false);
+        let down = t.update(&cmd(StepPhase::StepDown, 0.5), 0.40, false);
+        assert!(down[2] < swung[2]);
+        // Contact: the command stops descending.
+        let held = t.update(&cmd(StepPhase::StepDown, 0.6), 0.42, true);
+        let still = t.update(&cmd(StepPhase::StepDown, 0.9), 0.48, false);
+        assert_eq!(held[2], still[2]);
+        t.update(&cmd(StepPhase::Stance, 0.0), 0.5, true);
+        let end = t.update(&cmd(StepPhase::Stance, 1.0), 1.0, true);
+        assert!((end[0] - (neutral[0] - 0.025)).abs() < 1e-5, "{end:?}");
+    }
+
+    #[test]
+    fn without_contact_the_step_down_stops_at_the_probe_depth() {
+        let params = GaitParams::default();
+        let mut t = FootTrajectory::new(params.clone(), [0.0, 0.18, params.stance_z_m]);
+        t.update(&cmd(StepPhase::StepDown, 0.0), 0.0, false);
+        let bottom = t.update(&cmd(StepPhase::StepDown, 1.0), 1.0, false);
+        assert!((bottom[2] - t.lowest_z()).abs() < 1e-6);
+        assert!(t.probe_at_bottom());
+    }
+}

@@ -1,0 +1,248 @@
+//! The ground-contact and step-in-hole virtual sensors (paper §7.2, §7.3.3, Fig 6).
+//!
+//! Each of the three sensors the ground-contact virtual sensor uses passes through a filter that
+//! says "contact" or not: the shoulder position (potentiometer and velocity: the thigh stopped
+//! above its lowest position while the servo drives it down), the vertical force strain gauge,
+//! and the ankle displacement. A decision process combines the filters of the sensors declared
+//! working, and ignores the others. *Reconfiguration*: the more sensors work, the more relaxed
+//! each one's condition; with the position sensor alone, the leg must come to a complete stop,
+//! which takes longer (paper Fig 8).
+
+use ipc_types::StepPhase;
+use robot_model::config::ContactParams;
+
+use crate::sensing::SensedLeg;
+
+/// Which of the ground-contact virtual sensor's three sensors are declared working.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ContactSensorsWorking {
+    /// Shoulder potentiometer and shoulder velocity sensor.
+    pub position: bool,
+    /// Vertical force strain gauge (shoulder-force).
+    pub force: bool,
+    /// Ankle displacement sensor.
+    pub ankle: bool,
+}
+
+impl ContactSensorsWorking {
+    pub const ALL: ContactSensorsWorking = ContactSensorsWorking {
+        position: true,
+        force: true,
+        ankle: true,
+    };
+
+    pub fn count(&self) -> u8 {
+        self.position as u8 + self.force as u8 + self.ankle as u8
+    }
+}
+
+/// What the leg is doing, as the filters need it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegContext {
+    pub phase: StepPhase,
+    /// The shoulder angle the servo is driving to (rad).
+    pub commanded_shoulder: f32,
+    /// The shoulder angle at the deepest step-down probe position (rad).
+    pub lowest_shoulder: f32,
+    /// True once the step-down command has reached the probe depth.
+    pub probe_at_bottom: bool,
+}
+
+/// Each filter's output, relaxed and strict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ContactFilters {
+    pub position_relaxed: bool,
+    pub position_strict: bool,
+    pub force_relaxed: bool,
+    pub force_strict: bool,
+    pub ankle_relaxed: bool,
+    pub ankle_strict: bool,
+    /// The thigh is at its deepest probe position and still.
+    pub position_at_bottom: bool,
+}
+
+/// The ground-contact virtual sensor of one leg.
+#[derive(Debug, Clone)]
+pub struct GroundContactSensor {
+    params: ContactParams,
+    stopped_frames: u32,
+}
+
+/// One decision of the ground-contact virtual sensor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ContactDecision {
+    pub contact: bool,
+    /// How many sensors the decision used.
+    pub sensors_used: u8,
+    pub filters: ContactFilters,
+}
+
+impl GroundContactSensor {
+    pub fn new(params: ContactParams) -> Self {
+        GroundContactSensor {
+            params,
+            stopped_frames: 0,
+        }
+    }
+
+    /// Runs every filter on one frame's sensed values.
+    pub fn filters(&mut self, sensed: &SensedLeg, ctx: &LegContext) -> ContactFilters {
+        let p = &self.params;
+        let angle = sensed.joint_angle[1];
+        let speed = sensed.joint_velocity[1].abs();
+        let loading_phase = matches!(ctx.phase, StepPhase::StepDown | StepPhase::Stance);
+        let above_bottom = angle > ctx.lowest_shoulder + p.hole_depth_margin_rad;
+        let held_up = ctx.phase == StepPhase::Stance || angle - ctx.commanded_shoulder > p.position_stall_rad;
+        self.stopped_frames = if speed < p.position_stopped_rad_s {
+            self.stopped_frames + 1
+        } else {
+            0
+        };
+        let stalled = loading_phase && above_bottom && held_up;
+        let load = sensed.gauge[1];
+        ContactFilters {
+            position_relaxed: stalled && speed < p.position_slow_rad_s,
+            position_strict: stalled && self.stopped_frames >= p.position_stopped_frames,
+            force_relaxed: load > p.force_relaxed_n,
+            force_strict: load > p.force_strict_n,
+            ankle_relaxed: sensed.ankle > p.ankle_relaxed_m,
+            ankle_strict: sensed.ankle > p.ankle_strict_m,
+            position_at_bottom: ctx.probe_at_bottom
+                && angle < ctx.lowest_shoulder + p.hole_depth_margin_rad
+                && speed < p.position_slow_rad_s,
+        }
+    }
+
+    /// The decision process: combines the filters of the working sensors only; the fewer work,
+    /// the stricter the conditions (reconfiguration, paper §7.3.3).
+    pub fn decide(filters: &ContactFilters, working: ContactSensorsWorking) -> ContactDecision {
+        let f = filters;
+        let contact = match (working.position, working.force, working.ankle) {
+            // All three: relaxed conditions, two of three agree.
+            (true, true, true) => (f.position_relaxed as u8 + f.force_relaxed as u8 + f.ankle_relaxed as u8) >= 2,
+            // Position and one load sensor: the load sensor strict, the position relaxed.
+            (true, true, false) => f.force_strict && f.position_relaxed,
+            (true, false, true) => f.ankle_strict && f.position_relaxed,
+            // Both load sensors, no position: both strict.
+            (false, true, true) => f.force_strict && f.ankle_strict,
+            // One sensor alone: its strict condition (position: the leg has come to a stop).
+            (true, false, false) => f.position_strict,
+            (false, true, false) => f.force_strict,
+            (false, false, true) => f.ankle_strict,
+            (false, false, false) => false,
+        };
+        ContactDecision {
+            contact,
+            sensors_used: working.count(),
+            filters: *filters,
+        }
+    }
+
+    /// Filters and decides in one go.
+    pub fn update(&mut self, sensed: &SensedLeg, ctx: &LegContext, working: ContactSensorsWorking) -> ContactDecision {
+        let filters = self.filters(sensed, ctx);
+        Self::decide(&filters, working)
+    }
+}
+
+/// The step-in-hole virtual sensor: in step-down, the foot went as deep as the leg probes and
+/// none of the working load sensors feels the ground.
+pub fn step_in_hole(ctx: &LegContext, decision: &ContactDecision, working: ContactSensorsWorking) -> bool {
+    let f = &decision.filters;
+    let loaded = (working.force && f.force_relaxed) || (working.ankle && f.ankle_relaxed);
+    let deep = if working.position {
+        f.position_at_bottom
+    } else {
+        ctx.probe_at_bottom
+    };
+    ctx.phase == StepPhase::StepDown && ctx.probe_at_bottom && deep && !loaded && !decision.contact
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ctx(phase: StepPhase) -> LegContext {
+        LegContext {
+            phase,
+            commanded_shoulder: -0.3,
+            lowest_shoulder: -0.4,
+            probe_at_bottom: false,
+        }
+    }
+
+    fn sensed(shoulder: f32, velocity: f32, load: f32, ankle: f32) -> SensedLeg {
+        SensedLeg {
+            joint_angle: [0.0, shoulder, 1.4],
+            joint_velocity: [0.0, velocity, 0.0],
+            gauge: [0.0, load, 0.0],
+            ankle,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn with_all_sensors_two_relaxed_filters_make_contact() {
+        let mut gc = GroundContactSensor::new(ContactParams::default());
+        let loaded = sensed(-0.1, 0.0, 3.0, 0.001);
+        let d = gc.update(&loaded, &ctx(StepPhase::StepDown), ContactSensorsWorking::ALL);
+        assert!(d.contact);
+        assert_eq!(d.sensors_used, 3);
+        let free = sensed(-0.25, -3.0, 0.0, 0.0);
+        assert!(
+            !gc.update(&free, &ctx(StepPhase::StepDown), ContactSensorsWorking::ALL)
+                .contact
+        );
+    }
+
+    #[test]
+    fn a_broken_sensor_is_ignored_and_the_others_get_stricter() {
+        let mut gc = GroundContactSensor::new(ContactParams::default());
+        // A force gauge stuck high in the air must not make contact when it is declared broken.
+        let in_air = sensed(-0.25, -3.0, 20.0, 0.0);
+        let working = ContactSensorsWorking {
+            force: false,
+            ..ContactSensorsWorking::ALL
+        };
+        assert!(!gc.update(&in_air, &ctx(StepPhase::StepDown), working).contact);
+        // A light load satisfies the relaxed but not the strict force condition.
+        let light = sensed(-0.1, 0.0, 3.0, 0.0);
+        let pf = ContactSensorsWorking {
+            ankle: false,
+            ..ContactSensorsWorking::ALL
+        };
+        assert!(!gc.update(&light, &ctx(StepPhase::StepDown), pf).contact);
+    }
+
+    #[test]
+    fn the_position_sensor_alone_needs_the_leg_to_stop() {
+        let mut gc = GroundContactSensor::new(ContactParams::default());
+        let only_position = ContactSensorsWorking {
+            position: true,
+            force: false,
+            ankle: false,
+        };
+        let stalled = sensed(-0.1, 0.0, 0.0, 0.0);
+        let frames = ContactParams::default().position_stopped_frames;
+        for _ in 1..frames {
+            assert!(!gc.update(&stalled, &ctx(StepPhase::StepDown), only_position).contact);
+        }
+        assert!(gc.update(&stalled, &ctx(StepPhase::StepDown), only_position).contact);
+    }
+
+    #[test]
+    fn a_foot_at_the_probe_bottom_with_no_load_stepped_in_a_hole() {
+        let mut gc = GroundContactSensor::new(ContactParams::default());
+        let c = LegContext {
+            probe_at_bottom: true,
+            commanded_shoulder: -0.4,
+            ..ctx(StepPhase::StepDown)
+        };
+        let bottom = sensed(-0.39, 0.0, 0.1, 0.0);
+        let d = gc.update(&bottom, &c, ContactSensorsWorking::ALL);
+        assert!(step_in_hole(&c, &d, ContactSensorsWorking::ALL));
+        let on_ground = sensed(-0.2, 0.0, 6.0, 0.002);
+        let d = gc.update(&on_ground, &c, ContactSensorsWorking::ALL);
+        assert!(!step_in_hole(&c, &d, ContactSensorsWorking::ALL));
+    }
+}

@@ -1,0 +1,392 @@
+//! The one walking behaviour (DESIGN §7).
+//!
+//! A step-cycle clock runs through the gait: each leg's place in its own cycle gives its step
+//! phase (lift, swing, step-down, then stance) and the progress through it. The clock only moves
+//! a leg from step-down into stance once that leg has ground contact: otherwise the whole robot
+//! waits an additional interval (a *pause*, paper Fig 8) and checks again. A leg whose
+//! step-in-hole virtual sensor fires is re-placed: lifted and put down at the next foothold
+//! offset, while the others wait. Both front legs finding holes close together, or a front leg
+//! finding no foothold at all, means a cliff: the robot steps back from it and stops.
+
+use ipc_types::msg::LegCommand;
+use ipc_types::{LEG_COUNT, Leg, StepPhase, WalkState};
+use robot_model::config::GaitParams;
+
+use crate::gait::Gait;
+
+/// Time the robot stands still at the start, settling on its legs (s).
+const SETTLE_S: f64 = 0.5;
+
+/// What main-proc knows of a leg this tick, from its leg status.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LegObservation {
+    /// The leg-proc is answering.
+    pub alive: bool,
+    pub ground_contact: bool,
+    pub step_in_hole: bool,
+    /// Sensed foot position, fore-aft, relative to the foot's neutral place (m).
+    pub foot_dx: f32,
+}
+
+/// A foot being re-placed after a hole.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Replacement {
+    /// Index into the foothold offsets tried (or `None` when stepping back from a cliff).
+    attempt: Option<usize>,
+    foothold_dx: f32,
+    started_s: f64,
+    /// The leg has been commanded into step-down at least once.
+    stepping_down: bool,
+}
+
+/// The walking behaviour's state.
+#[derive(Debug, Clone)]
+pub struct Walker {
+    params: GaitParams,
+    gait: Gait,
+    /// Step cycles since walking began (integer part: completed cycles).
+    clock: f64,
+    state: WalkState,
+    start_s: Option<f64>,
+    last_s: Option<f64>,
+    pause_until_s: Option<f64>,
+    replacing: [Option<Replacement>; LEG_COUNT],
+    /// Sensed fore-aft foot offset when each leg last lifted off (a known-safe foothold).
+    liftoff_dx: [f32; LEG_COUNT],
+    /// When each front leg (L1, R1) last stepped in a hole.
+    front_hole_s: [Option<f64>; 2],
+    prev_phase: [StepPhase; LEG_COUNT],
+    pub pauses: u64,
+    pub step_cycles: u64,
+    pub hole_replacements: u32,
+}
+
+impl Walker {
+    pub fn new(params: GaitParams, usable: [bool; LEG_COUNT]) -> Self {
+        let gait = Gait::for_legs(usable, params.tripod_duty_factor);
+        Walker {
+            params,
+            gait,
+            clock: 0.0,
+            state: WalkState::Standing,
+            start_s: None,
+            last_s: None,
+            pause_until_s: None,
+            replacing: [None; LEG_COUNT],
+            liftoff_dx: [0.0; LEG_COUNT],
+            front_hole_s: [None; 2],
+            prev_phase: [StepPhase::Stance; LEG_COUNT],
+            pauses: 0,
+            step_cycles: 0,
+            hole_replacements: 0,
+        }
+    }
+
+    pub fn state(&self) -> WalkState {
+        self.state
+    }
+
+    pub fn gait(&self) -> &Gait {
+        &self.gait
+    }
+
+    /// The step phase and progress of leg `i` at the current clock.
+    fn nominal(&self, i: usize) -> (StepPhase, f32) {
+        let s = self.gait.swing_fraction();
+        let u = self.gait.leg_phase(i, self.clock);
+        let p = &self.params;
+        let lift_end = s * p.lift_fraction;
+        let swing_end = s * (p.lift_fraction + p.swing_fraction);
+        if u < lift_end {
+            (StepPhase::Lift, u / lift_end)
+        } else if u < swing_end {
+            (StepPhase::Swing, (u - lift_end) / (swing_end - lift_end))
+        } else if u < s {
+            (StepPhase::StepDown, (u - swing_end) / (s - swing_end))
+        } else {
+            (StepPhase::Stance, (u - s) / self.gait.duty_factor)
+        }
+    }
+
+    /// Seconds of each part of a swing.
+    fn swing_times(&self) -> (f64, f64, f64) {
+        let swing_s = (self.gait.swing_fraction() * self.params.cycle_s) as f64;
+        (
+            swing_s * self.params.lift_fraction as f64,
+            swing_s * self.params.swing_fraction as f64,
+            swing_s * self.params.step_down_fraction as f64,
+        )
+    }
+
+    fn replacement_command(&self, r: &Replacement, now_s: f64) -> LegCommand {
+        let (lift, swing, down) = self.swing_times();
+        let t = now_s - r.started_s;
+        let (phase, progress) = if t < lift {
+            (StepPhase::Lift, t / lift)
+        } else if t < lift + swing {
+            (StepPhase::Swing, (t - lift) / swing)
+        } else {
+            (StepPhase::StepDown, (t - lift - swing) / down)
+        };
+        LegCommand {
+            phase: phase as u8,
+            progress: progress.min(1.0e3) as f32,
+            foothold_dx: r.foothold_dx,
+            stride: self.params.stride_m,
+            ..Default::default()
+        }
+    }
+
+    fn start_replacement(&mut self, i: usize, now_s: f64, attempt: Option<usize>) {
+        let foothold_dx = match attempt {
+            Some(a) => self.params.replace_offsets_m[a],
+            // Back to where the foot lifted off: that foothold held.
+            None => self.liftoff_dx[i] - 0.5 * self.params.stride_m,
+        };
+        self.replacing[i] = Some(Replacement {
+            attempt,
+            foothold_dx,
+            started_s: now_s,
+            stepping_down: false,
+        });
+    }
+
+    /// A cliff ahead: step the leg back to safe ground and stop walking.
+    fn stop_at_cliff(&mut self, i: usize, now_s: f64) {
+        tracing::warn!(leg = %Leg::ALL[i], "cliff ahead: stepping back and stopping the walk");
+        self.state = WalkState::StoppedAtCliff;
+        self.start_replacement(i, now_s, None);
+    }
+
+    /// A leg stepped in a hole at `now_s`.
+    fn on_hole(&mut self, i: usize, now_s: f64) {
+        let leg = Leg::ALL[i];
+        let next = match self.replacing[i] {
+            Some(Replacement { attempt: Some(a), .. }) => Some(a + 1),
+            Some(Replacement { attempt: None, .. }) => None,
+            None => Some(0),
+        };
+        if leg.is_front() {
+            let side = if leg.is_left() { 0 } else { 1 };
+            self.front_hole_s[side] = Some(now_s);
+            let window = self.params.cliff_window_cycles as f64 * self.params.cycle_s as f64;
+            if let Some(other) = self.front_hole_s[1 - side]
+                && now_s - other <= window
+            {
+                return self.stop_at_cliff(i, now_s);
+            }
+        }
+        match next {
+            Some(a) if a < self.params.replace_offsets_m.len() => {
+                self.hole_replacements += 1;
+                tracing::info!(leg = %leg, attempt = a, "stepped in a hole: re-placing the foot");
+                self.start_replacement(i, now_s, Some(a));
+            }
+            Some(_) => self.stop_at_cliff(i, now_s),
+            // Stepping back from a cliff found a hole too: keep trying the same safe spot.
+            None => self.start_replacement(i, now_s, None),
+        }
+    }
+
+    /// One tick at simulation time `now_s`: the command for every leg.
+    // The leg loops index by number because they call `&mut self` methods for a leg.
+    #[allow(clippy::needless_range_loop)]
+    pub fn tick(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> [LegCommand; LEG_COUNT] {
+        let dt = self.last_s.map(|t| (now_s - t).max(0.0)).unwrap_or(0.0);
+        self.last_s = Some(now_s);
+        let start = *self.start_s.get_or_insert(now_s);
+        if self.state == WalkState::Standing && now_s - start >= SETTLE_S {
+            self.state = WalkState::Walking;
+        }
+        // A leg whose processor is silent cannot be waited for: its contact is masked to true.
+        let contact = |i: usize| !legs[i].alive || legs[i].ground_contact;
+
+        // Feet being re-placed: done once down with contact, or on to the next foothold.
+        for i in 0..LEG_COUNT {
+            let Some(r) = self.replacing[i] else { continue };
+            if !r.stepping_down {
+                continue;
+            }
+            if contact(i) {
+                self.replacing[i] = None;
+            } else if legs[i].step_in_hole {
+                self.on_hole(i, now_s);
+            }
+        }
+        let replacing = self.replacing.iter().any(Option::is_some);
+
+        if self.state != WalkState::Standing && self.state != WalkState::StoppedAtCliff && !replacing {
+            let waiting = self.pause_until_s.is_some_and(|until| now_s < until);
+            if !waiting {
+                self.pause_until_s = None;
+                self.state = WalkState::Walking;
+                let dc = dt / self.params.cycle_s as f64;
+                let s = self.gait.swing_fraction();
+                let mut blocked = None;
+                for i in 0..LEG_COUNT {
+                    if !self.gait.usable[i] {
+                        continue;
+                    }
+                    let u = self.gait.leg_phase(i, self.clock);
+                    let touching_down = u < s && (u as f64 + dc) >= s as f64;
+                    if touching_down && !contact(i) {
+                        blocked = Some(i);
+                        if legs[i].step_in_hole {
+                            self.on_hole(i, now_s);
+                        }
+                    }
+                }
+                match blocked {
+                    Some(_) if self.state == WalkState::StoppedAtCliff => {}
+                    Some(_) if self.replacing.iter().any(Option::is_some) => self.state = WalkState::Paused,
+                    Some(_) => {
+                        self.pauses += 1;
+                        self.pause_until_s = Some(now_s + self.params.pause_interval_s as f64);
+                        self.state = WalkState::Paused;
+                    }
+                    None => {
+                        let before = self.clock.floor();
+                        self.clock += dc;
+                        if self.clock.floor() > before {
+                            self.step_cycles += 1;
+                        }
+                    }
+                }
+            }
+        }
+
+        let walking = !matches!(self.state, WalkState::Standing | WalkState::StoppedAtCliff);
+        let commands: [LegCommand; LEG_COUNT] = std::array::from_fn(|i| {
+            if let Some(r) = &self.replacing[i] {
+                return self.replacement_command(r, now_s);
+            }
+            if !walking {
+                return LegCommand {
+                    phase: StepPhase::Stance as u8,
+                    ..Default::default()
+                };
+            }
+            let (phase, progress) = self.nominal(i);
+            LegCommand {
+                phase: phase as u8,
+                progress,
+                stride: self.params.stride_m,
+                ..Default::default()
+            }
+        });
+        for (i, cmd) in commands.iter().enumerate() {
+            let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
+            if phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance {
+                self.liftoff_dx[i] = legs[i].foot_dx;
+            }
+            if phase == StepPhase::StepDown
+                && let Some(r) = &mut self.replacing[i]
+            {
+                r.stepping_down = true;
+            }
+            self.prev_phase[i] = phase;
+        }
+        commands
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = 0.005;
+
+    fn all(contact: bool) -> [LegObservation; LEG_COUNT] {
+        [LegObservation {
+            alive: true,
+            ground_contact: contact,
+            ..Default::default()
+        }; LEG_COUNT]
+    }
+
+    fn phase(c: &LegCommand) -> StepPhase {
+        StepPhase::from_index(c.phase as usize).unwrap()
+    }
+
+    #[test]
+    fn the_tripod_alternates_and_counts_step_cycles_without_pauses_when_contact_is_prompt() {
+        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut t = 0.0;
+        let mut saw_a_swing_with_b_in_stance = false;
+        while t < 5.5 {
+            // Contact whenever a leg is stepping down or standing.
+            let cmds = w.tick(t, &all(true));
+            let a = phase(&cmds[Leg::L1.index()]);
+            let b = phase(&cmds[Leg::R1.index()]);
+            assert_eq!(a, phase(&cmds[Leg::R2.index()]));
+            assert_eq!(b, phase(&cmds[Leg::L2.index()]));
+            if a == StepPhase::Swing && b == StepPhase::Stance {
+                saw_a_swing_with_b_in_stance = true;
+            }
+            t += DT;
+        }
+        assert!(saw_a_swing_with_b_in_stance);
+        assert_eq!(w.pauses, 0);
+        assert!((4..=5).contains(&w.step_cycles), "{}", w.step_cycles);
+    }
+
+    #[test]
+    fn a_stepping_leg_without_contact_costs_pauses_and_holds_the_cycle() {
+        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut t = 0.0;
+        while t < 3.0 {
+            w.tick(t, &all(false));
+            t += DT;
+        }
+        assert_eq!(w.state(), WalkState::Paused);
+        assert!(w.pauses >= 10, "{}", w.pauses);
+        assert_eq!(w.step_cycles, 0);
+    }
+
+    #[test]
+    fn a_foot_in_a_hole_is_re_placed_at_the_next_foothold() {
+        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut t = 0.0;
+        let mut obs = all(true);
+        let mut replaced_dx = None;
+        while t < 3.0 {
+            let cmds = w.tick(t, &obs);
+            let l2 = cmds[Leg::L2.index()];
+            // L2 finds a hole on its first step-down, and ground at the re-placed foothold.
+            obs[Leg::L2.index()].ground_contact = !(phase(&l2) == StepPhase::StepDown && l2.foothold_dx == 0.0);
+            obs[Leg::L2.index()].step_in_hole = !obs[Leg::L2.index()].ground_contact;
+            if l2.foothold_dx != 0.0 {
+                replaced_dx = Some(l2.foothold_dx);
+            }
+            t += DT;
+        }
+        assert_eq!(replaced_dx, Some(GaitParams::default().replace_offsets_m[0]));
+        assert!(w.hole_replacements >= 1);
+        assert_ne!(w.state(), WalkState::StoppedAtCliff);
+        assert!(w.step_cycles >= 1);
+    }
+
+    #[test]
+    fn both_front_legs_in_holes_mean_a_cliff_and_the_walk_stops() {
+        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut t = 0.0;
+        let mut obs = all(true);
+        while t < 6.0 {
+            let cmds = w.tick(t, &obs);
+            for leg in [Leg::L1, Leg::R1] {
+                let c = cmds[leg.index()];
+                let over_edge = phase(&c) == StepPhase::StepDown && c.foothold_dx >= 0.0;
+                obs[leg.index()].ground_contact = !over_edge;
+                obs[leg.index()].step_in_hole = over_edge;
+            }
+            t += DT;
+        }
+        assert_eq!(w.state(), WalkState::StoppedAtCliff);
+        let cycles = w.step_cycles;
+        for _ in 0..400 {
+            w.tick(t, &obs);
+            t += DT;
+        }
+        assert_eq!(w.step_cycles, cycles, "a stopped robot takes no more steps");
+    }
+}

@@ -1,0 +1,416 @@
+//! The one typed configuration of the stack: every rate, dimension, gain and threshold lives
+//! here with its default, and a TOML file may override any of them (unknown keys are errors).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+/// Why a config file could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config file {path}: {source}")]
+    Read { path: String, source: std::io::Error },
+    #[error("malformed config file {path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("invalid config: {0}")]
+    Invalid(String),
+}
+
+/// Everything that is a number in the stack.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct StackConfig {
+    pub rates: Rates,
+    pub timing: Timing,
+    pub body: BodyGeometry,
+    pub motor: MotorParams,
+    pub sensors: SensorParams,
+    pub servo: ServoGains,
+    pub gait: GaitParams,
+    pub contact: ContactParams,
+}
+
+impl StackConfig {
+    /// Loads a TOML file over the defaults.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let config: StackConfig = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Loads `path` if given, else the defaults.
+    pub fn load_or_default(path: Option<&Path>) -> Result<Self, ConfigError> {
+        match path {
+            Some(p) => Self::load(p),
+            None => Ok(Self::default()),
+        }
+    }
+
+    /// Checks the relations the stack relies on.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let r = &self.rates;
+        if r.physics_hz == 0 || r.sensor_hz == 0 || !r.physics_hz.is_multiple_of(r.sensor_hz) {
+            return Err(ConfigError::Invalid(format!(
+                "rates.physics_hz ({}) must be a positive multiple of rates.sensor_hz ({})",
+                r.physics_hz, r.sensor_hz
+            )));
+        }
+        let g = &self.gait;
+        let split = g.lift_fraction + g.swing_fraction + g.step_down_fraction;
+        if (split - 1.0).abs() > 1e-4 {
+            return Err(ConfigError::Invalid(format!(
+                "gait lift/swing/step-down fractions must add up to 1 (they add up to {split})"
+            )));
+        }
+        if !(g.cycle_s > 0.0 && g.tripod_duty_factor > 0.0 && g.tripod_duty_factor < 1.0) {
+            return Err(ConfigError::Invalid(
+                "gait.cycle_s must be > 0 and 0 < tripod_duty_factor < 1".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Rates of DESIGN §3.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Rates {
+    /// Physics steps per simulated second.
+    pub physics_hz: u32,
+    /// Sensor frames per simulated second (one servo command and one leg status answer each).
+    pub sensor_hz: u32,
+    /// Period of the potentiometer injury message (paper §7.5.3).
+    pub injury_period_s: f64,
+    /// Period of the leg-pain decay in main-proc (paper §7.5.3).
+    pub leg_pain_decay_period_s: f64,
+}
+
+impl Default for Rates {
+    fn default() -> Self {
+        Rates {
+            physics_hz: 1000,
+            sensor_hz: 200,
+            injury_period_s: 0.1,
+            leg_pain_decay_period_s: 3.0,
+        }
+    }
+}
+
+impl Rates {
+    /// Physics steps per sensor frame.
+    pub fn steps_per_frame(&self) -> u32 {
+        self.physics_hz / self.sensor_hz
+    }
+    pub fn physics_dt(&self) -> f64 {
+        1.0 / self.physics_hz as f64
+    }
+    pub fn frame_dt(&self) -> f64 {
+        1.0 / self.sensor_hz as f64
+    }
+}
+
+/// Wall-clock limits: how long a process waits for a peer before calling it silent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Timing {
+    /// Lockstep: how long body-sim waits for a leg-proc's servo command (or main-proc's gait
+    /// command) before treating it as silent (ms of wall time).
+    pub lockstep_answer_timeout_ms: u64,
+    /// Lockstep: how long main-proc waits for a leg status before going on without it (ms).
+    pub lockstep_status_timeout_ms: u64,
+    /// Paced: how long main-proc waits for the statuses of a frame before going on (ms).
+    pub paced_status_timeout_ms: u64,
+    /// Paced: simulated time without a servo command after which a leg loses drive (s).
+    pub paced_silent_after_s: f64,
+    /// How often a blocked process wakes to check for a stop signal (ms).
+    pub idle_wake_ms: u64,
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Timing {
+            lockstep_answer_timeout_ms: 300,
+            lockstep_status_timeout_ms: 150,
+            paced_status_timeout_ms: 3,
+            paced_silent_after_s: 0.05,
+            idle_wake_ms: 100,
+        }
+    }
+}
+
+/// Hannibal's body and legs (paper §2: 35 cm long, 15 cm high, 2.8 kg).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BodyGeometry {
+    /// Body box (m): length, width, height.
+    pub size: [f32; 3],
+    pub body_mass_kg: f32,
+    /// Fore-aft position of the front, middle and rear hips (m).
+    pub hip_x: [f32; 3],
+    /// Lateral distance of each hip from the body's centre line (m).
+    pub hip_y: f32,
+    /// Coxa (hip to shoulder), thigh (shoulder to knee), shin (knee to foot centre) lengths (m).
+    pub coxa_m: f32,
+    pub thigh_m: f32,
+    pub shin_m: f32,
+    pub coxa_mass_kg: f32,
+    pub thigh_mass_kg: f32,
+    pub shin_mass_kg: f32,
+    pub foot_radius_m: f32,
+    /// Coulomb friction coefficient of the feet.
+    pub foot_friction: f32,
+    /// Initial height of the body centre above the ground (m).
+    pub start_height_m: f32,
+    /// Physics solver iterations (substeps) per step.
+    pub solver_iterations: usize,
+}
+
+impl Default for BodyGeometry {
+    fn default() -> Self {
+        BodyGeometry {
+            size: [0.35, 0.12, 0.05],
+            body_mass_kg: 2.0,
+            hip_x: [0.13, 0.0, -0.13],
+            hip_y: 0.06,
+            coxa_m: 0.03,
+            thigh_m: 0.07,
+            shin_m: 0.10,
+            coxa_mass_kg: 0.03,
+            thigh_mass_kg: 0.05,
+            shin_mass_kg: 0.05,
+            foot_radius_m: 0.01,
+            foot_friction: 0.9,
+            start_height_m: 0.105,
+            solver_iterations: 2,
+        }
+    }
+}
+
+/// Geared DC motors of the joints: torque = stall × duty − (stall / no-load speed) × ω, saturated
+/// at the stall torque; the gearbox adds viscous drag, also with no drive.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotorParams {
+    /// Stall torque at the joint, per joint (N·m).
+    pub stall_torque_nm: [f32; 3],
+    /// No-load speed at the joint (rad/s).
+    pub no_load_speed_rad_s: f32,
+    /// Gearbox viscous drag (N·m·s/rad), present with or without drive.
+    pub gearbox_drag_nm_s: f32,
+    /// Joint limits (rad), per joint: [min, max].
+    pub limits_rad: [[f32; 2]; 3],
+    /// Rotor inertia reflected through the gearbox to each joint (kg·m²). A geared motor's rotor
+    /// dominates a light link's inertia; it also keeps the physics well conditioned.
+    pub reflected_inertia_kg_m2: f32,
+}
+
+impl Default for MotorParams {
+    fn default() -> Self {
+        MotorParams {
+            stall_torque_nm: [2.0, 3.0, 2.5],
+            no_load_speed_rad_s: 7.0,
+            gearbox_drag_nm_s: 0.02,
+            limits_rad: [[-1.0, 1.0], [-1.1, 1.4], [0.3, 2.7]],
+            reflected_inertia_kg_m2: 5e-4,
+        }
+    }
+}
+
+/// The ten channels per leg and the inclinometer (DESIGN §5): ranges over the 8-bit A/D, noise
+/// and calibration spread.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorParams {
+    /// Physical value at count 0 and at count 255, per channel in frame order.
+    pub range: [[f32; 2]; 10],
+    /// Gaussian noise added before quantisation (counts, standard deviation).
+    pub noise_counts: f32,
+    /// Spread of each channel's true offset around its nominal calibration (counts, s.d.).
+    pub offset_spread_counts: f32,
+    /// Spread of each channel's true gain around nominal (fraction, s.d.).
+    pub gain_spread: f32,
+    /// Stiffness of the spring-loaded foot (N/m): ankle displacement = load / stiffness.
+    pub ankle_stiffness_n_m: f32,
+    /// Inclinometer ranges (degrees): roll ±45, pitch 360.
+    pub roll_range_deg: f32,
+    pub pitch_range_deg: f32,
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        SensorParams {
+            range: [
+                [-1.2, 1.2],  // hip-pos (rad)
+                [-1.2, 1.5],  // shoulder-pos (rad)
+                [0.2, 2.8],   // knee-pos (rad)
+                [-8.0, 8.0],  // hip-vel (rad/s)
+                [-8.0, 8.0],  // shoulder-vel (rad/s)
+                [-8.0, 8.0],  // knee-vel (rad/s)
+                [-1.5, 1.5],  // hip-force: load torque about the hip (N·m)
+                [-5.0, 25.0], // shoulder-force: vertical load on the leg (N)
+                [-1.5, 1.5],  // knee-force: load torque about the knee (N·m)
+                [0.0, 0.006], // ankle: foot spring deflection (m)
+            ],
+            noise_counts: 0.4,
+            offset_spread_counts: 0.5,
+            gain_spread: 0.01,
+            ankle_stiffness_n_m: 2500.0,
+            roll_range_deg: 45.0,
+            pitch_range_deg: 180.0,
+        }
+    }
+}
+
+/// The leg servo, closed in leg-proc on sensed values: duty = kp·(θ* − θ) + kd·(ω* − ω).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ServoGains {
+    /// Proportional gain per joint (duty per rad).
+    pub kp: [f32; 3],
+    /// Derivative gain per joint (duty per rad/s).
+    pub kd: [f32; 3],
+}
+
+impl Default for ServoGains {
+    fn default() -> Self {
+        ServoGains {
+            kp: [8.0, 10.0, 8.0],
+            kd: [0.04, 0.04, 0.04],
+        }
+    }
+}
+
+/// The walking behaviour (DESIGN §7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GaitParams {
+    /// Nominal step cycle (s): every leg steps once per cycle.
+    pub cycle_s: f32,
+    /// Fraction of the cycle a leg is in stance, for the six-legged tripod.
+    pub tripod_duty_factor: f32,
+    /// Split of a leg's swing time into lift, swing and step-down.
+    pub lift_fraction: f32,
+    pub swing_fraction: f32,
+    pub step_down_fraction: f32,
+    /// Fore-aft travel of a foot during a stance (m).
+    pub stride_m: f32,
+    /// Foot lift above the stance height (m).
+    pub lift_height_m: f32,
+    /// Nominal foot height in the body frame during stance (m, negative: below the body centre).
+    pub stance_z_m: f32,
+    /// Extra downward push of a supporting foot below the stance height (m).
+    pub stance_preload_m: f32,
+    /// Nominal horizontal distance of a foot from its hip, outwards (m).
+    pub foot_reach_m: f32,
+    /// Step-down: descent speed of the foot (m/s) and how far below the stance height it probes
+    /// before the leg concludes it stepped in a hole (m).
+    pub step_down_speed_m_s: f32,
+    pub hole_probe_depth_m: f32,
+    /// Extra waiting interval taken when a stepping leg lacks ground contact (paper Fig 8 "pause").
+    pub pause_interval_s: f32,
+    /// Foothold offsets (m, fore-aft) tried in turn when a foot steps in a hole.
+    pub replace_offsets_m: Vec<f32>,
+    /// Both front legs finding holes within this many step cycles means a cliff ahead.
+    pub cliff_window_cycles: f32,
+    /// Farthest a foot may be from its neutral place, fore-aft (m).
+    pub max_foot_dx_m: f32,
+}
+
+impl Default for GaitParams {
+    fn default() -> Self {
+        GaitParams {
+            cycle_s: 1.0,
+            tripod_duty_factor: 0.5,
+            lift_fraction: 0.2,
+            swing_fraction: 0.5,
+            step_down_fraction: 0.3,
+            stride_m: 0.05,
+            lift_height_m: 0.03,
+            stance_z_m: -0.09,
+            stance_preload_m: 0.003,
+            foot_reach_m: 0.12,
+            step_down_speed_m_s: 0.3,
+            hole_probe_depth_m: 0.025,
+            pause_interval_s: 0.05,
+            replace_offsets_m: vec![-0.035, 0.035],
+            cliff_window_cycles: 1.5,
+            max_foot_dx_m: 0.065,
+        }
+    }
+}
+
+/// Conditions of the ground-contact and step-in-hole virtual sensors' filters (paper §7.2,
+/// §7.3.3): a strict and a relaxed condition per sensor; the more sensors work, the more relaxed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ContactParams {
+    /// Vertical load (N) for the force filter: relaxed and strict.
+    pub force_relaxed_n: f32,
+    pub force_strict_n: f32,
+    /// Ankle deflection (m) for the ankle filter: relaxed and strict.
+    pub ankle_relaxed_m: f32,
+    pub ankle_strict_m: f32,
+    /// Position filter (shoulder potentiometer and velocity): the thigh is this far above where
+    /// the servo is taking it (rad) ...
+    pub position_stall_rad: f32,
+    /// ... and moves slower than this (rad/s) (relaxed), or has stopped: slower than
+    /// `position_stopped_rad_s` for `position_stopped_frames` frames in a row (strict).
+    pub position_slow_rad_s: f32,
+    pub position_stopped_rad_s: f32,
+    pub position_stopped_frames: u32,
+    /// The thigh is within this angle of its deepest probe position: the foot found nothing (rad).
+    pub hole_depth_margin_rad: f32,
+}
+
+impl Default for ContactParams {
+    fn default() -> Self {
+        ContactParams {
+            force_relaxed_n: 2.0,
+            force_strict_n: 4.0,
+            ankle_relaxed_m: 0.0008,
+            ankle_strict_m: 0.0016,
+            position_stall_rad: 0.04,
+            position_slow_rad_s: 0.6,
+            position_stopped_rad_s: 0.2,
+            position_stopped_frames: 6,
+            hole_depth_margin_rad: 0.05,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_a_file_overrides_only_what_it_names() {
+        let d = StackConfig::default();
+        d.validate().unwrap();
+        assert_eq!(d.rates.steps_per_frame(), 5);
+        let c: StackConfig = toml::from_str("[gait]\nstride_m = 0.04\n").unwrap();
+        assert_eq!(c.gait.stride_m, 0.04);
+        assert_eq!(c.gait.cycle_s, d.gait.cycle_s);
+    }
+
+    #[test]
+    fn an_unknown_key_is_an_error_that_names_it() {
+        let err = toml::from_str::<StackConfig>("[gait]\nstrid = 0.04\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("strid"), "{err}");
+    }
+
+    #[test]
+    fn rates_that_do_not_divide_are_rejected() {
+        let mut c = StackConfig::default();
+        c.rates.sensor_hz = 300;
+        assert!(c.validate().unwrap_err().to_string().contains("sensor_hz"));
+    }
+}

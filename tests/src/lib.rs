@@ -1,0 +1,1 @@
+//! Helpers for the system tests live in `tests/common`.

@@ -1,0 +1,104 @@
+//! The whole control loop in one process, without IPC: body-sim's physics and sensors, six leg
+//! controllers and the walking behaviour, stepped exactly as the processes step them (1 kHz
+//! physics, 200 Hz frames). Guards the mechanics and the gait; the system tests guard the IPC.
+
+use body_sim::hexapod::Hexapod;
+use body_sim::motor::JointDrive;
+use body_sim::sensors::SensorPipeline;
+use body_sim::truth::TruthTracker;
+use ipc_types::{LEG_COUNT, Leg, WalkState};
+use leg_proc::controller::LegController;
+use main_proc::walking::{LegObservation, Walker};
+use robot_model::kinematics::LegKinematics;
+use robot_model::{StackConfig, World};
+
+struct Outcome {
+    truth: TruthTracker,
+    walker: Walker,
+    final_x: f32,
+}
+
+fn walk(world: &World, seconds: f64) -> Outcome {
+    let config = StackConfig::default();
+    let mut body = Hexapod::new(world, &config);
+    let mut sensors = SensorPipeline::new(&config.sensors, 1);
+    let mut legs: Vec<LegController> = Leg::ALL.iter().map(|l| LegController::new(*l, &config)).collect();
+    let neutral_x: Vec<f32> = Leg::ALL
+        .iter()
+        .map(|l| LegKinematics::new(*l, &config.body).hip[0])
+        .collect();
+    let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);
+    let mut truth = TruthTracker::default();
+    let steps_per_frame = config.rates.steps_per_frame();
+    let frame_dt = config.rates.frame_dt();
+    let mut drives = [[JointDrive::Unpowered; 3]; LEG_COUNT];
+    let mut obs = [LegObservation::default(); LEG_COUNT];
+    let frames = (seconds / frame_dt) as u64;
+    for frame in 0..frames {
+        let t = frame as f64 * frame_dt;
+        let commands = walker.tick(t, &obs);
+        for (i, leg) in Leg::ALL.iter().enumerate() {
+            let counts = sensors.read_leg(i, &body.channel_values(*leg, config.sensors.ankle_stiffness_n_m));
+            let out = legs[i].step(&counts, t, &commands[i]);
+            drives[i] = out.duty.map(JointDrive::Duty);
+            obs[i] = LegObservation {
+                alive: true,
+                ground_contact: out.ground_contact,
+                step_in_hole: out.step_in_hole,
+                foot_dx: out.sensed.foot[0] - neutral_x[i],
+            };
+        }
+        for _ in 0..steps_per_frame {
+            body.step(&drives);
+        }
+        let ([x, _, _], _) = body.body_pose();
+        let [roll, pitch, _] = body.body_roll_pitch_yaw();
+        let feet = std::array::from_fn(|i| body.foot_world(Leg::ALL[i]));
+        truth.observe(
+            world,
+            t,
+            x,
+            roll.to_degrees(),
+            pitch.to_degrees(),
+            body.body_touches_ground(),
+            &feet,
+        );
+    }
+    let final_x = body.body_pose().0[0];
+    Outcome { truth, walker, final_x }
+}
+
+fn flat() -> World {
+    World::parse(include_str!("../../worlds/flat.toml"), "flat.toml").unwrap()
+}
+
+#[test]
+fn the_tripod_walks_forward_on_flat_ground_without_falling() {
+    let o = walk(&flat(), 20.0);
+    eprintln!(
+        "20 s: {:.3} m, roll {:.1}°, pitch {:.1}°, cycles {}, pauses {}",
+        o.truth.distance_m, o.truth.max_abs_roll_deg, o.truth.max_abs_pitch_deg, o.walker.step_cycles, o.walker.pauses
+    );
+    assert!(!o.truth.fell);
+    assert!(o.truth.distance_m > 0.5, "walked {} m", o.truth.distance_m);
+    assert!(o.truth.max_abs_roll_deg < 15.0 && o.truth.max_abs_pitch_deg < 15.0);
+}
+
+#[test]
+fn the_default_world_holes_are_stepped_out_of_and_the_cliff_stops_the_walk() {
+    let world = World::builtin_default();
+    let o = walk(&world, 90.0);
+    eprintln!(
+        "default world: x {:.3} m (cliff at {:?}), state {:?}, holes re-placed {}, longest in hole {:.2} s",
+        o.final_x,
+        world.cliff_x(),
+        o.walker.state(),
+        o.walker.hole_replacements,
+        o.truth.max_foot_in_hole_s
+    );
+    assert!(!o.truth.fell);
+    assert_eq!(o.walker.state(), WalkState::StoppedAtCliff);
+    assert!(o.final_x < world.cliff_x().unwrap());
+    assert!(o.walker.hole_replacements >= 2);
+    assert!(o.truth.max_foot_in_hole_s < 1.5);
+}
