@@ -76,10 +76,7 @@ fn run(args: &Args) -> Result<()> {
         match frame.validate() {
             Ok(l) if l == leg => {}
             Ok(other) => {
-                reject(
-                    &mut rejected,
-                    &format!("sensor frame for leg {other} on {}", sensor_in.service()),
-                );
+                rejected.reject(&format!("sensor frame for leg {other} on {}", sensor_in.service()));
                 continue;
             }
             Err(e) => {
