@@ -104,8 +104,8 @@ mod tests {
         let ch = Channel::ShoulderForce;
         counts[ch.index()] = quantise(ChannelCalibration::nominal(&sensors, ch).to_counts(9.0));
         let sensed = decoder.decode(&counts);
-        for j in 0..3 {
-            assert!((sensed.joint_angle[j] - q[j]).abs() < 0.011, "{sensed:?}");
+        for (sensed_angle, angle) in sensed.joint_angle.iter().zip(q) {
+            assert!((sensed_angle - angle).abs() < 0.011, "{sensed:?}");
         }
         assert!((sensed.gauge[1] - 9.0).abs() < 0.12);
         let foot = kin.forward(q);
