@@ -1,1 +1,374 @@
-fn main() {}
+//! `body-sim`: the robot's body and the clock. One event loop: step the physics at 1 kHz with the
+//! duty cycles the leg-procs last sent, publish each leg's sensor frame, the body frame and the
+//! ground truth at 200 Hz, and collect the answers.
+//!
+//! Paced (default): each physics step waits for its wall-clock deadline; a leg whose servo
+//! commands stop for `paced_silent_after_s` of simulated time goes limp. Lockstep (`--lockstep`):
+//! the next frame is simulated only when every live leg-proc has answered the last one (and
+//! main-proc has answered its body frame); a process that has not answered within the wall-clock
+//! timeout is silent, and a silent leg goes limp, until it answers again.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use body_sim::hexapod::Hexapod;
+use body_sim::motor::JointDrive;
+use body_sim::sensors::SensorPipeline;
+use body_sim::truth::TruthTracker;
+use clap::Parser;
+use ipc_types::bus::{Bus, Inbox, Outbox, Signals, Wake};
+use ipc_types::msg::{BodyFrame, GaitCommand, GroundTruth, SensorFrame, ServoCommand, Stamp};
+use ipc_types::process::{CommonArgs, RejectLog, init_tracing};
+use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
+use robot_model::{StackConfig, World};
+use tracing::{info, warn};
+
+/// The robot's body: physics, motors, sensors, ground truth and the clock.
+#[derive(Debug, Parser)]
+#[command(name = "body-sim", version)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// World file (TOML); the built-in default world if not given.
+    #[arg(long)]
+    world: Option<PathBuf>,
+    /// Seed of the sensor noise and calibration spread.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Simulated seconds after which the physics holds (and ground truth says `finished`).
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+/// How long body-sim waits at start-up for every process to answer its first frame.
+const STARTUP_TIMEOUT: Duration = Duration::from_secs(20);
+/// How often the first frame is re-sent at start-up, for processes that subscribe late.
+const STARTUP_RESEND: Duration = Duration::from_millis(50);
+/// A paced run that falls this far behind its wall-clock schedule starts a new schedule.
+const MAX_PACED_LAG: Duration = Duration::from_millis(100);
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    init_tracing();
+    let span = tracing::info_span!("body-sim", ns = %args.common.namespace);
+    let _guard = span.enter();
+    let world = match World::load_or_default(args.world.as_deref()) {
+        Ok(w) => w,
+        Err(e) => {
+            tracing::error!("{e}");
+            eprintln!("body-sim: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(&args, world) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// What body-sim knows of one process that answers its frames.
+#[derive(Debug, Clone, Copy)]
+struct Peer {
+    /// The newest frame it answered.
+    answered_seq: u64,
+    /// Simulated time of that frame (s).
+    answered_s: f64,
+    silent: bool,
+}
+
+impl Peer {
+    fn new() -> Self {
+        Peer {
+            answered_seq: 0,
+            answered_s: 0.0,
+            silent: false,
+        }
+    }
+
+    /// Records an answer to frame `seq` at time `t`; returns true if the peer was silent.
+    fn answered(&mut self, seq: u64, t: f64) -> bool {
+        let revived = self.silent;
+        if seq >= self.answered_seq {
+            self.answered_seq = seq;
+            self.answered_s = t;
+        }
+        self.silent = false;
+        revived
+    }
+}
+
+struct Body {
+    config: StackConfig,
+    world: World,
+    hexapod: Hexapod,
+    sensors: SensorPipeline,
+    truth: TruthTracker,
+    seq: u64,
+    /// Simulation time in physics steps.
+    step: u64,
+    finished: bool,
+    legs: [Peer; LEG_COUNT],
+    duty: [[f32; 3]; LEG_COUNT],
+    main: Peer,
+    rejected: RejectLog,
+}
+
+struct Ports {
+    sensor_out: Vec<Outbox<SensorFrame>>,
+    body_out: Outbox<BodyFrame>,
+    truth_out: Outbox<GroundTruth>,
+    servo_in: Inbox<ServoCommand>,
+    gait_in: Inbox<GaitCommand>,
+}
+
+impl Body {
+    fn now_s(&self) -> f64 {
+        self.step as f64 * self.config.rates.physics_dt()
+    }
+
+    fn stamp(&self) -> Stamp {
+        Stamp {
+            seq: self.seq,
+            sim_time_ns: (self.now_s() * 1e9).round() as u64,
+            mono_ns: monotonic_ns(),
+        }
+    }
+
+    /// Publishes the current frame: every leg's sensors, the body frame and the ground truth.
+    fn publish(&mut self, ports: &Ports) -> Result<()> {
+        for (i, leg) in Leg::ALL.iter().enumerate() {
+            let values = self
+                .hexapod
+                .channel_values(*leg, self.config.sensors.ankle_stiffness_n_m);
+            let counts = self.sensors.read_leg(i, &values);
+            let frame = SensorFrame {
+                stamp: self.stamp(),
+                leg: i as u8,
+                counts,
+                ..Default::default()
+            };
+            ports.sensor_out[i].send(frame)?;
+        }
+        let [roll, pitch, _] = self.hexapod.body_roll_pitch_yaw();
+        let (roll_counts, pitch_counts) = self.sensors.read_inclinometer(roll.to_degrees(), pitch.to_degrees());
+        ports.body_out.send(BodyFrame {
+            stamp: self.stamp(),
+            roll_counts,
+            pitch_counts,
+            ..Default::default()
+        })?;
+        ports.truth_out.publish(self.ground_truth())?;
+        Ok(())
+    }
+
+    fn ground_truth(&mut self) -> GroundTruth {
+        let (position, orientation) = self.hexapod.body_pose();
+        let [roll, pitch, yaw] = self.hexapod.body_roll_pitch_yaw().map(f32::to_degrees);
+        let feet: [[f32; 3]; LEG_COUNT] = std::array::from_fn(|i| self.hexapod.foot_world(Leg::ALL[i]));
+        let now = self.now_s();
+        let on_ground = self.hexapod.body_touches_ground();
+        self.truth
+            .observe(&self.world, now, position[0], roll, pitch, on_ground, &feet);
+        let t = &self.truth;
+        GroundTruth {
+            stamp: self.stamp(),
+            body_position: position,
+            body_orientation: orientation,
+            roll_deg: roll,
+            pitch_deg: pitch,
+            yaw_deg: yaw,
+            distance_m: t.distance_m,
+            max_abs_roll_deg: t.max_abs_roll_deg,
+            max_abs_pitch_deg: t.max_abs_pitch_deg,
+            max_foot_in_hole_s: t.max_foot_in_hole_s,
+            cliff_x: self.world.cliff_x().unwrap_or(1.0e9),
+            foot_position: feet,
+            joint_angle: std::array::from_fn(|i| self.hexapod.joint_state(Leg::ALL[i]).0),
+            foot_contact: std::array::from_fn(|i| self.hexapod.foot_contact(Leg::ALL[i]) as u8),
+            foot_in_hole: t.foot_in_hole.map(u8::from),
+            leg_driven: self.legs.map(|p| (!p.silent) as u8),
+            fell: t.fell as u8,
+            finished: self.finished as u8,
+        }
+    }
+
+    /// Takes in every answer that has arrived.
+    fn drain(&mut self, ports: &Ports) -> Result<()> {
+        while let Some(cmd) = ports.servo_in.receive()? {
+            match cmd.validate() {
+                Ok(leg) => {
+                    let t = cmd.stamp.sim_seconds();
+                    if self.legs[leg.index()].answered(cmd.stamp.seq, t) {
+                        info!(leg = %leg, "leg-proc answers again: its motors get drive");
+                    }
+                    if cmd.stamp.seq >= self.legs[leg.index()].answered_seq {
+                        self.duty[leg.index()] = cmd.duty;
+                    }
+                }
+                Err(e) => self.rejected.reject(&e),
+            }
+        }
+        while let Some(gait) = ports.gait_in.receive()? {
+            if self.main.answered(gait.stamp.seq, gait.stamp.sim_seconds()) {
+                info!("main-proc answers again");
+            }
+        }
+        Ok(())
+    }
+
+    fn all_answered(&self) -> bool {
+        let seq = self.seq;
+        self.legs
+            .iter()
+            .chain(std::iter::once(&self.main))
+            .all(|p| p.silent || p.answered_seq >= seq)
+    }
+
+    /// Declares silent every peer that has not answered the current frame.
+    fn silence_laggards(&mut self, why: &str) {
+        let seq = self.seq;
+        for (i, p) in self.legs.iter_mut().enumerate() {
+            if !p.silent && p.answered_seq < seq {
+                p.silent = true;
+                warn!(leg = %Leg::ALL[i], frame = seq, "leg-proc silent ({why}): its motors lose drive");
+            }
+        }
+        if !self.main.silent && self.main.answered_seq < seq {
+            self.main.silent = true;
+            warn!(frame = seq, "main-proc silent ({why})");
+        }
+    }
+
+    fn drives(&self) -> [[JointDrive; 3]; LEG_COUNT] {
+        std::array::from_fn(|i| {
+            if self.legs[i].silent {
+                [JointDrive::Unpowered; 3]
+            } else {
+                self.duty[i].map(JointDrive::Duty)
+            }
+        })
+    }
+}
+
+fn run(args: &Args, world: World) -> Result<()> {
+    let config = StackConfig::load_or_default(args.common.config.as_deref())?;
+    let bus = Bus::open(&args.common.namespace, "body", Signals::Handle)?;
+    let ports = Ports {
+        sensor_out: Leg::ALL
+            .iter()
+            .map(|l| bus.outbox(Topic::Sensor(*l)))
+            .collect::<Result<_, _>>()?,
+        body_out: bus.outbox(Topic::Body)?,
+        truth_out: bus.outbox(Topic::Truth)?,
+        servo_in: bus.inbox(Topic::Servo)?,
+        gait_in: bus.inbox(Topic::Gait)?,
+    };
+    let waker = bus.waker(Wake::BodySim)?;
+    let lockstep = args.common.lockstep;
+    info!(world = %world.name, lockstep, seed = args.seed, "body-sim up");
+
+    let mut body = Body {
+        hexapod: Hexapod::new(&world, &config),
+        sensors: SensorPipeline::new(&config.sensors, args.seed),
+        truth: TruthTracker::default(),
+        world,
+        seq: 1,
+        step: 0,
+        finished: false,
+        legs: [Peer::new(); LEG_COUNT],
+        duty: [[0.0; 3]; LEG_COUNT],
+        main: Peer::new(),
+        rejected: RejectLog::default(),
+        config,
+    };
+    let steps_per_frame = body.config.rates.steps_per_frame();
+    let physics_dt = Duration::from_secs_f64(body.config.rates.physics_dt());
+    let answer_timeout = Duration::from_millis(body.config.timing.lockstep_answer_timeout_ms);
+    let idle = Duration::from_millis(body.config.timing.idle_wake_ms);
+
+    // Start-up: hold the physics until every process has answered the first frame.
+    let startup = Instant::now();
+    while !bus.stop_requested() && !body.all_answered() {
+        if startup.elapsed() > STARTUP_TIMEOUT {
+            body.silence_laggards("no answer at start-up");
+            break;
+        }
+        body.publish(&ports)?;
+        let resend_at = Instant::now() + STARTUP_RESEND;
+        while Instant::now() < resend_at && !body.all_answered() {
+            waker.wait(resend_at.saturating_duration_since(Instant::now()));
+            body.drain(&ports)?;
+        }
+    }
+    info!(
+        after_ms = startup.elapsed().as_millis() as u64,
+        "every process answered; the clock starts"
+    );
+
+    let mut schedule = Instant::now();
+    while !bus.stop_requested() {
+        if body.finished {
+            // Hold the physics; keep the final truth visible.
+            waker.wait(idle);
+            body.drain(&ports)?;
+            ports.truth_out.publish(body.ground_truth())?;
+            continue;
+        }
+        if lockstep {
+            let deadline = Instant::now() + answer_timeout;
+            body.drain(&ports)?;
+            while !body.all_answered() && !bus.stop_requested() {
+                let left = deadline.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    body.silence_laggards("no answer within the lockstep timeout");
+                    break;
+                }
+                waker.wait(left);
+                body.drain(&ports)?;
+            }
+        }
+        for _ in 0..steps_per_frame {
+            if !lockstep {
+                schedule += physics_dt;
+                let now = Instant::now();
+                if now > schedule + MAX_PACED_LAG {
+                    schedule = now;
+                }
+                while Instant::now() < schedule {
+                    waker.wait(schedule.saturating_duration_since(Instant::now()));
+                }
+                body.drain(&ports)?;
+                let now_s = body.now_s();
+                let silent_after = body.config.timing.paced_silent_after_s;
+                for (i, p) in body.legs.iter_mut().enumerate() {
+                    if !p.silent && now_s - p.answered_s > silent_after {
+                        p.silent = true;
+                        warn!(leg = %Leg::ALL[i], "leg-proc silent (no servo command): its motors lose drive");
+                    }
+                }
+            }
+            let drives = body.drives();
+            body.hexapod.step(&drives);
+            body.step += 1;
+        }
+        body.seq += 1;
+        if let Some(d) = args.duration
+            && body.now_s() >= d - 1e-9
+        {
+            body.finished = true;
+            info!(sim_s = body.now_s(), "duration reached: the physics holds");
+        }
+        body.publish(&ports).context("publishing a frame")?;
+    }
+    info!(
+        sim_s = body.now_s(),
+        frames = body.seq,
+        "stop requested; body-sim exits"
+    );
+    Ok(())
+}

@@ -1,1 +1,237 @@
-fn main() {}
+//! `hannibal`: the launcher of the Hannibal stack (DESIGN §9.1).
+//!
+//! `hannibal run` starts body-sim, six leg-procs and main-proc, shows each leg live, and on exit
+//! (duration reached, Ctrl-C, SIGTERM) stops every process and writes `summary.json` in the run
+//! folder beside each process's log. `hannibal ps` lists a running set. `hannibal bench` measures
+//! lockstep speed and the per-process cost of a paced run.
+
+mod bench;
+mod procfs;
+mod stack;
+mod summary;
+mod view;
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use ipc_types::bus::list_nodes;
+use ipc_types::process::{init_tracing, parse_namespace};
+use ipc_types::service::DEFAULT_NAMESPACE;
+use ipc_types::{Leg, Namespace};
+use robot_model::{StackConfig, World};
+
+use crate::stack::{Stack, StackOptions};
+use crate::summary::Summary;
+
+/// How often the launcher looks at its children and the bus.
+const POLL: Duration = Duration::from_millis(20);
+/// How often the live view refreshes.
+const VIEW_PERIOD: Duration = Duration::from_secs(1);
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "hannibal",
+    version,
+    about = "Start, watch and measure the Hannibal robot stack"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Start the process set; live status unless --headless; stop on duration, Ctrl-C or SIGTERM.
+    Run(RunArgs),
+    /// List the processes of a running set, with their PIDs and state.
+    Ps {
+        #[arg(long = "ns", default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
+        namespace: Namespace,
+    },
+    /// Measure lockstep speed and the CPU and memory of each process paced to real time.
+    Bench {
+        /// A shorter run.
+        #[arg(long)]
+        quick: bool,
+    },
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    /// World file (TOML); the built-in default world (holes and a cliff) if not given.
+    #[arg(long)]
+    world: Option<PathBuf>,
+    /// Configuration file (TOML) overriding the stack's defaults.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Run in lockstep, as fast as the processes allow, instead of paced to real time.
+    #[arg(long)]
+    lockstep: bool,
+    /// Stop after this many simulated seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// The stack's namespace.
+    #[arg(long = "ns", default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
+    namespace: Namespace,
+    /// No live view.
+    #[arg(long)]
+    headless: bool,
+    /// Run folder for the logs and summary.json (default: runs/<time>-<ns>).
+    #[arg(long)]
+    run_dir: Option<PathBuf>,
+    /// Restart a process that dies.
+    #[arg(long, overrides_with = "no_respawn")]
+    respawn: bool,
+    /// Do not restart a process that dies (the default).
+    #[arg(long)]
+    no_respawn: bool,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Which leg processors to start, comma-separated (default: all six).
+    #[arg(long, value_delimiter = ',')]
+    legs: Option<Vec<Leg>>,
+}
+
+/// An error in the user's input: exit status 2.
+#[derive(Debug)]
+pub struct BadInput(pub String);
+
+impl std::fmt::Display for BadInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+impl std::error::Error for BadInput {}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    init_tracing();
+    let span = tracing::info_span!("launcher");
+    let _guard = span.enter();
+    let result = match cli.command {
+        Cmd::Run(args) => run(args),
+        Cmd::Ps { namespace } => ps(&namespace),
+        Cmd::Bench { quick } => bench::run(quick),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("hannibal: {e:#}");
+            if e.downcast_ref::<BadInput>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+/// Checks the inputs of `run` before anything starts.
+fn options(args: &RunArgs) -> Result<StackOptions> {
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(BadInput(format!("--duration must be a positive number of seconds, not {d}")).into());
+    }
+    World::load_or_default(args.world.as_deref()).map_err(|e| BadInput(e.to_string()))?;
+    StackConfig::load_or_default(args.config.as_deref()).map_err(|e| BadInput(e.to_string()))?;
+    let run_dir = match &args.run_dir {
+        Some(d) => d.clone(),
+        None => {
+            let t = SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
+            PathBuf::from("runs").join(format!("{t}-{}", args.namespace))
+        }
+    };
+    let absolute = |p: &PathBuf| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
+    Ok(StackOptions {
+        namespace: args.namespace.clone(),
+        world: args.world.as_ref().map(absolute),
+        config: args.config.as_ref().map(absolute),
+        lockstep: args.lockstep,
+        duration: args.duration,
+        seed: args.seed,
+        run_dir,
+        respawn: args.respawn && !args.no_respawn,
+        legs: args.legs.clone().unwrap_or_else(|| Leg::ALL.to_vec()),
+    })
+}
+
+/// Ctrl-C and SIGTERM set this flag.
+fn stop_flag() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    ctrlc::set_handler(move || s.store(true, Ordering::SeqCst)).context("cannot install the signal handler")?;
+    Ok(stop)
+}
+
+fn run(args: RunArgs) -> Result<ExitCode> {
+    let options = options(&args)?;
+    let stop = stop_flag()?;
+    let run_dir = options.run_dir.clone();
+    let mut stack = Stack::start(options)?;
+    let mut next_view = Instant::now() + VIEW_PERIOD;
+    let mut lost_body = false;
+    let mut stdout = std::io::stdout();
+    loop {
+        stack.poll()?;
+        if stop.load(Ordering::SeqCst) || stack.finished() {
+            break;
+        }
+        if stack.body_lost() && !stack.options.respawn {
+            lost_body = true;
+            break;
+        }
+        if !args.headless && Instant::now() >= next_view {
+            next_view += VIEW_PERIOD;
+            // On a terminal the view refreshes in place; into a file it appends one block a second.
+            let clear = if stdout.is_terminal() { "\x1b[H\x1b[2J" } else { "" };
+            let _ = writeln!(stdout, "{clear}{}", view::render(&stack));
+            let _ = stdout.flush();
+        }
+        std::thread::sleep(POLL);
+    }
+    stack.poll()?;
+    stack.stop();
+    let summary = Summary::of(&stack);
+    summary.write(&run_dir)?;
+    println!(
+        "stopped after {:.1} simulated s ({:.1} wall s): walked {:.2} m, {} step cycles, {} pauses, {}; summary in {}",
+        summary.sim_seconds,
+        summary.wall_seconds,
+        summary.distance_m,
+        summary.step_cycles,
+        summary.pauses,
+        if summary.fell { "FELL" } else { "did not fall" },
+        run_dir.join("summary.json").display()
+    );
+    if lost_body {
+        let log = run_dir.join("body.log");
+        eprintln!("hannibal: body-sim died; see {}", log.display());
+        return Ok(ExitCode::FAILURE);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn ps(ns: &Namespace) -> Result<ExitCode> {
+    let nodes = list_nodes(ns);
+    if nodes.is_empty() {
+        println!("no processes in namespace `{ns}`");
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{:<10} {:>8}  STATE", "PROCESS", "PID");
+    for n in nodes {
+        let state = if n.alive { procfs::state(n.pid) } else { "dead" };
+        println!("{:<10} {:>8}  {state}", n.process, n.pid);
+    }
+    Ok(ExitCode::SUCCESS)
+}

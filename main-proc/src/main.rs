@@ -1,1 +1,136 @@
-fn main() {}
+//! `main-proc`: the main processor. One event loop: for each body frame, gather the six leg
+//! statuses of that frame (waiting a bounded time for late ones), run the walking behaviour, and
+//! publish the gait command every leg-proc follows.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use clap::Parser;
+use ipc_types::bus::{Bus, Signals, Wake};
+use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegStatus, Stamp};
+use ipc_types::process::{CommonArgs, RejectLog, init_tracing};
+use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
+use main_proc::walking::{LegObservation, Walker};
+use robot_model::StackConfig;
+use robot_model::kinematics::LegKinematics;
+use tracing::{info, warn};
+
+/// The main processor: gait, step-cycle coordination, holes and cliffs.
+#[derive(Debug, Parser)]
+#[command(name = "main-proc", version)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    init_tracing();
+    let span = tracing::info_span!("main-proc", ns = %args.common.namespace);
+    let _guard = span.enter();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<()> {
+    let config = StackConfig::load_or_default(args.common.config.as_deref())?;
+    let bus = Bus::open(&args.common.namespace, "main", Signals::Handle)?;
+    let body_in = bus.inbox::<BodyFrame>(Topic::Body)?;
+    let status_in = bus.inbox::<LegStatus>(Topic::LegStatus)?;
+    let injury_in = bus.inbox::<InjuryMessage>(Topic::Injury)?;
+    let gait_out = bus.outbox::<GaitCommand>(Topic::Gait)?;
+    let waker = bus.waker(Wake::MainProc)?;
+    let idle = Duration::from_millis(config.timing.idle_wake_ms);
+    let status_timeout = Duration::from_millis(if args.common.lockstep {
+        config.timing.lockstep_status_timeout_ms
+    } else {
+        config.timing.paced_status_timeout_ms
+    });
+    let neutral_x: [f32; LEG_COUNT] = std::array::from_fn(|i| LegKinematics::new(Leg::ALL[i], &config.body).hip[0]);
+    info!("main processor up");
+
+    let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);
+    let mut status: [Option<LegStatus>; LEG_COUNT] = [None; LEG_COUNT];
+    let mut alive = [true; LEG_COUNT];
+    let mut pending: Option<(BodyFrame, Instant)> = None;
+    let mut rejected = RejectLog::default();
+
+    while !bus.stop_requested() {
+        let wait = match &pending {
+            Some((_, since)) => status_timeout.saturating_sub(since.elapsed()).min(idle),
+            None => idle,
+        };
+        waker.wait(wait);
+        while let Some(s) = status_in.receive()? {
+            match s.validate() {
+                Ok(leg) => {
+                    let slot = &mut status[leg.index()];
+                    if slot.is_none_or(|old| s.stamp.seq >= old.stamp.seq) {
+                        *slot = Some(s);
+                    }
+                }
+                Err(e) => rejected.reject(&e),
+            }
+        }
+        while let Some(m) = injury_in.receive()? {
+            if let Err(e) = m.validate() {
+                rejected.reject(&e);
+            }
+        }
+        if let Some(b) = body_in.latest()? {
+            pending = Some((b, Instant::now()));
+        }
+        let Some((frame, since)) = pending else { continue };
+        let seq = frame.stamp.seq;
+        let has = |i: usize| status[i].is_some_and(|s| s.stamp.seq >= seq);
+        let ready = (0..LEG_COUNT).all(|i| !alive[i] || has(i));
+        if !ready && since.elapsed() < status_timeout {
+            continue;
+        }
+        for (i, a) in alive.iter_mut().enumerate() {
+            let now_alive = has(i);
+            if *a && !now_alive {
+                warn!(leg = %Leg::ALL[i], frame = seq, "no leg status: the leg-proc is silent");
+            } else if !*a && now_alive {
+                info!(leg = %Leg::ALL[i], "leg status again: the leg-proc is back");
+            }
+            *a = now_alive;
+        }
+        let observations: [LegObservation; LEG_COUNT] = std::array::from_fn(|i| match &status[i] {
+            Some(s) if alive[i] => LegObservation {
+                alive: true,
+                ground_contact: s.ground_contact != 0,
+                step_in_hole: s.step_in_hole != 0,
+                foot_dx: s.foot_position[0] - neutral_x[i],
+            },
+            _ => LegObservation::default(),
+        });
+        let legs = walker.tick(frame.stamp.sim_seconds(), &observations);
+        gait_out.send(GaitCommand {
+            stamp: Stamp {
+                seq,
+                sim_time_ns: frame.stamp.sim_time_ns,
+                mono_ns: monotonic_ns(),
+            },
+            legs,
+            step_cycles: walker.step_cycles,
+            pauses: walker.pauses,
+            hole_replacements: walker.hole_replacements,
+            walk_state: walker.state() as u8,
+            ..Default::default()
+        })?;
+        pending = None;
+    }
+    info!(
+        step_cycles = walker.step_cycles,
+        pauses = walker.pauses,
+        "stop requested; main processor exits"
+    );
+    Ok(())
+}

@@ -1,0 +1,337 @@
+//! Starting, watching and stopping one process set (DESIGN §9.1).
+//!
+//! The launcher spawns body-sim, six leg-procs and main-proc in their own process groups (so a
+//! terminal's Ctrl-C reaches the launcher, which then stops the set in order), writes each
+//! child's output to its log in the run folder, watches for deaths (and restarts with
+//! `--respawn`), reads ground truth, the gait and the leg statuses for the live view, and on stop
+//! sends SIGTERM, waits, SIGKILLs what is left, and removes what the namespace left behind.
+
+use std::fs::File;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use ipc_types::bus::{Bus, Inbox, Signals, list_nodes, remove_namespace_leftovers};
+use ipc_types::msg::{GaitCommand, GroundTruth, LegStatus};
+use ipc_types::{LEG_COUNT, Leg, Namespace, Topic};
+use serde::Serialize;
+
+/// How long stopping waits for the processes to exit after SIGTERM.
+pub const STOP_GRACE: Duration = Duration::from_secs(2);
+
+/// What to start.
+#[derive(Debug, Clone)]
+pub struct StackOptions {
+    pub namespace: Namespace,
+    pub world: Option<PathBuf>,
+    pub config: Option<PathBuf>,
+    pub lockstep: bool,
+    pub duration: Option<f64>,
+    pub seed: u64,
+    pub run_dir: PathBuf,
+    pub respawn: bool,
+    /// Which leg processors to start (all six normally).
+    pub legs: Vec<Leg>,
+}
+
+/// How a process ended.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExitInfo {
+    /// Exit status, if it exited.
+    pub code: Option<i32>,
+    /// Signal number, if a signal ended it.
+    pub signal: Option<i32>,
+    /// True if it ended while the set was running (not because the launcher stopped it).
+    pub died_during_run: bool,
+}
+
+impl ExitInfo {
+    fn from_status(status: std::process::ExitStatus, died_during_run: bool) -> Self {
+        ExitInfo {
+            code: status.code(),
+            signal: status.signal(),
+            died_during_run,
+        }
+    }
+
+    pub fn describe(&self) -> String {
+        match (self.code, self.signal) {
+            (Some(c), _) => format!("exit status {c}"),
+            (None, Some(9)) => "killed (SIGKILL)".into(),
+            (None, Some(s)) => format!("signal {s}"),
+            _ => "unknown".into(),
+        }
+    }
+}
+
+/// One child process of the set.
+#[derive(Debug)]
+pub struct ChildProcess {
+    /// `body`, `main`, `leg-L1` ... `leg-R3`.
+    pub name: String,
+    program: PathBuf,
+    args: Vec<String>,
+    log: PathBuf,
+    process: Option<std::process::Child>,
+    pub pid: i32,
+    pub restarts: u32,
+    pub exit: Option<ExitInfo>,
+}
+
+impl ChildProcess {
+    fn spawn(&mut self) -> Result<()> {
+        let log = File::options()
+            .create(true)
+            .append(true)
+            .open(&self.log)
+            .with_context(|| format!("cannot open log file {}", self.log.display()))?;
+        let child = Command::new(&self.program)
+            .args(&self.args)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            .process_group(0)
+            .spawn()
+            .with_context(|| format!("cannot start {}", self.program.display()))?;
+        self.pid = child.id() as i32;
+        self.process = Some(child);
+        self.exit = None;
+        Ok(())
+    }
+
+    pub fn is_running(&self) -> bool {
+        self.process.is_some()
+    }
+
+    fn signal(&self, signal: i32) {
+        if self.process.is_some() {
+            // SAFETY: kill(2) on the pid of a child we have not reaped yet.
+            unsafe { libc::kill(self.pid, signal) };
+        }
+    }
+
+    /// Reaps the child if it has exited.
+    fn reap(&mut self, died_during_run: bool) -> Option<&ExitInfo> {
+        let status = self.process.as_mut()?.try_wait().ok()??;
+        self.process = None;
+        self.exit = Some(ExitInfo::from_status(status, died_during_run));
+        self.exit.as_ref()
+    }
+}
+
+/// Something that happened during the run, with its simulation time.
+#[derive(Debug, Clone, Serialize)]
+pub struct Event {
+    pub sim_time_s: f64,
+    pub kind: String,
+    pub process: String,
+    pub detail: String,
+}
+
+/// A running process set.
+pub struct Stack {
+    pub options: StackOptions,
+    pub children: Vec<ChildProcess>,
+    bus: Option<Bus>,
+    truth_in: Option<Inbox<GroundTruth>>,
+    gait_in: Option<Inbox<GaitCommand>>,
+    status_in: Option<Inbox<LegStatus>>,
+    pub truth: Option<GroundTruth>,
+    pub gait: Option<GaitCommand>,
+    pub status: [Option<LegStatus>; LEG_COUNT],
+    pub events: Vec<Event>,
+    pub started: Instant,
+}
+
+/// The directory of the stack's executables: the launcher's own.
+fn bin_dir() -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot find the launcher's own executable")?;
+    Ok(exe.parent().map(Path::to_path_buf).unwrap_or_default())
+}
+
+impl Stack {
+    /// Starts the set. Fails (starting nothing) if the namespace already has live processes.
+    pub fn start(options: StackOptions) -> Result<Stack> {
+        let ns = &options.namespace;
+        if let Some(n) = list_nodes(ns).into_iter().find(|n| n.alive) {
+            bail!(
+                "namespace `{ns}` already has a running stack ({} is alive, pid {}): stop it first or choose another --ns",
+                n.process,
+                n.pid
+            );
+        }
+        remove_namespace_leftovers(ns);
+        std::fs::create_dir_all(&options.run_dir)
+            .with_context(|| format!("cannot create run folder {}", options.run_dir.display()))?;
+        let bins = bin_dir()?;
+        let mut common = vec!["--ns".to_string(), ns.to_string()];
+        if let Some(c) = &options.config {
+            common.extend(["--config".into(), c.display().to_string()]);
+        }
+        if options.lockstep {
+            common.push("--lockstep".into());
+        }
+        let mut body_args = common.clone();
+        body_args.extend(["--seed".into(), options.seed.to_string()]);
+        if let Some(w) = &options.world {
+            body_args.extend(["--world".into(), w.display().to_string()]);
+        }
+        if let Some(d) = options.duration {
+            body_args.extend(["--duration".into(), d.to_string()]);
+        }
+        let mut specs = vec![("body".to_string(), "body-sim", body_args)];
+        for leg in &options.legs {
+            let mut a = common.clone();
+            a.extend(["--leg".into(), leg.to_string()]);
+            specs.push((format!("leg-{leg}"), "leg-proc", a));
+        }
+        specs.push(("main".to_string(), "main-proc", common.clone()));
+
+        // The launcher's own node first, so that the observers exist before the first frame.
+        let bus = Bus::open(ns, "launcher", Signals::Ignore)?;
+        let truth_in = bus.inbox(Topic::Truth)?;
+        let gait_in = bus.inbox(Topic::Gait)?;
+        let status_in = bus.inbox(Topic::LegStatus)?;
+        let mut stack = Stack {
+            children: Vec::new(),
+            bus: Some(bus),
+            truth_in: Some(truth_in),
+            gait_in: Some(gait_in),
+            status_in: Some(status_in),
+            truth: None,
+            gait: None,
+            status: [None; LEG_COUNT],
+            events: Vec::new(),
+            started: Instant::now(),
+            options,
+        };
+        for (name, program, args) in specs {
+            let mut child = ChildProcess {
+                log: stack.options.run_dir.join(format!("{name}.log")),
+                name,
+                program: bins.join(program),
+                args,
+                process: None,
+                pid: 0,
+                restarts: 0,
+                exit: None,
+            };
+            if let Err(e) = child.spawn() {
+                stack.children.push(child);
+                stack.stop_processes();
+                return Err(e);
+            }
+            stack.children.push(child);
+        }
+        Ok(stack)
+    }
+
+    pub fn sim_time_s(&self) -> f64 {
+        self.truth.map(|t| t.stamp.sim_seconds()).unwrap_or(0.0)
+    }
+
+    /// Reads what arrived and watches the children. Call every few tens of milliseconds.
+    pub fn poll(&mut self) -> Result<()> {
+        if let Some(t) = self.truth_in.as_ref().map(|i| i.latest()).transpose()?.flatten() {
+            self.truth = Some(t);
+        }
+        if let Some(g) = self.gait_in.as_ref().map(|i| i.latest()).transpose()?.flatten() {
+            self.gait = Some(g);
+        }
+        if let Some(inbox) = &self.status_in {
+            while let Some(s) = inbox.receive()? {
+                if let Ok(leg) = s.validate() {
+                    self.status[leg.index()] = Some(s);
+                }
+            }
+        }
+        let now = self.sim_time_s();
+        for i in 0..self.children.len() {
+            let Some(exit) = self.children[i].reap(true).cloned() else {
+                continue;
+            };
+            let name = self.children[i].name.clone();
+            tracing::warn!(process = %name, "process died: {}", exit.describe());
+            self.events.push(Event {
+                sim_time_s: now,
+                kind: "process-died".into(),
+                process: name.clone(),
+                detail: exit.describe(),
+            });
+            if self.options.respawn {
+                let child = &mut self.children[i];
+                child.restarts += 1;
+                child.spawn()?;
+                self.events.push(Event {
+                    sim_time_s: now,
+                    kind: "process-restarted".into(),
+                    process: name,
+                    detail: format!("restart {}", child.restarts),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// True once the run's duration is reached.
+    pub fn finished(&self) -> bool {
+        self.truth.is_some_and(|t| t.finished != 0)
+    }
+
+    /// True if body-sim is gone and will not come back: nothing can go on.
+    pub fn body_lost(&self) -> bool {
+        self.children.iter().any(|c| c.name == "body" && !c.is_running())
+    }
+
+    /// Every event so far, and the children's state, as a process row each.
+    pub fn child(&self, name: &str) -> Option<&ChildProcess> {
+        self.children.iter().find(|c| c.name == name)
+    }
+
+    /// SIGTERM to every child, a grace period, then SIGKILL for what is left.
+    fn stop_processes(&mut self) {
+        for c in &self.children {
+            c.signal(libc::SIGTERM);
+        }
+        let deadline = Instant::now() + STOP_GRACE;
+        while Instant::now() < deadline && self.children.iter().any(ChildProcess::is_running) {
+            for c in &mut self.children {
+                c.reap(false);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        for c in &mut self.children {
+            if c.is_running() {
+                tracing::warn!(process = %c.name, "did not stop within {STOP_GRACE:?}: SIGKILL");
+                c.signal(libc::SIGKILL);
+                if let Some(mut p) = c.process.take() {
+                    let status = p.wait().ok();
+                    c.exit = status.map(|s| ExitInfo::from_status(s, false));
+                }
+            }
+        }
+    }
+
+    /// Stops the set and cleans the namespace: nothing of it is left in /dev/shm or the
+    /// iceoryx2 root folder.
+    pub fn stop(&mut self) {
+        self.stop_processes();
+        self.truth_in = None;
+        self.gait_in = None;
+        self.status_in = None;
+        if let Some(bus) = self.bus.take() {
+            bus.cleanup_dead_nodes();
+        }
+        remove_namespace_leftovers(&self.options.namespace);
+    }
+}
+
+impl Drop for Stack {
+    fn drop(&mut self) {
+        if self.bus.is_some() {
+            self.stop();
+        }
+    }
+}
