@@ -108,7 +108,7 @@ impl Hexapod {
         let kinematics: [LegKinematics; LEG_COUNT] = std::array::from_fn(|i| LegKinematics::new(Leg::ALL[i], g));
         let mut build_angles = [[0.0; 3]; LEG_COUNT];
         for (i, kin) in kinematics.iter().enumerate() {
-            let neutral = kin.neutral_foot(config.gait.foot_reach_m, config.gait.stance_z_m);
+            let neutral = kin.neutral_foot(&config.gait);
             let q0 = kin.inverse(neutral).expect("the neutral foot place is reachable");
             build_angles[i] = q0;
             let pose = kin.pose(q0);
@@ -365,9 +365,7 @@ mod tests {
         let h = standing(&config);
         for leg in Leg::ALL {
             let (q, _) = h.joint_state(*leg);
-            let neutral = h
-                .kinematics(*leg)
-                .neutral_foot(config.gait.foot_reach_m, config.gait.stance_z_m);
+            let neutral = h.kinematics(*leg).neutral_foot(&config.gait);
             let expected = h.kinematics(*leg).inverse(neutral).unwrap();
             for j in 0..3 {
                 assert!((q[j] - expected[j]).abs() < 1e-4, "{leg} joint {j}");

@@ -20,7 +20,7 @@ use body_sim::truth::TruthTracker;
 use clap::Parser;
 use ipc_types::bus::{Bus, Inbox, Outbox, Signals, Wake};
 use ipc_types::msg::{BodyFrame, GaitCommand, GroundTruth, SensorFrame, ServoCommand, Stamp};
-use ipc_types::process::{CommonArgs, RejectLog, init_tracing};
+use ipc_types::process::{CommonArgs, RejectLog, bad_input, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
 use robot_model::{StackConfig, World};
 use tracing::{info, warn};
@@ -56,13 +56,13 @@ fn main() -> ExitCode {
     let _guard = span.enter();
     let world = match World::load_or_default(args.world.as_deref()) {
         Ok(w) => w,
-        Err(e) => {
-            tracing::error!("{e}");
-            eprintln!("body-sim: {e}");
-            return ExitCode::from(2);
-        }
+        Err(e) => return bad_input("body-sim", &e),
     };
-    match run(&args, world) {
+    let config = match StackConfig::load_or_default(args.common.config.as_deref()) {
+        Ok(c) => c,
+        Err(e) => return bad_input("body-sim", &e),
+    };
+    match run(&args, world, config) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             tracing::error!("{e:#}");
@@ -116,6 +116,9 @@ struct Body {
     duty: [[f32; 3]; LEG_COUNT],
     main: Peer,
     rejected: RejectLog,
+    /// The frames last published (re-sent unchanged at start-up, so the noise stream, and with
+    /// it a lockstep run, does not depend on how fast the other processes start).
+    last_frames: Option<([SensorFrame; LEG_COUNT], BodyFrame)>,
 }
 
 struct Ports {
@@ -139,30 +142,43 @@ impl Body {
         }
     }
 
-    /// Publishes the current frame: every leg's sensors, the body frame and the ground truth.
+    /// Reads every sensor and publishes the current frame: every leg's sensor frame, the body
+    /// frame and the ground truth.
     fn publish(&mut self, ports: &Ports) -> Result<()> {
-        for (i, leg) in Leg::ALL.iter().enumerate() {
+        let frames: [SensorFrame; LEG_COUNT] = std::array::from_fn(|i| {
             let values = self
                 .hexapod
-                .channel_values(*leg, self.config.sensors.ankle_stiffness_n_m);
+                .channel_values(Leg::ALL[i], self.config.sensors.ankle_stiffness_n_m);
             let counts = self.sensors.read_leg(i, &values);
-            let frame = SensorFrame {
+            SensorFrame {
                 stamp: self.stamp(),
                 leg: i as u8,
                 counts,
                 ..Default::default()
-            };
-            ports.sensor_out[i].send(frame)?;
-        }
+            }
+        });
         let [roll, pitch, _] = self.hexapod.body_roll_pitch_yaw();
         let (roll_counts, pitch_counts) = self.sensors.read_inclinometer(roll.to_degrees(), pitch.to_degrees());
-        ports.body_out.send(BodyFrame {
+        let body = BodyFrame {
             stamp: self.stamp(),
             roll_counts,
             pitch_counts,
             ..Default::default()
-        })?;
+        };
+        self.last_frames = Some((frames, body));
+        self.resend(ports)?;
         ports.truth_out.publish(self.ground_truth())?;
+        Ok(())
+    }
+
+    /// Sends the last frames again, unchanged.
+    fn resend(&self, ports: &Ports) -> Result<()> {
+        if let Some((frames, body)) = &self.last_frames {
+            for (out, frame) in ports.sensor_out.iter().zip(frames) {
+                out.send(*frame)?;
+            }
+            ports.body_out.send(*body)?;
+        }
         Ok(())
     }
 
@@ -255,8 +271,7 @@ impl Body {
     }
 }
 
-fn run(args: &Args, world: World) -> Result<()> {
-    let config = StackConfig::load_or_default(args.common.config.as_deref())?;
+fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
     let bus = Bus::open(&args.common.namespace, "body", Signals::Handle)?;
     let ports = Ports {
         sensor_out: Leg::ALL
@@ -284,6 +299,7 @@ fn run(args: &Args, world: World) -> Result<()> {
         duty: [[0.0; 3]; LEG_COUNT],
         main: Peer::new(),
         rejected: RejectLog::default(),
+        last_frames: None,
         config,
     };
     let steps_per_frame = body.config.rates.steps_per_frame();
@@ -293,12 +309,13 @@ fn run(args: &Args, world: World) -> Result<()> {
 
     // Start-up: hold the physics until every process has answered the first frame.
     let startup = Instant::now();
+    body.publish(&ports)?;
     while !bus.stop_requested() && !body.all_answered() {
         if startup.elapsed() > STARTUP_TIMEOUT {
             body.silence_laggards("no answer at start-up");
             break;
         }
-        body.publish(&ports)?;
+        body.resend(&ports)?;
         let resend_at = Instant::now() + STARTUP_RESEND;
         while Instant::now() < resend_at && !body.all_answered() {
             waker.wait(resend_at.saturating_duration_since(Instant::now()));

@@ -16,6 +16,8 @@ pub struct TruthTracker {
     pub max_abs_roll_deg: f32,
     pub max_abs_pitch_deg: f32,
     pub fell: bool,
+    /// When the robot first fell (s).
+    pub fell_at_s: Option<f64>,
     in_hole_since: [Option<f64>; LEG_COUNT],
     pub foot_in_hole: [bool; LEG_COUNT],
     pub max_foot_in_hole_s: f32,
@@ -40,6 +42,7 @@ impl TruthTracker {
         self.max_abs_pitch_deg = self.max_abs_pitch_deg.max(pitch_deg.abs());
         if body_on_ground || roll_deg.abs() > TIPPED_OVER_DEG || pitch_deg.abs() > TIPPED_OVER_DEG {
             self.fell = true;
+            self.fell_at_s.get_or_insert(t);
         }
         for (i, foot) in feet.iter().enumerate() {
             let inside = foot[2] < -IN_HOLE_DEPTH_M && world.is_hole(foot[0], foot[1]);

@@ -56,3 +56,10 @@ impl RejectLog {
         self.count
     }
 }
+
+/// Reports bad input (a config or world file that cannot be used) and gives exit status 2.
+pub fn bad_input(process: &str, error: &dyn std::fmt::Display) -> std::process::ExitCode {
+    tracing::error!("{error}");
+    eprintln!("{process}: {error}");
+    std::process::ExitCode::from(2)
+}

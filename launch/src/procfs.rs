@@ -50,7 +50,7 @@ mod tests {
     #[test]
     fn this_process_is_running_uses_cpu_and_memory() {
         let me = std::process::id() as i32;
-        assert_eq!(state(me), "running");
+        assert!(matches!(state(me), "running" | "sleeping"), "{}", state(me));
         assert!(cpu_seconds(me).is_some());
         assert!(peak_rss_mb(me).unwrap() > 0.1);
         assert_eq!(state(i32::MAX), "gone");

@@ -4,6 +4,7 @@
 use ipc_types::msg::LegCommand;
 use ipc_types::{CHANNELS_PER_LEG, Leg, StepPhase};
 use robot_model::StackConfig;
+use robot_model::config::ContactParams;
 use robot_model::kinematics::{LegKinematics, Vec3};
 
 use crate::sensing::{Decoder, SensedLeg};
@@ -32,6 +33,8 @@ pub struct LegController {
     trajectory: FootTrajectory,
     ground_contact: GroundContactSensor,
     working: ContactSensorsWorking,
+    contact_params: ContactParams,
+    stance_z: f32,
     last_contact: bool,
     last_target: Option<([f32; 3], f64)>,
 }
@@ -39,7 +42,7 @@ pub struct LegController {
 impl LegController {
     pub fn new(leg: Leg, config: &StackConfig) -> Self {
         let kinematics = LegKinematics::new(leg, &config.body);
-        let neutral = kinematics.neutral_foot(config.gait.foot_reach_m, config.gait.stance_z_m);
+        let neutral = kinematics.neutral_foot(&config.gait);
         LegController {
             kinematics,
             decoder: Decoder::new(&config.sensors, kinematics),
@@ -47,6 +50,8 @@ impl LegController {
             trajectory: FootTrajectory::new(config.gait.clone(), neutral),
             ground_contact: GroundContactSensor::new(config.contact.clone()),
             working: ContactSensorsWorking::ALL,
+            contact_params: config.contact.clone(),
+            stance_z: config.gait.stance_z_m,
             last_contact: false,
             last_target: None,
         }
@@ -70,9 +75,10 @@ impl LegController {
             commanded_shoulder: target[1],
             lowest_shoulder,
             probe_at_bottom: self.trajectory.probe_at_bottom(),
+            below_stance_m: self.stance_z - sensed.foot[2],
         };
         let contact = self.ground_contact.update(&sensed, &ctx, self.working);
-        let hole = step_in_hole(&ctx, &contact, self.working);
+        let hole = step_in_hole(&ctx, &contact, self.working, &self.contact_params);
         self.last_contact = contact.contact;
         let target_velocity = match self.last_target {
             Some((q, t)) if now_s > t => std::array::from_fn(|j| (target[j] - q[j]) / (now_s - t) as f32),

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use ipc_types::bus::{Bus, Signals, Wake, Woken};
 use ipc_types::msg::{GaitCommand, InjuryMessage, LegCommand, LegStatus, SensorFrame, ServoCommand, Stamp};
-use ipc_types::process::{CommonArgs, RejectLog, init_tracing};
+use ipc_types::process::{CommonArgs, RejectLog, bad_input, init_tracing};
 use ipc_types::{Leg, StepPhase, Topic, monotonic_ns};
 use leg_proc::controller::LegController;
 use robot_model::StackConfig;
@@ -30,7 +30,11 @@ fn main() -> std::process::ExitCode {
     init_tracing();
     let span = tracing::info_span!("leg-proc", leg = %args.leg, ns = %args.common.namespace);
     let _guard = span.enter();
-    match run(&args) {
+    let config = match StackConfig::load_or_default(args.common.config.as_deref()) {
+        Ok(c) => c,
+        Err(e) => return bad_input("leg-proc", &e),
+    };
+    match run(&args, config) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             tracing::error!("{e:#}");
@@ -39,9 +43,8 @@ fn main() -> std::process::ExitCode {
     }
 }
 
-fn run(args: &Args) -> Result<()> {
+fn run(args: &Args, config: StackConfig) -> Result<()> {
     let leg = args.leg;
-    let config = StackConfig::load_or_default(args.common.config.as_deref())?;
     let bus = Bus::open(&args.common.namespace, &format!("leg-{leg}"), Signals::Handle)?;
     let sensor_in = bus.inbox::<SensorFrame>(Topic::Sensor(leg))?;
     let gait_in = bus.inbox::<GaitCommand>(Topic::Gait)?;

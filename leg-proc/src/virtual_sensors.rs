@@ -46,6 +46,8 @@ pub struct LegContext {
     pub lowest_shoulder: f32,
     /// True once the step-down command has reached the probe depth.
     pub probe_at_bottom: bool,
+    /// How far the sensed foot is below the stance height (m; positive: below).
+    pub below_stance_m: f32,
 }
 
 /// Each filter's output, relaxed and strict.
@@ -146,8 +148,17 @@ impl GroundContactSensor {
 }
 
 /// The step-in-hole virtual sensor: in step-down, the foot went as deep as the leg probes and
-/// none of the working load sensors feels the ground.
-pub fn step_in_hole(ctx: &LegContext, decision: &ContactDecision, working: ContactSensorsWorking) -> bool {
+/// none of the working load sensors feels the ground; in stance, the supporting foot sank well
+/// below the stance height (it slipped off an edge).
+pub fn step_in_hole(
+    ctx: &LegContext,
+    decision: &ContactDecision,
+    working: ContactSensorsWorking,
+    params: &ContactParams,
+) -> bool {
+    if ctx.phase == StepPhase::Stance {
+        return working.position && ctx.below_stance_m > params.stance_slip_depth_m;
+    }
     let f = &decision.filters;
     let loaded = (working.force && f.force_relaxed) || (working.ankle && f.ankle_relaxed);
     let deep = if working.position {
@@ -168,6 +179,7 @@ mod tests {
             commanded_shoulder: -0.3,
             lowest_shoulder: -0.4,
             probe_at_bottom: false,
+            below_stance_m: 0.0,
         }
     }
 
@@ -240,9 +252,29 @@ mod tests {
         };
         let bottom = sensed(-0.39, 0.0, 0.1, 0.0);
         let d = gc.update(&bottom, &c, ContactSensorsWorking::ALL);
-        assert!(step_in_hole(&c, &d, ContactSensorsWorking::ALL));
+        assert!(step_in_hole(
+            &c,
+            &d,
+            ContactSensorsWorking::ALL,
+            &ContactParams::default()
+        ));
         let on_ground = sensed(-0.2, 0.0, 6.0, 0.002);
         let d = gc.update(&on_ground, &c, ContactSensorsWorking::ALL);
-        assert!(!step_in_hole(&c, &d, ContactSensorsWorking::ALL));
+        assert!(!step_in_hole(
+            &c,
+            &d,
+            ContactSensorsWorking::ALL,
+            &ContactParams::default()
+        ));
+        let slipping = LegContext {
+            below_stance_m: 0.02,
+            ..ctx(StepPhase::Stance)
+        };
+        assert!(step_in_hole(
+            &slipping,
+            &d,
+            ContactSensorsWorking::ALL,
+            &ContactParams::default()
+        ));
     }
 }

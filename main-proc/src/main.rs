@@ -9,7 +9,7 @@ use anyhow::Result;
 use clap::Parser;
 use ipc_types::bus::{Bus, Signals, Wake};
 use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegStatus, Stamp};
-use ipc_types::process::{CommonArgs, RejectLog, init_tracing};
+use ipc_types::process::{CommonArgs, RejectLog, bad_input, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::StackConfig;
@@ -29,7 +29,11 @@ fn main() -> ExitCode {
     init_tracing();
     let span = tracing::info_span!("main-proc", ns = %args.common.namespace);
     let _guard = span.enter();
-    match run(&args) {
+    let config = match StackConfig::load_or_default(args.common.config.as_deref()) {
+        Ok(c) => c,
+        Err(e) => return bad_input("main-proc", &e),
+    };
+    match run(&args, config) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             tracing::error!("{e:#}");
@@ -38,8 +42,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(args: &Args) -> Result<()> {
-    let config = StackConfig::load_or_default(args.common.config.as_deref())?;
+fn run(args: &Args, config: StackConfig) -> Result<()> {
     let bus = Bus::open(&args.common.namespace, "main", Signals::Handle)?;
     let body_in = bus.inbox::<BodyFrame>(Topic::Body)?;
     let status_in = bus.inbox::<LegStatus>(Topic::LegStatus)?;
@@ -52,7 +55,8 @@ fn run(args: &Args) -> Result<()> {
     } else {
         config.timing.paced_status_timeout_ms
     });
-    let neutral_x: [f32; LEG_COUNT] = std::array::from_fn(|i| LegKinematics::new(Leg::ALL[i], &config.body).hip[0]);
+    let neutral_x: [f32; LEG_COUNT] =
+        std::array::from_fn(|i| LegKinematics::new(Leg::ALL[i], &config.body).neutral_foot(&config.gait)[0]);
     info!("main processor up");
 
     let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);

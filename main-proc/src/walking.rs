@@ -33,6 +33,8 @@ pub struct LegObservation {
 struct Replacement {
     /// Index into the foothold offsets tried (or `None` when stepping back from a cliff).
     attempt: Option<usize>,
+    /// When the step-down began (s).
+    step_down_s: Option<f64>,
     foothold_dx: f32,
     started_s: f64,
     /// The leg has been commanded into step-down at least once.
@@ -51,11 +53,14 @@ pub struct Walker {
     last_s: Option<f64>,
     pause_until_s: Option<f64>,
     replacing: [Option<Replacement>; LEG_COUNT],
-    /// Sensed fore-aft foot offset when each leg last lifted off (a known-safe foothold).
-    liftoff_dx: [f32; LEG_COUNT],
-    /// When each front leg (L1, R1) last stepped in a hole.
-    front_hole_s: [Option<f64>; 2],
+    /// Where each foot should step back to if the ground ahead is gone: a known-safe foothold,
+    /// as a fore-aft offset from its neutral place in the body frame (m).
+    safe_dx: [f32; LEG_COUNT],
+    /// When a front leg (L1 or R1) last stepped in a hole.
+    front_hole_s: Option<f64>,
     prev_phase: [StepPhase; LEG_COUNT],
+    /// When each leg began waiting at the end of its step-down for ground contact.
+    waiting_since: [Option<f64>; LEG_COUNT],
     pub pauses: u64,
     pub step_cycles: u64,
     pub hole_replacements: u32,
@@ -73,9 +78,10 @@ impl Walker {
             last_s: None,
             pause_until_s: None,
             replacing: [None; LEG_COUNT],
-            liftoff_dx: [0.0; LEG_COUNT],
-            front_hole_s: [None; 2],
+            safe_dx: [0.0; LEG_COUNT],
+            front_hole_s: None,
             prev_phase: [StepPhase::Stance; LEG_COUNT],
+            waiting_since: [None; LEG_COUNT],
             pauses: 0,
             step_cycles: 0,
             hole_replacements: 0,
@@ -140,14 +146,15 @@ impl Walker {
     fn start_replacement(&mut self, i: usize, now_s: f64, attempt: Option<usize>) {
         let foothold_dx = match attempt {
             Some(a) => self.params.replace_offsets_m[a],
-            // Back to where the foot lifted off: that foothold held.
-            None => self.liftoff_dx[i] - 0.5 * self.params.stride_m,
+            // Back to the known-safe foothold.
+            None => (self.safe_dx[i] - 0.5 * self.params.stride_m).max(-self.params.max_foot_dx_m),
         };
         self.replacing[i] = Some(Replacement {
             attempt,
             foothold_dx,
             started_s: now_s,
             stepping_down: false,
+            step_down_s: None,
         });
     }
 
@@ -167,12 +174,10 @@ impl Walker {
             None => Some(0),
         };
         if leg.is_front() {
-            let side = if leg.is_left() { 0 } else { 1 };
-            self.front_hole_s[side] = Some(now_s);
+            // Repeated holes at the front, on either side, mean the ground ahead is gone.
             let window = self.params.cliff_window_cycles as f64 * self.params.cycle_s as f64;
-            if let Some(other) = self.front_hole_s[1 - side]
-                && now_s - other <= window
-            {
+            let previous = self.front_hole_s.replace(now_s);
+            if previous.is_some_and(|t| now_s - t <= window) {
                 return self.stop_at_cliff(i, now_s);
             }
         }
@@ -207,10 +212,28 @@ impl Walker {
             if !r.stepping_down {
                 continue;
             }
+            let caught = r
+                .step_down_s
+                .is_some_and(|t| now_s - t > self.params.step_down_timeout_s as f64);
             if contact(i) {
                 self.replacing[i] = None;
-            } else if legs[i].step_in_hole {
+            } else if legs[i].step_in_hole || caught {
                 self.on_hole(i, now_s);
+            }
+        }
+        // A supporting foot that lost the ground under it slipped off an edge: at the front that
+        // is the edge of a cliff; elsewhere the foot is re-placed.
+        if matches!(self.state, WalkState::Walking | WalkState::Paused) {
+            for i in 0..LEG_COUNT {
+                if self.replacing[i].is_none() && self.prev_phase[i] == StepPhase::Stance && legs[i].step_in_hole {
+                    if Leg::ALL[i].is_front() {
+                        // Step back behind the edge it slipped off.
+                        self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
+                        self.stop_at_cliff(i, now_s);
+                    } else {
+                        self.on_hole(i, now_s);
+                    }
+                }
             }
         }
         let replacing = self.replacing.iter().any(Option::is_some);
@@ -231,9 +254,14 @@ impl Walker {
                     let touching_down = u < s && (u as f64 + dc) >= s as f64;
                     if touching_down && !contact(i) {
                         blocked = Some(i);
-                        if legs[i].step_in_hole {
+                        let since = *self.waiting_since[i].get_or_insert(now_s);
+                        let caught = now_s - since > self.params.step_down_timeout_s as f64;
+                        if legs[i].step_in_hole || caught {
+                            self.waiting_since[i] = None;
                             self.on_hole(i, now_s);
                         }
+                    } else {
+                        self.waiting_since[i] = None;
                     }
                 }
                 match blocked {
@@ -277,12 +305,14 @@ impl Walker {
         for (i, cmd) in commands.iter().enumerate() {
             let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
             if phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance {
-                self.liftoff_dx[i] = legs[i].foot_dx;
+                // The foot held here; by the time it is down again the body has moved a stride on.
+                self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
             }
             if phase == StepPhase::StepDown
                 && let Some(r) = &mut self.replacing[i]
             {
                 r.stepping_down = true;
+                r.step_down_s.get_or_insert(now_s);
             }
             self.prev_phase[i] = phase;
         }
@@ -334,13 +364,29 @@ mod tests {
     fn a_stepping_leg_without_contact_costs_pauses_and_holds_the_cycle() {
         let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
         let mut t = 0.0;
-        while t < 3.0 {
+        // Settling (0.5 s) and the first swing (0.5 s), then 0.5 s waiting for contact.
+        while t < 1.5 {
             w.tick(t, &all(false));
             t += DT;
         }
         assert_eq!(w.state(), WalkState::Paused);
-        assert!(w.pauses >= 10, "{}", w.pauses);
+        assert!(w.pauses >= 8, "{}", w.pauses);
         assert_eq!(w.step_cycles, 0);
+    }
+
+    #[test]
+    fn a_foot_caught_without_contact_or_hole_is_re_placed_after_the_step_down_timeout() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), [true; LEG_COUNT]);
+        let mut obs = all(true);
+        obs[Leg::R2.index()].ground_contact = false;
+        let mut t = 0.0;
+        while t < 1.0 + params.step_down_timeout_s as f64 + 0.1 {
+            w.tick(t, &obs);
+            t += DT;
+        }
+        assert_eq!(w.hole_replacements, 1);
+        assert_ne!(w.state(), WalkState::StoppedAtCliff);
     }
 
     #[test]

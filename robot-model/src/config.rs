@@ -136,8 +136,8 @@ pub struct Timing {
 impl Default for Timing {
     fn default() -> Self {
         Timing {
-            lockstep_answer_timeout_ms: 300,
-            lockstep_status_timeout_ms: 150,
+            lockstep_answer_timeout_ms: 2000,
+            lockstep_status_timeout_ms: 1000,
             paced_status_timeout_ms: 3,
             paced_silent_after_s: 0.05,
             idle_wake_ms: 100,
@@ -309,15 +309,21 @@ pub struct GaitParams {
     pub stance_preload_m: f32,
     /// Nominal horizontal distance of a foot from its hip, outwards (m).
     pub foot_reach_m: f32,
+    /// Fore-aft shift of the neutral foot place from the hip, for the front, middle and rear legs
+    /// (m): the front feet reach ahead of the body, so they find a cliff before the body does.
+    pub neutral_dx_m: [f32; 3],
     /// Step-down: descent speed of the foot (m/s) and how far below the stance height it probes
     /// before the leg concludes it stepped in a hole (m).
     pub step_down_speed_m_s: f32,
     pub hole_probe_depth_m: f32,
     /// Extra waiting interval taken when a stepping leg lacks ground contact (paper Fig 8 "pause").
     pub pause_interval_s: f32,
+    /// A stepping leg that has neither ground contact nor a hole after this long in step-down is
+    /// treated as over a hole (its foot is caught on an edge) (s).
+    pub step_down_timeout_s: f32,
     /// Foothold offsets (m, fore-aft) tried in turn when a foot steps in a hole.
     pub replace_offsets_m: Vec<f32>,
-    /// Both front legs finding holes within this many step cycles means a cliff ahead.
+    /// Front legs finding holes twice within this many step cycles means a cliff ahead.
     pub cliff_window_cycles: f32,
     /// Farthest a foot may be from its neutral place, fore-aft (m).
     pub max_foot_dx_m: f32,
@@ -336,12 +342,14 @@ impl Default for GaitParams {
             stance_z_m: -0.09,
             stance_preload_m: 0.003,
             foot_reach_m: 0.12,
+            neutral_dx_m: [0.035, 0.0, -0.02],
             step_down_speed_m_s: 0.3,
             hole_probe_depth_m: 0.025,
             pause_interval_s: 0.05,
-            replace_offsets_m: vec![-0.035, 0.035],
+            step_down_timeout_s: 0.6,
+            replace_offsets_m: vec![-0.045, 0.045],
             cliff_window_cycles: 1.5,
-            max_foot_dx_m: 0.065,
+            max_foot_dx_m: 0.075,
         }
     }
 }
@@ -367,6 +375,9 @@ pub struct ContactParams {
     pub position_stopped_frames: u32,
     /// The thigh is within this angle of its deepest probe position: the foot found nothing (rad).
     pub hole_depth_margin_rad: f32,
+    /// Stance: a supporting foot this far below the stance height has lost the ground under it
+    /// (it slipped off an edge) (m).
+    pub stance_slip_depth_m: f32,
 }
 
 impl Default for ContactParams {
@@ -381,6 +392,7 @@ impl Default for ContactParams {
             position_stopped_rad_s: 0.2,
             position_stopped_frames: 6,
             hole_depth_margin_rad: 0.05,
+            stance_slip_depth_m: 0.012,
         }
     }
 }

@@ -7,7 +7,7 @@
 
 use ipc_types::Leg;
 
-use crate::config::BodyGeometry;
+use crate::config::{BodyGeometry, GaitParams};
 
 /// A point or direction in the body frame.
 pub type Vec3 = [f32; 3];
@@ -61,6 +61,8 @@ pub struct LegKinematics {
     pub coxa: f32,
     pub thigh: f32,
     pub shin: f32,
+    /// 0 for a front leg, 1 middle, 2 rear.
+    pub row: usize,
 }
 
 impl LegKinematics {
@@ -73,6 +75,7 @@ impl LegKinematics {
             coxa: body.coxa_m,
             thigh: body.thigh_m,
             shin: body.shin_m,
+            row,
         }
     }
 
@@ -137,9 +140,14 @@ impl LegKinematics {
         [hip_torque, force[2], knee_torque]
     }
 
-    /// The foot's neutral place: `reach` outwards from the hip, at height `stance_z`.
-    pub fn neutral_foot(&self, reach: f32, stance_z: f32) -> Vec3 {
-        [self.hip[0], self.hip[1] + self.side * reach, stance_z]
+    /// The foot's neutral place: `foot_reach_m` outwards from the hip, shifted fore or aft by
+    /// the leg row's `neutral_dx_m`, at the stance height.
+    pub fn neutral_foot(&self, gait: &GaitParams) -> Vec3 {
+        [
+            self.hip[0] + gait.neutral_dx_m[self.row],
+            self.hip[1] + self.side * gait.foot_reach_m,
+            gait.stance_z_m,
+        ]
     }
 }
 
@@ -157,7 +165,7 @@ mod tests {
         for leg in Leg::ALL {
             let k = LegKinematics::new(*leg, &body);
             for (dx, dz) in [(0.0, 0.0), (0.05, 0.02), (-0.06, -0.025), (0.03, 0.03)] {
-                let mut target = k.neutral_foot(0.12, -0.09);
+                let mut target = k.neutral_foot(&GaitParams::default());
                 target[0] += dx;
                 target[2] += dz;
                 let q = k.inverse(target).unwrap();
@@ -200,7 +208,7 @@ mod tests {
     fn a_vertical_ground_force_loads_the_shoulder_gauge_and_the_knee() {
         let body = BodyGeometry::default();
         let k = LegKinematics::new(Leg::L1, &body);
-        let q = k.inverse(k.neutral_foot(0.12, -0.09)).unwrap();
+        let q = k.inverse(k.neutral_foot(&GaitParams::default())).unwrap();
         let loads = k.gauge_loads(q, [0.0, 0.0, 9.0]);
         assert!((loads[1] - 9.0).abs() < 1e-6);
         assert!(

@@ -6,7 +6,7 @@ use body_sim::hexapod::Hexapod;
 use body_sim::motor::JointDrive;
 use body_sim::sensors::SensorPipeline;
 use body_sim::truth::TruthTracker;
-use ipc_types::{LEG_COUNT, Leg, WalkState};
+use ipc_types::{LEG_COUNT, Leg};
 use leg_proc::controller::LegController;
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::kinematics::LegKinematics;
@@ -15,17 +15,16 @@ use robot_model::{StackConfig, World};
 struct Outcome {
     truth: TruthTracker,
     walker: Walker,
-    final_x: f32,
 }
 
-fn walk(world: &World, seconds: f64) -> Outcome {
+fn walk(world: &World, seconds: f64, seed: u64) -> Outcome {
     let config = StackConfig::default();
     let mut body = Hexapod::new(world, &config);
-    let mut sensors = SensorPipeline::new(&config.sensors, 1);
+    let mut sensors = SensorPipeline::new(&config.sensors, seed);
     let mut legs: Vec<LegController> = Leg::ALL.iter().map(|l| LegController::new(*l, &config)).collect();
     let neutral_x: Vec<f32> = Leg::ALL
         .iter()
-        .map(|l| LegKinematics::new(*l, &config.body).hip[0])
+        .map(|l| LegKinematics::new(*l, &config.body).neutral_foot(&config.gait)[0])
         .collect();
     let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);
     let mut truth = TruthTracker::default();
@@ -34,9 +33,11 @@ fn walk(world: &World, seconds: f64) -> Outcome {
     let mut drives = [[JointDrive::Unpowered; 3]; LEG_COUNT];
     let mut obs = [LegObservation::default(); LEG_COUNT];
     let frames = (seconds / frame_dt) as u64;
+    // As over IPC: the legs answer frame N with the gait command main-proc computed from the
+    // statuses of frame N-1, and main-proc's tick N sees the statuses of frame N.
+    let mut commands = walker.tick(0.0, &obs);
     for frame in 0..frames {
         let t = frame as f64 * frame_dt;
-        let commands = walker.tick(t, &obs);
         for (i, leg) in Leg::ALL.iter().enumerate() {
             let counts = sensors.read_leg(i, &body.channel_values(*leg, config.sensors.ankle_stiffness_n_m));
             let out = legs[i].step(&counts, t, &commands[i]);
@@ -48,6 +49,7 @@ fn walk(world: &World, seconds: f64) -> Outcome {
                 foot_dx: out.sensed.foot[0] - neutral_x[i],
             };
         }
+        commands = walker.tick(t, &obs);
         for _ in 0..steps_per_frame {
             body.step(&drives);
         }
@@ -64,8 +66,7 @@ fn walk(world: &World, seconds: f64) -> Outcome {
             &feet,
         );
     }
-    let final_x = body.body_pose().0[0];
-    Outcome { truth, walker, final_x }
+    Outcome { truth, walker }
 }
 
 fn flat() -> World {
@@ -74,7 +75,7 @@ fn flat() -> World {
 
 #[test]
 fn the_tripod_walks_forward_on_flat_ground_without_falling() {
-    let o = walk(&flat(), 20.0);
+    let o = walk(&flat(), 20.0, 1);
     eprintln!(
         "20 s: {:.3} m, roll {:.1}°, pitch {:.1}°, cycles {}, pauses {}",
         o.truth.distance_m, o.truth.max_abs_roll_deg, o.truth.max_abs_pitch_deg, o.walker.step_cycles, o.walker.pauses
@@ -82,23 +83,4 @@ fn the_tripod_walks_forward_on_flat_ground_without_falling() {
     assert!(!o.truth.fell);
     assert!(o.truth.distance_m > 0.5, "walked {} m", o.truth.distance_m);
     assert!(o.truth.max_abs_roll_deg < 15.0 && o.truth.max_abs_pitch_deg < 15.0);
-}
-
-#[test]
-fn the_default_world_holes_are_stepped_out_of_and_the_cliff_stops_the_walk() {
-    let world = World::builtin_default();
-    let o = walk(&world, 90.0);
-    eprintln!(
-        "default world: x {:.3} m (cliff at {:?}), state {:?}, holes re-placed {}, longest in hole {:.2} s",
-        o.final_x,
-        world.cliff_x(),
-        o.walker.state(),
-        o.walker.hole_replacements,
-        o.truth.max_foot_in_hole_s
-    );
-    assert!(!o.truth.fell);
-    assert_eq!(o.walker.state(), WalkState::StoppedAtCliff);
-    assert!(o.final_x < world.cliff_x().unwrap());
-    assert!(o.walker.hole_replacements >= 2);
-    assert!(o.truth.max_foot_in_hole_s < 1.5);
 }

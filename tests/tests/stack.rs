@@ -1,0 +1,338 @@
+//! System tests: the real binaries over real iceoryx2, in lockstep, each test in its own
+//! namespace. The stacks run one at a time (a lock), so a loaded 2-core machine runs one set of
+//! eight processes per test, never several.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use ipc_types::bus::{Bus, Signals, list_nodes};
+use ipc_types::msg::GroundTruth;
+use ipc_types::{Leg, Namespace, Topic};
+use serde_json::Value;
+
+/// One stack at a time.
+static STACK: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    STACK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// A binary of the workspace, built by `cargo test` beside this test's executable.
+fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let path = exe.parent().unwrap().parent().unwrap().join(name);
+    assert!(
+        path.exists(),
+        "{} is not built: run the tests with `cargo test --workspace`",
+        path.display()
+    );
+    path
+}
+
+fn namespace(tag: &str) -> Namespace {
+    Namespace::new(&format!("t{}-{tag}", std::process::id())).unwrap()
+}
+
+fn run_dir(ns: &Namespace) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hannibal-test-{ns}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn hannibal(args: &[&str]) -> Command {
+    let mut c = Command::new(bin("hannibal"));
+    c.args(args).current_dir(repo()).stdin(Stdio::null());
+    c
+}
+
+fn summary(dir: &Path) -> Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json is written");
+    serde_json::from_str(&text).unwrap()
+}
+
+/// Files of the namespace left in /dev/shm or the iceoryx2 root folder.
+fn leftovers(ns: &Namespace) -> Vec<String> {
+    let prefix = ns.file_prefix();
+    let mut found = Vec::new();
+    let mut visit = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    while let Some(dir) = visit.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().to_string();
+            if name.contains(&prefix) {
+                found.push(e.path().display().to_string());
+            }
+            if e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+                visit.push(e.path());
+            }
+        }
+    }
+    found
+}
+
+fn assert_clean(ns: &Namespace) {
+    assert!(list_nodes(ns).is_empty(), "nodes left: {:?}", list_nodes(ns));
+    assert_eq!(
+        leftovers(ns),
+        Vec::<String>::new(),
+        "files of namespace {ns} left behind"
+    );
+}
+
+fn processes(s: &Value) -> Vec<(String, Option<i64>, bool)> {
+    s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["name"].as_str().unwrap().to_string(),
+                p["exit_status"].as_i64(),
+                p["exit"]["died_during_run"].as_bool().unwrap_or(false),
+            )
+        })
+        .collect()
+}
+
+fn run_lockstep(ns: &Namespace, dir: &Path, world: Option<&str>, seconds: f64) -> Output {
+    let duration = seconds.to_string();
+    let mut args = vec![
+        "run",
+        "--lockstep",
+        "--headless",
+        "--duration",
+        &duration,
+        "--ns",
+        ns.as_str(),
+    ];
+    let dir_s = dir.display().to_string();
+    args.extend(["--run-dir", &dir_s]);
+    if let Some(w) = world {
+        args.extend(["--world", w]);
+    }
+    hannibal(&args).output().unwrap()
+}
+
+#[test]
+fn it_walks_60_s_on_flat_ground() {
+    let _one = serial();
+    let ns = namespace("walks");
+    let dir = run_dir(&ns);
+    let out = run_lockstep(&ns, &dir, Some("worlds/flat.toml"), 60.0);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&dir);
+    assert!(s["sim_seconds"].as_f64().unwrap() >= 59.99, "{s}");
+    assert!(s["distance_m"].as_f64().unwrap() >= 1.5, "walked {} m", s["distance_m"]);
+    assert!(s["max_abs_roll_deg"].as_f64().unwrap() <= 15.0);
+    assert!(s["max_abs_pitch_deg"].as_f64().unwrap() <= 15.0);
+    assert_eq!(s["fell"], Value::Bool(false));
+    assert!(s["step_cycles"].as_u64().unwrap() >= 40, "{}", s["step_cycles"]);
+    for (name, status, _) in processes(&s) {
+        assert_eq!(status, Some(0), "{name}");
+    }
+    assert_clean(&ns);
+}
+
+#[test]
+fn the_default_world_holes_are_left_and_the_cliff_stops_the_walk() {
+    let _one = serial();
+    let ns = namespace("world");
+    let dir = run_dir(&ns);
+    let out = run_lockstep(&ns, &dir, None, 120.0);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&dir);
+    let cliff = s["cliff_x"].as_f64().expect("the default world has a cliff");
+    let x = s["final_body_position"][0].as_f64().unwrap();
+    assert_eq!(s["stopped_at_cliff"], Value::Bool(true), "{s}");
+    assert!(x < cliff - 0.1, "body centre at {x}, cliff edge at {cliff}");
+    assert!(x > cliff - 0.6, "stopped at {x}, far from the cliff at {cliff}");
+    assert_eq!(s["fell"], Value::Bool(false));
+    assert!(
+        s["hole_replacements"].as_u64().unwrap() >= 1,
+        "the feet met the holes: {s}"
+    );
+    assert!(
+        s["max_foot_in_hole_s"].as_f64().unwrap() < 1.0,
+        "a foot stayed in a hole: {s}"
+    );
+    assert_clean(&ns);
+}
+
+fn wait_for_nodes(ns: &Namespace, count: usize, within: Duration) {
+    let deadline = Instant::now() + within;
+    while list_nodes(ns).iter().filter(|n| n.alive).count() < count {
+        assert!(
+            Instant::now() < deadline,
+            "the stack did not come up: {:?}",
+            list_nodes(ns)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn wait_exit(child: &mut Child, within: Duration) -> std::process::ExitStatus {
+    let deadline = Instant::now() + within;
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        assert!(Instant::now() < deadline, "the launcher did not exit");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn sigint_to_the_launcher_stops_every_process_cleanly() {
+    let _one = serial();
+    let ns = namespace("stop");
+    let dir = run_dir(&ns);
+    let dir_s = dir.display().to_string();
+    let mut launcher = hannibal(&["run", "--headless", "--ns", ns.as_str(), "--run-dir", &dir_s])
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    // launcher + body + 6 legs + main
+    wait_for_nodes(&ns, 9, Duration::from_secs(60));
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(launcher.id() as i32, libc::SIGINT) };
+    let status = wait_exit(&mut launcher, Duration::from_secs(30));
+    assert!(status.success(), "launcher exit {status:?}");
+    let s = summary(&dir);
+    let procs = processes(&s);
+    assert_eq!(procs.len(), 8);
+    for (name, status, died) in procs {
+        // Status 0: it exited by itself after SIGTERM, within the launcher's 2 s grace
+        // (past it, the launcher SIGKILLs and the status would be a signal).
+        assert_eq!(status, Some(0), "{name} did not exit with status 0 after SIGTERM");
+        assert!(!died, "{name}");
+    }
+    assert_clean(&ns);
+}
+
+#[test]
+fn a_killed_leg_proc_does_not_take_the_rest_down() {
+    let _one = serial();
+    let ns = namespace("kill");
+    let dir = run_dir(&ns);
+    let dir_s = dir.display().to_string();
+    let mut launcher = hannibal(&[
+        "run",
+        "--lockstep",
+        "--headless",
+        "--duration",
+        "30",
+        "--world",
+        "worlds/flat.toml",
+        "--ns",
+        ns.as_str(),
+        "--run-dir",
+        &dir_s,
+    ])
+    .stdout(Stdio::null())
+    .spawn()
+    .unwrap();
+    wait_for_nodes(&ns, 9, Duration::from_secs(60));
+    let observer = Bus::open(&ns, "test-observer", Signals::Ignore).unwrap();
+    let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
+    let sim_time = |until: f64, what: &str| -> GroundTruth {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        loop {
+            if let Some(t) = truth.latest().unwrap()
+                && t.stamp.sim_seconds() >= until
+            {
+                return t;
+            }
+            assert!(Instant::now() < deadline, "lockstep stopped advancing ({what})");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    sim_time(5.0, "before the kill");
+    let victim = list_nodes(&ns)
+        .into_iter()
+        .find(|n| n.process == "leg-L2")
+        .expect("leg-L2 runs");
+    // SAFETY: SIGKILL to a process of the stack under test.
+    unsafe { libc::kill(victim.pid, libc::SIGKILL) };
+    let killed_at = truth.latest().unwrap().map(|t| t.stamp.sim_seconds()).unwrap_or(5.0);
+    let later = sim_time(killed_at + 5.0, "after the kill");
+    assert_eq!(later.leg_driven[Leg::L2.index()], 0, "the killed leg has no drive");
+    for leg in Leg::ALL.iter().filter(|l| **l != Leg::L2) {
+        assert_eq!(later.leg_driven[leg.index()], 1, "{leg} keeps its drive");
+    }
+    let alive: Vec<String> = list_nodes(&ns)
+        .into_iter()
+        .filter(|n| n.alive)
+        .map(|n| n.process)
+        .collect();
+    for p in ["body", "main", "leg-L1", "leg-L3", "leg-R1", "leg-R2", "leg-R3"] {
+        assert!(alive.contains(&p.to_string()), "{p} still runs: {alive:?}");
+    }
+    drop(truth);
+    drop(observer);
+    let status = wait_exit(&mut launcher, Duration::from_secs(120));
+    assert!(status.success());
+    let s = summary(&dir);
+    let events = s["events"].as_array().unwrap();
+    assert!(
+        events
+            .iter()
+            .any(|e| e["kind"] == "process-died" && e["process"] == "leg-L2"),
+        "the launcher reports the death: {events:?}"
+    );
+    for (name, status, died) in processes(&s) {
+        if name == "leg-L2" {
+            assert!(died && status.is_none(), "leg-L2 was killed by a signal");
+        } else {
+            assert_eq!(status, Some(0), "{name}");
+        }
+    }
+    assert!(
+        s["sim_seconds"].as_f64().unwrap() >= 29.99,
+        "lockstep went on to the end"
+    );
+    assert_clean(&ns);
+}
+
+#[test]
+fn bad_input_is_named_exits_2_and_starts_nothing() {
+    let _one = serial();
+    let ns = namespace("bad");
+    let bad_world = std::env::temp_dir().join(format!("hannibal-bad-world-{ns}.toml"));
+    std::fs::write(&bad_world, "name = 'broken'\n[ground]\nx_min = 'far'\n").unwrap();
+    let bad_world_s = bad_world.display().to_string();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["run", "--ns", ns.as_str(), "--legs", "L1,L9"], "L9"),
+        (vec!["run", "--ns", ns.as_str(), "--speed", "3"], "--speed"),
+        (
+            vec!["run", "--ns", ns.as_str(), "--world", "/no/such/world.toml"],
+            "/no/such/world.toml",
+        ),
+        (
+            vec!["run", "--ns", ns.as_str(), "--world", &bad_world_s],
+            "malformed world file",
+        ),
+        (vec!["run", "--ns", ns.as_str(), "--duration", "0"], "--duration"),
+        (vec!["run", "--ns", "not/a/namespace"], "namespace"),
+    ];
+    for (args, named) in cases {
+        let out = hannibal(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(named), "{args:?} should name `{named}`: {err}");
+    }
+    let out = Command::new(bin("leg-proc"))
+        .args(["--leg", "R4", "--ns", ns.as_str()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("R4"));
+    let _ = std::fs::remove_file(&bad_world);
+    assert_clean(&ns);
+}
