@@ -356,9 +356,9 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
                 if now > schedule + MAX_PACED_LAG {
                     schedule = now;
                 }
-                while Instant::now() < schedule {
-                    waker.wait(schedule.saturating_duration_since(Instant::now()));
-                }
+                // Paced: sleep to the step's deadline, then take in whatever arrived.
+                std::thread::sleep(schedule.saturating_duration_since(Instant::now()));
+                waker.drain();
                 body.drain(&ports)?;
                 let now_s = body.now_s();
                 let silent_after = body.config.timing.paced_silent_after_s;

@@ -350,6 +350,9 @@ pub enum Woken {
     Interrupted,
 }
 
+/// Shorter waits poll instead of blocking in the kernel (see [`Waker::wait`]).
+const MIN_BLOCKING_WAIT: Duration = Duration::from_millis(1);
+
 /// The one event a process blocks on.
 pub struct Waker {
     listener: Listener<Ipc>,
@@ -358,10 +361,26 @@ pub struct Waker {
 impl Waker {
     /// Blocks until notified or `timeout`; drains every pending notification.
     pub fn wait(&self, timeout: Duration) -> Woken {
+        if timeout < MIN_BLOCKING_WAIT {
+            // A socket receive timeout that rounds down to zero blocks forever: sleep and poll.
+            if let Some(w) = self.poll() {
+                return w;
+            }
+            std::thread::sleep(timeout);
+            return self.poll().unwrap_or(Woken::TimedOut);
+        }
         match self.listener.timed_wait(|_| {}, timeout) {
             Ok(0) => Woken::TimedOut,
             Ok(_) => Woken::Notified,
             Err(_) => Woken::Interrupted,
+        }
+    }
+
+    fn poll(&self) -> Option<Woken> {
+        match self.listener.try_wait(|_| {}) {
+            Ok(0) => None,
+            Ok(_) => Some(Woken::Notified),
+            Err(_) => Some(Woken::Interrupted),
         }
     }
 
@@ -436,4 +455,30 @@ pub fn remove_namespace_leftovers(ns: &Namespace) -> bool {
         }
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Guards the paced-mode stall: a receive timeout that rounds down to zero blocked forever.
+    #[test]
+    fn a_wait_shorter_than_a_microsecond_times_out() {
+        let ns = Namespace::new(&format!("unit-waker-{}", std::process::id())).unwrap();
+        {
+            let bus = Bus::open(&ns, "waker-test", Signals::Ignore).unwrap();
+            let waker = bus.waker(Wake::MainProc).unwrap();
+            assert_eq!(waker.wait(Duration::from_nanos(300)), Woken::TimedOut);
+            assert_eq!(waker.wait(Duration::ZERO), Woken::TimedOut);
+            let status = bus.outbox::<crate::msg::LegStatus>(Topic::LegStatus).unwrap();
+            status.send(crate::msg::LegStatus::default()).unwrap();
+            assert_eq!(waker.wait(Duration::from_nanos(300)), Woken::Notified);
+            assert_eq!(
+                waker.wait(Duration::from_millis(2)),
+                Woken::TimedOut,
+                "the notification was drained"
+            );
+        }
+        assert!(remove_namespace_leftovers(&ns));
+    }
 }
