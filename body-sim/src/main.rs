@@ -188,8 +188,12 @@ impl Body {
         let feet: [[f32; 3]; LEG_COUNT] = std::array::from_fn(|i| self.hexapod.foot_world(Leg::ALL[i]));
         let now = self.now_s();
         let on_ground = self.hexapod.body_touches_ground();
+        let had_fallen = self.truth.fell;
         self.truth
             .observe(&self.world, now, position[0], roll, pitch, on_ground, &feet);
+        if self.truth.fell && !had_fallen {
+            warn!(sim_s = now, ?position, roll, pitch, ?feet, "the robot fell");
+        }
         let t = &self.truth;
         GroundTruth {
             stamp: self.stamp(),

@@ -235,6 +235,17 @@ impl Stack {
     /// Reads what arrived and watches the children. Call every few tens of milliseconds.
     pub fn poll(&mut self) -> Result<()> {
         if let Some(t) = self.truth_in.as_ref().map(|i| i.latest()).transpose()?.flatten() {
+            if t.fell != 0 && self.truth.is_none_or(|old| old.fell == 0) {
+                self.events.push(Event {
+                    sim_time_s: t.stamp.sim_seconds(),
+                    kind: "fell".into(),
+                    process: "body".into(),
+                    detail: format!(
+                        "body at {:?}, roll {:.1}°, pitch {:.1}°",
+                        t.body_position, t.roll_deg, t.pitch_deg
+                    ),
+                });
+            }
             self.truth = Some(t);
         }
         if let Some(g) = self.gait_in.as_ref().map(|i| i.latest()).transpose()?.flatten() {

@@ -58,6 +58,8 @@ pub struct Walker {
     safe_dx: [f32; LEG_COUNT],
     /// When a front leg (L1 or R1) last stepped in a hole.
     front_hole_s: Option<f64>,
+    /// Per leg: when it last stepped in a hole, and the foothold attempt that followed.
+    last_attempt: [Option<(f64, usize)>; LEG_COUNT],
     prev_phase: [StepPhase; LEG_COUNT],
     /// When each leg began waiting at the end of its step-down for ground contact.
     waiting_since: [Option<f64>; LEG_COUNT],
@@ -80,6 +82,7 @@ impl Walker {
             replacing: [None; LEG_COUNT],
             safe_dx: [0.0; LEG_COUNT],
             front_hole_s: None,
+            last_attempt: [None; LEG_COUNT],
             prev_phase: [StepPhase::Stance; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
             pauses: 0,
@@ -168,14 +171,21 @@ impl Walker {
     /// A leg stepped in a hole at `now_s`.
     fn on_hole(&mut self, i: usize, now_s: f64) {
         let leg = Leg::ALL[i];
+        // A foot that finds a hole again soon after being re-placed goes on to the next foothold.
+        let window = self.params.cliff_window_cycles as f64 * self.params.cycle_s as f64;
+        let recent = self.last_attempt[i]
+            .filter(|(t, _)| now_s - t <= window)
+            .map(|(_, a)| a);
         let next = match self.replacing[i] {
             Some(Replacement { attempt: Some(a), .. }) => Some(a + 1),
             Some(Replacement { attempt: None, .. }) => None,
-            None => Some(0),
+            None => Some(recent.map_or(0, |a| a + 1)),
         };
+        if let Some(a) = next {
+            self.last_attempt[i] = Some((now_s, a));
+        }
         if leg.is_front() {
             // Repeated holes at the front, on either side, mean the ground ahead is gone.
-            let window = self.params.cliff_window_cycles as f64 * self.params.cycle_s as f64;
             let previous = self.front_hole_s.replace(now_s);
             if previous.is_some_and(|t| now_s - t <= window) {
                 return self.stop_at_cliff(i, now_s);
@@ -221,18 +231,14 @@ impl Walker {
                 self.on_hole(i, now_s);
             }
         }
-        // A supporting foot that lost the ground under it slipped off an edge: at the front that
-        // is the edge of a cliff; elsewhere the foot is re-placed.
+        // A supporting foot that lost the ground under it slipped off an edge into a hole: it is
+        // re-placed like a foot that stepped in one, and may step back behind the edge.
         if matches!(self.state, WalkState::Walking | WalkState::Paused) {
             for i in 0..LEG_COUNT {
                 if self.replacing[i].is_none() && self.prev_phase[i] == StepPhase::Stance && legs[i].step_in_hole {
-                    if Leg::ALL[i].is_front() {
-                        // Step back behind the edge it slipped off.
-                        self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
-                        self.stop_at_cliff(i, now_s);
-                    } else {
-                        self.on_hole(i, now_s);
-                    }
+                    tracing::info!(leg = %Leg::ALL[i], "supporting foot slipped off an edge");
+                    self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
+                    self.on_hole(i, now_s);
                 }
             }
         }
@@ -401,7 +407,7 @@ mod tests {
             // L2 finds a hole on its first step-down, and ground at the re-placed foothold.
             obs[Leg::L2.index()].ground_contact = !(phase(&l2) == StepPhase::StepDown && l2.foothold_dx == 0.0);
             obs[Leg::L2.index()].step_in_hole = !obs[Leg::L2.index()].ground_contact;
-            if l2.foothold_dx != 0.0 {
+            if l2.foothold_dx != 0.0 && replaced_dx.is_none() {
                 replaced_dx = Some(l2.foothold_dx);
             }
             t += DT;

@@ -348,7 +348,7 @@ impl Default for GaitParams {
             pause_interval_s: 0.05,
             step_down_timeout_s: 0.6,
             replace_offsets_m: vec![-0.045, 0.045],
-            cliff_window_cycles: 1.5,
+            cliff_window_cycles: 3.0,
             max_foot_dx_m: 0.075,
         }
     }

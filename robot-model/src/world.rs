@@ -51,6 +51,10 @@ pub struct Hole {
     /// Extent along x and along y (m).
     pub length: f32,
     pub width: f32,
+    /// Depth of its floor below the ground surface (m); without it, the hole goes down to the
+    /// world's floor (`ground.drop_m`).
+    #[serde(default)]
+    pub depth: Option<f32>,
 }
 
 impl Hole {
@@ -142,6 +146,13 @@ impl World {
                     "hole {i} must have finite coordinates and positive length and width"
                 )));
             }
+            if let Some(d) = h.depth
+                && !(d.is_finite() && d > 0.0 && d <= g.drop_m)
+            {
+                return Err(self.invalid(format!(
+                    "hole {i}: depth {d} must be positive and at most ground.drop_m"
+                )));
+            }
             let (x0, x1) = h.x_range();
             let (y0, y1) = h.y_range();
             if x1 > -START_CLEAR_X && x0 < START_CLEAR_X && y1 > -START_CLEAR_Y && y0 < START_CLEAR_Y {
@@ -205,6 +216,16 @@ impl World {
                 boxes.push(TerrainBox {
                     min: [a, y, -SLAB_THICKNESS],
                     max: [b, g.y_max, 0.0],
+                });
+            }
+        }
+        for h in &self.holes {
+            if let Some(depth) = h.depth {
+                let (x0, x1) = h.x_range();
+                let (y0, y1) = h.y_range();
+                boxes.push(TerrainBox {
+                    min: [x0, y0, -depth - SLAB_THICKNESS],
+                    max: [x1, y1, -depth],
                 });
             }
         }
