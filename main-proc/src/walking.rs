@@ -147,10 +147,13 @@ impl Walker {
     }
 
     fn start_replacement(&mut self, i: usize, now_s: f64, attempt: Option<usize>) {
+        let safe = (self.safe_dx[i] - 0.5 * self.params.stride_m).max(-self.params.max_foot_dx_m);
         let foothold_dx = match attempt {
+            // A front foot that finds a hole goes back to ground it has stood on: the hole may be
+            // the edge of a cliff, whose rim must not carry it.
+            Some(0) if Leg::ALL[i].is_front() => safe,
             Some(a) => self.params.replace_offsets_m[a],
-            // Back to the known-safe foothold.
-            None => (self.safe_dx[i] - 0.5 * self.params.stride_m).max(-self.params.max_foot_dx_m),
+            None => safe,
         };
         self.replacing[i] = Some(Replacement {
             attempt,
