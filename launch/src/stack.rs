@@ -296,7 +296,7 @@ impl Stack {
         self.children.iter().any(|c| c.name == "body" && !c.is_running())
     }
 
-    /// Every event so far, and the children's state, as a process row each.
+    /// The child process called `name` (`body`, `main`, `leg-L1` ...).
     pub fn child(&self, name: &str) -> Option<&ChildProcess> {
         self.children.iter().find(|c| c.name == name)
     }
