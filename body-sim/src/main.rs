@@ -145,13 +145,14 @@ impl Body {
     /// Reads every sensor and publishes the current frame: every leg's sensor frame, the body
     /// frame and the ground truth.
     fn publish(&mut self, ports: &Ports) -> Result<()> {
+        let stamp = self.stamp();
         let frames: [SensorFrame; LEG_COUNT] = std::array::from_fn(|i| {
             let values = self
                 .hexapod
                 .channel_values(Leg::ALL[i], self.config.sensors.ankle_stiffness_n_m);
             let counts = self.sensors.read_leg(i, &values);
             SensorFrame {
-                stamp: self.stamp(),
+                stamp,
                 leg: i as u8,
                 counts,
                 ..Default::default()
@@ -160,7 +161,7 @@ impl Body {
         let [roll, pitch, _] = self.hexapod.body_roll_pitch_yaw();
         let (roll_counts, pitch_counts) = self.sensors.read_inclinometer(roll.to_degrees(), pitch.to_degrees());
         let body = BodyFrame {
-            stamp: self.stamp(),
+            stamp,
             roll_counts,
             pitch_counts,
             ..Default::default()
@@ -222,11 +223,12 @@ impl Body {
         while let Some(cmd) = ports.servo_in.receive()? {
             match cmd.validate() {
                 Ok(leg) => {
-                    let t = cmd.stamp.sim_seconds();
-                    if self.legs[leg.index()].answered(cmd.stamp.seq, t) {
+                    let peer = &mut self.legs[leg.index()];
+                    let newest = cmd.stamp.seq >= peer.answered_seq;
+                    if peer.answered(cmd.stamp.seq, cmd.stamp.sim_seconds()) {
                         info!(leg = %leg, "leg-proc answers again: its motors get drive");
                     }
-                    if cmd.stamp.seq >= self.legs[leg.index()].answered_seq {
+                    if newest {
                         self.duty[leg.index()] = cmd.duty;
                     }
                 }

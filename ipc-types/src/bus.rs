@@ -198,12 +198,7 @@ impl Bus {
     }
 
     fn wake_notifier(&self, wake: Wake) -> Result<Notifier<Ipc>, BusError> {
-        let service = format!(
-            "hannibal/v{}/{}/{}",
-            crate::service::LAYOUT_VERSION,
-            self.ns,
-            wake.path()
-        );
+        let service = self.ns.path_name(&wake.path());
         let e = |detail: String| BusError::Open {
             service: service.clone(),
             detail,
@@ -255,12 +250,7 @@ impl Bus {
 
     /// The wake-up event this process blocks on.
     pub fn waker(&self, wake: Wake) -> Result<Waker, BusError> {
-        let service = format!(
-            "hannibal/v{}/{}/{}",
-            crate::service::LAYOUT_VERSION,
-            self.ns,
-            wake.path()
-        );
+        let service = self.ns.path_name(&wake.path());
         let factory = self.event(&service)?;
         let listener = factory.listener_builder().create().map_err(|e| BusError::Port {
             service: service.clone(),

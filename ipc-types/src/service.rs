@@ -46,7 +46,12 @@ impl Namespace {
 
     /// The full name of a service of this stack.
     pub fn service_name(&self, topic: Topic) -> String {
-        format!("hannibal/v{LAYOUT_VERSION}/{}/{}", self.0, topic.path())
+        self.path_name(&topic.path())
+    }
+
+    /// The full name of any service of this stack, from its path under the namespace.
+    pub fn path_name(&self, path: &str) -> String {
+        format!("hannibal/v{LAYOUT_VERSION}/{}/{path}", self.0)
     }
 
     /// The name of the event service paired with a data service.
