@@ -33,12 +33,11 @@ pub struct LegObservation {
 struct Replacement {
     /// Index into the foothold offsets tried (or `None` when stepping back from a cliff).
     attempt: Option<usize>,
-    /// When the step-down began (s).
+    /// When the leg was first commanded into step-down (s); `None` while it is still lifting
+    /// or swinging.
     step_down_s: Option<f64>,
     foothold_dx: f32,
     started_s: f64,
-    /// The leg has been commanded into step-down at least once.
-    stepping_down: bool,
 }
 
 /// The walking behaviour's state.
@@ -159,7 +158,6 @@ impl Walker {
             attempt,
             foothold_dx,
             started_s: now_s,
-            stepping_down: false,
             step_down_s: None,
         });
     }
@@ -221,13 +219,10 @@ impl Walker {
 
         // Feet being re-placed: done once down with contact, or on to the next foothold.
         for i in 0..LEG_COUNT {
-            let Some(r) = self.replacing[i] else { continue };
-            if !r.stepping_down {
+            let Some(step_down_s) = self.replacing[i].and_then(|r| r.step_down_s) else {
                 continue;
-            }
-            let caught = r
-                .step_down_s
-                .is_some_and(|t| now_s - t > self.params.step_down_timeout_s as f64);
+            };
+            let caught = now_s - step_down_s > self.params.step_down_timeout_s as f64;
             if contact(i) {
                 self.replacing[i] = None;
             } else if legs[i].step_in_hole || caught {
@@ -320,7 +315,6 @@ impl Walker {
             if phase == StepPhase::StepDown
                 && let Some(r) = &mut self.replacing[i]
             {
-                r.stepping_down = true;
                 r.step_down_s.get_or_insert(now_s);
             }
             self.prev_phase[i] = phase;
