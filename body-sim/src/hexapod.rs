@@ -51,6 +51,12 @@ pub struct Hexapod {
     kinematics: [LegKinematics; LEG_COUNT],
     /// Joint angles at which the model was built (rapier measures angles from there).
     build_angles: [[f32; 3]; LEG_COUNT],
+    /// The ground's force on each foot over the last physics steps of one sensor frame: the
+    /// strain gauges and the ankle read their mean, as the analog filter before a real A/D
+    /// converter does (a resting contact's force in a rigid-body solver jumps from step to step).
+    recent_foot_forces: Vec<[Vector; LEG_COUNT]>,
+    /// Where the next step's forces go in `recent_foot_forces`.
+    next_force_slot: usize,
 }
 
 impl Hexapod {
@@ -203,6 +209,8 @@ impl Hexapod {
             motors,
             kinematics,
             build_angles,
+            recent_foot_forces: Vec::with_capacity(config.rates.steps_per_frame().max(1) as usize),
+            next_force_slot: 0,
         }
     }
 
@@ -234,6 +242,26 @@ impl Hexapod {
             &(),
             &(),
         );
+        let forces = std::array::from_fn(|i| self.foot_force_world(Leg::ALL[i]));
+        if self.recent_foot_forces.len() < self.recent_foot_forces.capacity() {
+            self.recent_foot_forces.push(forces);
+        } else {
+            self.recent_foot_forces[self.next_force_slot] = forces;
+        }
+        self.next_force_slot = (self.next_force_slot + 1) % self.recent_foot_forces.capacity();
+    }
+
+    /// The ground's mean force on a foot over the last frame's physics steps, in the body frame
+    /// (N); the current force before the first step.
+    pub fn foot_force_body_filtered(&self, leg: Leg) -> [f32; 3] {
+        let world = if self.recent_foot_forces.is_empty() {
+            self.foot_force_world(leg)
+        } else {
+            let sum: Vector = self.recent_foot_forces.iter().map(|f| f[leg.index()]).sum();
+            sum / self.recent_foot_forces.len() as f32
+        };
+        let f = self.bodies[self.body].rotation().inverse() * world;
+        [f.x, f.y, f.z]
     }
 
     /// True joint angles (rad) and angular velocities (rad/s) of a leg.
@@ -279,12 +307,6 @@ impl Hexapod {
         total
     }
 
-    /// The ground's force on a foot, in the body frame (N).
-    pub fn foot_force_body(&self, leg: Leg) -> [f32; 3] {
-        let f = self.bodies[self.body].rotation().inverse() * self.foot_force_world(leg);
-        [f.x, f.y, f.z]
-    }
-
     /// True if the foot touches anything (ground, hole floor).
     pub fn foot_contact(&self, leg: Leg) -> bool {
         let foot = self.legs[leg.index()].foot;
@@ -323,11 +345,12 @@ impl Hexapod {
     }
 
     /// The physical value every channel of a leg measures, in [`ipc_types::Channel`] order:
-    /// joint angles, joint velocities, the strain gauges' loads (derived from the foot's contact
-    /// force through the leg's kinematics) and the ankle spring's deflection.
+    /// joint angles, joint velocities, the strain gauges' loads (derived from the foot's mean
+    /// contact force over the frame through the leg's kinematics) and the ankle spring's
+    /// deflection.
     pub fn channel_values(&self, leg: Leg, ankle_stiffness_n_m: f32) -> [f32; ipc_types::CHANNELS_PER_LEG] {
         let (q, qd) = self.joint_state(leg);
-        let force = self.foot_force_body(leg);
+        let force = self.foot_force_body_filtered(leg);
         let gauge = self.kinematics[leg.index()].gauge_loads(q, force);
         let ankle = (force[2] / ankle_stiffness_n_m).max(0.0);
         [

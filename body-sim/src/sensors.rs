@@ -6,7 +6,7 @@ use ipc_types::{CHANNELS_PER_LEG, Channel, LEG_COUNT};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use robot_model::calibration::{ChannelCalibration, quantise};
+use robot_model::calibration::{ChannelCalibration, InclinometerCalibration, quantise};
 use robot_model::config::SensorParams;
 
 /// One physical channel: its true calibration.
@@ -20,8 +20,7 @@ pub struct SensorPipeline {
     channels: [[ChannelModel; CHANNELS_PER_LEG]; LEG_COUNT],
     rng: ChaCha8Rng,
     noise: Normal<f32>,
-    roll_range_deg: f32,
-    pitch_range_deg: f32,
+    inclinometer: InclinometerCalibration,
 }
 
 impl SensorPipeline {
@@ -43,8 +42,7 @@ impl SensorPipeline {
             channels,
             noise: Normal::new(0.0, params.noise_counts.max(0.0)).expect("noise sigma is finite"),
             rng,
-            roll_range_deg: params.roll_range_deg,
-            pitch_range_deg: params.pitch_range_deg,
+            inclinometer: InclinometerCalibration::new(params),
         }
     }
 
@@ -58,8 +56,9 @@ impl SensorPipeline {
 
     /// The inclinometer: roll over ±range and pitch over a full turn, as counts.
     pub fn read_inclinometer(&mut self, roll_deg: f32, pitch_deg: f32) -> (u8, u8) {
-        let roll = (roll_deg / self.roll_range_deg * 127.5 + 127.5) + self.noise.sample(&mut self.rng);
-        let pitch = (pitch_deg / self.pitch_range_deg * 127.5 + 127.5) + self.noise.sample(&mut self.rng);
+        let (roll, pitch) = self.inclinometer.to_counts(roll_deg, pitch_deg);
+        let roll = roll + self.noise.sample(&mut self.rng);
+        let pitch = pitch + self.noise.sample(&mut self.rng);
         (quantise(roll), quantise(pitch))
     }
 

@@ -163,6 +163,7 @@ named_enum!(
         Standing => "standing",
         Walking => "walking",
         Paused => "paused",
+        BackingOff => "backing-off",
         StoppedAtCliff => "stopped-at-cliff",
     }
 );

@@ -4,7 +4,6 @@
 use ipc_types::msg::LegCommand;
 use ipc_types::{CHANNELS_PER_LEG, Leg, StepPhase};
 use robot_model::StackConfig;
-use robot_model::config::ContactParams;
 use robot_model::kinematics::{LegKinematics, Vec3};
 
 use crate::sensing::{Decoder, SensedLeg};
@@ -33,8 +32,6 @@ pub struct LegController {
     trajectory: FootTrajectory,
     ground_contact: GroundContactSensor,
     working: ContactSensorsWorking,
-    contact_params: ContactParams,
-    stance_z: f32,
     last_contact: bool,
     last_target: Option<([f32; 3], f64)>,
 }
@@ -50,8 +47,6 @@ impl LegController {
             trajectory: FootTrajectory::new(config.gait.clone(), neutral),
             ground_contact: GroundContactSensor::new(config.contact.clone()),
             working: ContactSensorsWorking::ALL,
-            contact_params: config.contact.clone(),
-            stance_z: config.gait.stance_z_m,
             last_contact: false,
             last_target: None,
         }
@@ -65,7 +60,7 @@ impl LegController {
     /// One frame: raw counts at simulation time `now_s`, under gait command `cmd`.
     pub fn step(&mut self, counts: &[u8; CHANNELS_PER_LEG], now_s: f64, cmd: &LegCommand) -> LegOutput {
         let sensed = self.decoder.decode(counts);
-        let foot_target = self.trajectory.update(cmd, now_s, self.last_contact);
+        let foot_target = self.trajectory.update(cmd, now_s, self.last_contact, sensed.foot[2]);
         let previous = self.last_target.map(|(q, _)| q).unwrap_or(sensed.joint_angle);
         let target = self.kinematics.inverse(foot_target).unwrap_or(previous);
         let lowest_foot = [foot_target[0], foot_target[1], self.trajectory.lowest_z()];
@@ -75,10 +70,9 @@ impl LegController {
             commanded_shoulder: target[1],
             lowest_shoulder,
             probe_at_bottom: self.trajectory.probe_at_bottom(),
-            below_stance_m: self.stance_z - sensed.foot[2],
         };
         let contact = self.ground_contact.update(&sensed, &ctx, self.working);
-        let hole = step_in_hole(&ctx, &contact, self.working, &self.contact_params);
+        let hole = step_in_hole(&ctx, &contact, self.working);
         self.last_contact = contact.contact;
         let target_velocity = match self.last_target {
             Some((q, t)) if now_s > t => std::array::from_fn(|j| (target[j] - q[j]) / (now_s - t) as f32),

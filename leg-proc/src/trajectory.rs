@@ -2,7 +2,8 @@
 //! commands them: main-proc says which phase and how far through it; the leg decides the path.
 //!
 //! - lift: straight up from where the foot was, to the lift height;
-//! - swing: forward through the air to the foothold;
+//! - swing: forward through the air to the foothold, once the foot is out of any hole it was
+//!   in (a foot that swings while still below the ground's level catches on the hole's wall);
 //! - step-down: down at a constant speed until the ground-contact virtual sensor says contact
 //!   (then the command holds, pressing), or until the probe depth (a hole);
 //! - stance: the planted foot moves back at the stride rate, which propels the body.
@@ -11,6 +12,9 @@ use ipc_types::StepPhase;
 use ipc_types::msg::LegCommand;
 use robot_model::config::GaitParams;
 use robot_model::kinematics::Vec3;
+
+/// Swing progress by which a foot starts its horizontal travel even if it is not yet clear.
+const CLIMB_OUT_BY: f32 = 0.4;
 
 fn smoothstep(t: f32) -> f32 {
     let t = t.clamp(0.0, 1.0);
@@ -32,10 +36,16 @@ pub struct FootTrajectory {
     phase_start: Vec3,
     /// Simulation time the current phase began (s).
     phase_start_s: f64,
-    /// Stance: progress at which the stance began (the anchor of the foot's backward sweep).
+    /// Stance: progress at which the stance began, and at the last update (the sweep moves the
+    /// foot by the stride times the progress made, so a change of stride changes only its speed).
     stance_start_progress: f32,
-    /// Step-down: contact has been found, the command is held.
-    contact_latched: bool,
+    stance_last_progress: f32,
+    /// Step-down: the foot height at which contact was found; the command then presses the
+    /// stance preload below it, so the foot takes load.
+    contact_z: Option<f32>,
+    /// Swing: the progress at which the sensed foot was first above the stance height (the
+    /// horizontal travel starts there).
+    cleared_at: Option<f32>,
 }
 
 impl FootTrajectory {
@@ -49,7 +59,9 @@ impl FootTrajectory {
             phase_start: neutral,
             phase_start_s: 0.0,
             stance_start_progress: 0.0,
-            contact_latched: false,
+            stance_last_progress: 0.0,
+            contact_z: None,
+            cleared_at: None,
         }
     }
 
@@ -78,15 +90,18 @@ impl FootTrajectory {
     }
 
     /// Advances to `now_s` under command `cmd`; `ground_contact` is the leg's current
-    /// ground-contact decision. Returns the new foot target.
-    pub fn update(&mut self, cmd: &LegCommand, now_s: f64, ground_contact: bool) -> Vec3 {
+    /// ground-contact decision and `foot_z` the sensed foot height (body frame). Returns the new
+    /// foot target.
+    pub fn update(&mut self, cmd: &LegCommand, now_s: f64, ground_contact: bool, foot_z: f32) -> Vec3 {
         let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
         if phase != self.phase {
             self.phase = phase;
             self.phase_start = self.target;
             self.phase_start_s = now_s;
             self.stance_start_progress = cmd.progress;
-            self.contact_latched = false;
+            self.stance_last_progress = cmd.progress;
+            self.contact_z = None;
+            self.cleared_at = None;
         }
         let p = &self.params;
         let top = p.stance_z_m + p.lift_height_m;
@@ -98,7 +113,15 @@ impl FootTrajectory {
         self.target = match phase {
             StepPhase::Lift => [start[0], start[1], lerp(start[2], top, smoothstep(cmd.progress))],
             StepPhase::Swing => {
-                let s = smoothstep(cmd.progress);
+                // A foot that cannot get clear (the body tilted into the hole with it) swings
+                // anyway once the rise of the swing is over.
+                if self.cleared_at.is_none() && (foot_z >= p.stance_z_m || cmd.progress >= CLIMB_OUT_BY) {
+                    self.cleared_at = Some(cmd.progress.min(0.9));
+                }
+                let s = match self.cleared_at {
+                    Some(p0) => smoothstep((cmd.progress - p0) / (1.0 - p0)),
+                    None => 0.0,
+                };
                 let rise = smoothstep(cmd.progress / 0.2);
                 [
                     lerp(start[0], self.foothold_x(cmd), s),
@@ -108,21 +131,23 @@ impl FootTrajectory {
             }
             StepPhase::StepDown => {
                 let x = self.foothold_x(cmd);
-                if ground_contact {
-                    self.contact_latched = true;
+                if ground_contact && self.contact_z.is_none() {
+                    self.contact_z = Some(self.target[2]);
                 }
-                let z = if self.contact_latched {
-                    self.target[2]
-                } else {
-                    let elapsed = (now_s - self.phase_start_s) as f32;
-                    (start[2] - p.step_down_speed_m_s * elapsed).max(self.lowest_z())
+                let z = match self.contact_z {
+                    Some(z) => z - p.stance_preload_m,
+                    None => {
+                        let elapsed = (now_s - self.phase_start_s) as f32;
+                        (start[2] - p.step_down_speed_m_s * elapsed).max(self.lowest_z())
+                    }
                 };
                 [x, self.neutral[1], z]
             }
             StepPhase::Stance => {
-                let travelled = cmd.stride * (cmd.progress - self.stance_start_progress);
+                let step = cmd.stride * (cmd.progress - self.stance_last_progress).max(0.0);
+                self.stance_last_progress = self.stance_last_progress.max(cmd.progress);
                 let x =
-                    (start[0] - travelled).clamp(self.neutral[0] - p.max_foot_dx_m, self.neutral[0] + p.max_foot_dx_m);
+                    (self.target[0] - step).clamp(self.neutral[0] - p.max_foot_dx_m, self.neutral[0] + p.max_foot_dx_m);
                 let settle = smoothstep((cmd.progress - self.stance_start_progress) / 0.3);
                 let settle = if cmd.stride == 0.0 { 1.0 } else { settle };
                 let z = lerp(start[2], p.stance_z_m - p.stance_preload_m, settle);
@@ -151,29 +176,68 @@ mod tests {
         let params = GaitParams::default();
         let neutral = [0.13, 0.18, params.stance_z_m];
         let mut t = FootTrajectory::new(params.clone(), neutral);
-        let lifted = t.update(&cmd(StepPhase::Lift, 1.0), 0.1, false);
+        let lifted = t.update(&cmd(StepPhase::Lift, 1.0), 0.1, false, 0.0);
         assert!((lifted[2] - (params.stance_z_m + params.lift_height_m)).abs() < 1e-6);
-        t.update(&cmd(StepPhase::Swing, 0.0), 0.1, false);
-        let swung = t.update(&cmd(StepPhase::Swing, 1.0), 0.35, false);
+        t.update(&cmd(StepPhase::Swing, 0.0), 0.1, false, 0.0);
+        let swung = t.update(&cmd(StepPhase::Swing, 1.0), 0.35, false, 0.0);
         assert!((swung[0] - (neutral[0] + 0.025)).abs() < 1e-6);
-        t.update(&cmd(StepPhase::StepDown, 0.0), 0.35, false);
-        let down = t.update(&cmd(StepPhase::StepDown, 0.5), 0.40, false);
+        t.update(&cmd(StepPhase::StepDown, 0.0), 0.35, false, 0.0);
+        let down = t.update(&cmd(StepPhase::StepDown, 0.5), 0.40, false, 0.0);
         assert!(down[2] < swung[2]);
-        // Contact: the command stops descending.
-        let held = t.update(&cmd(StepPhase::StepDown, 0.6), 0.42, true);
-        let still = t.update(&cmd(StepPhase::StepDown, 0.9), 0.48, false);
+        // Contact: the command stops descending and presses the preload below the contact height.
+        let touch = t.target()[2];
+        let held = t.update(&cmd(StepPhase::StepDown, 0.6), 0.42, true, 0.0);
+        let still = t.update(&cmd(StepPhase::StepDown, 0.9), 0.48, false, 0.0);
+        assert!((held[2] - (touch - params.stance_preload_m)).abs() < 1e-6);
         assert_eq!(held[2], still[2]);
-        t.update(&cmd(StepPhase::Stance, 0.0), 0.5, true);
-        let end = t.update(&cmd(StepPhase::Stance, 1.0), 1.0, true);
+        t.update(&cmd(StepPhase::Stance, 0.0), 0.5, true, 0.0);
+        let end = t.update(&cmd(StepPhase::Stance, 1.0), 1.0, true, 0.0);
         assert!((end[0] - (neutral[0] - 0.025)).abs() < 1e-5, "{end:?}");
+    }
+
+    #[test]
+    fn a_change_of_stride_in_stance_changes_the_sweeps_speed_not_the_foots_place() {
+        let params = GaitParams::default();
+        let mut t = FootTrajectory::new(params.clone(), [0.13, 0.18, params.stance_z_m]);
+        t.update(&cmd(StepPhase::Stance, 0.0), 0.0, true, 0.0);
+        let half = t.update(&cmd(StepPhase::Stance, 0.5), 0.25, true, 0.0);
+        let back = LegCommand {
+            stride: -0.05,
+            ..cmd(StepPhase::Stance, 0.5)
+        };
+        let same = t.update(&back, 0.26, true, 0.0);
+        assert!((same[0] - half[0]).abs() < 1e-6, "no jump: {half:?} {same:?}");
+        let later = t.update(&LegCommand { progress: 0.7, ..back }, 0.35, true, 0.0);
+        assert!(later[0] > same[0], "now the foot sweeps forwards");
+    }
+
+    #[test]
+    fn a_foot_in_a_hole_climbs_out_before_it_swings() {
+        let params = GaitParams::default();
+        let neutral = [0.13, 0.18, params.stance_z_m];
+        let mut t = FootTrajectory::new(params.clone(), neutral);
+        let in_hole = params.stance_z_m - 0.02;
+        t.update(&cmd(StepPhase::Lift, 1.0), 0.1, false, in_hole);
+        let start_x = t.target()[0];
+        let held = t.update(&cmd(StepPhase::Swing, 0.5), 0.2, false, in_hole);
+        assert_eq!(
+            held[0], start_x,
+            "no horizontal travel while the foot is below the ground's level"
+        );
+        t.update(&cmd(StepPhase::Swing, 0.6), 0.25, false, params.stance_z_m + 0.01);
+        let end = t.update(&cmd(StepPhase::Swing, 1.0), 0.35, false, params.stance_z_m + 0.03);
+        assert!(
+            (end[0] - (neutral[0] + 0.025)).abs() < 1e-6,
+            "then it swings all the way: {end:?}"
+        );
     }
 
     #[test]
     fn without_contact_the_step_down_stops_at_the_probe_depth() {
         let params = GaitParams::default();
         let mut t = FootTrajectory::new(params.clone(), [0.0, 0.18, params.stance_z_m]);
-        t.update(&cmd(StepPhase::StepDown, 0.0), 0.0, false);
-        let bottom = t.update(&cmd(StepPhase::StepDown, 1.0), 1.0, false);
+        t.update(&cmd(StepPhase::StepDown, 0.0), 0.0, false, 0.0);
+        let bottom = t.update(&cmd(StepPhase::StepDown, 1.0), 1.0, false, 0.0);
         assert!((bottom[2] - t.lowest_z()).abs() < 1e-6);
         assert!(t.probe_at_bottom());
     }

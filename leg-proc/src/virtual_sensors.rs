@@ -7,6 +7,11 @@
 //! working, and ignores the others. *Reconfiguration*: the more sensors work, the more relaxed
 //! each one's condition; with the position sensor alone, the leg must come to a complete stop,
 //! which takes longer (paper Fig 8).
+//!
+//! Once a stepping foot has found the ground, the sensor says "contact" until the leg lifts
+//! again: a foot that has been stopped by the ground stays on it, while the load of a foot that
+//! has only just landed, with the other feet still carrying the body, hovers about the filters'
+//! thresholds. A foot that then slips off an edge is the step-in-hole sensor's to report.
 
 use ipc_types::StepPhase;
 use robot_model::config::ContactParams;
@@ -46,8 +51,6 @@ pub struct LegContext {
     pub lowest_shoulder: f32,
     /// True once the step-down command has reached the probe depth.
     pub probe_at_bottom: bool,
-    /// How far the sensed foot is below the stance height (m; positive: below).
-    pub below_stance_m: f32,
 }
 
 /// Each filter's output, relaxed and strict.
@@ -68,10 +71,12 @@ pub struct ContactFilters {
 pub struct GroundContactSensor {
     params: ContactParams,
     stopped_frames: u32,
+    /// The foot found the ground in this step-down (cleared when the leg lifts).
+    touched_down: bool,
 }
 
 /// One decision of the ground-contact virtual sensor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactDecision {
     pub contact: bool,
     /// How many sensors the decision used.
@@ -84,6 +89,7 @@ impl GroundContactSensor {
         GroundContactSensor {
             params,
             stopped_frames: 0,
+            touched_down: false,
         }
     }
 
@@ -140,25 +146,24 @@ impl GroundContactSensor {
         }
     }
 
-    /// Filters and decides in one go.
+    /// Filters and decides in one go, holding a touch-down until the leg lifts.
     pub fn update(&mut self, sensed: &SensedLeg, ctx: &LegContext, working: ContactSensorsWorking) -> ContactDecision {
         let filters = self.filters(sensed, ctx);
-        Self::decide(&filters, working)
+        let mut decision = Self::decide(&filters, working);
+        match ctx.phase {
+            StepPhase::StepDown | StepPhase::Stance => self.touched_down |= decision.contact,
+            StepPhase::Lift | StepPhase::Swing => self.touched_down = false,
+        }
+        decision.contact = self.touched_down && working.count() > 0;
+        decision
     }
 }
 
 /// The step-in-hole virtual sensor: in step-down, the foot went as deep as the leg probes and
-/// none of the working load sensors feels the ground; in stance, the supporting foot sank well
-/// below the stance height (it slipped off an edge).
-pub fn step_in_hole(
-    ctx: &LegContext,
-    decision: &ContactDecision,
-    working: ContactSensorsWorking,
-    params: &ContactParams,
-) -> bool {
-    if ctx.phase == StepPhase::Stance {
-        return working.position && ctx.below_stance_m > params.stance_slip_depth_m;
-    }
+/// none of the working load sensors feels the ground. (A supporting foot that slips off an edge
+/// later is found by main-proc, which compares it with the other supporting feet in a level
+/// frame: the body tilts with such a foot, so the leg's own frame does not see it sink.)
+pub fn step_in_hole(ctx: &LegContext, decision: &ContactDecision, working: ContactSensorsWorking) -> bool {
     let f = &decision.filters;
     let loaded = (working.force && f.force_relaxed) || (working.ankle && f.ankle_relaxed);
     let deep = if working.position {
@@ -179,7 +184,6 @@ mod tests {
             commanded_shoulder: -0.3,
             lowest_shoulder: -0.4,
             probe_at_bottom: false,
-            below_stance_m: 0.0,
         }
     }
 
@@ -197,13 +201,36 @@ mod tests {
     fn with_all_sensors_two_relaxed_filters_make_contact() {
         let mut gc = GroundContactSensor::new(ContactParams::default());
         let loaded = sensed(-0.1, 0.0, 3.0, 0.001);
-        let d = gc.update(&loaded, &ctx(StepPhase::StepDown), ContactSensorsWorking::ALL);
-        assert!(d.contact);
-        assert_eq!(d.sensors_used, 3);
         let free = sensed(-0.25, -3.0, 0.0, 0.0);
         assert!(
             !gc.update(&free, &ctx(StepPhase::StepDown), ContactSensorsWorking::ALL)
                 .contact
+        );
+        let d = gc.update(&loaded, &ctx(StepPhase::StepDown), ContactSensorsWorking::ALL);
+        assert!(d.contact);
+        assert_eq!(d.sensors_used, 3);
+    }
+
+    #[test]
+    fn a_touch_down_holds_until_the_leg_lifts_while_the_fresh_load_hovers_at_the_threshold() {
+        let mut gc = GroundContactSensor::new(ContactParams::default());
+        let loaded = sensed(-0.1, 0.0, 3.0, 0.001);
+        let unloaded = sensed(-0.1, 0.0, 0.0, 0.0);
+        let down = ctx(StepPhase::StepDown);
+        assert!(!gc.update(&unloaded, &down, ContactSensorsWorking::ALL).contact);
+        assert!(gc.update(&loaded, &down, ContactSensorsWorking::ALL).contact);
+        assert!(gc.update(&unloaded, &down, ContactSensorsWorking::ALL).contact);
+        assert!(
+            gc.update(&unloaded, &ctx(StepPhase::Stance), ContactSensorsWorking::ALL)
+                .contact
+        );
+        assert!(
+            !gc.update(&loaded, &ctx(StepPhase::Lift), ContactSensorsWorking::ALL)
+                .contact
+        );
+        assert!(
+            !gc.update(&unloaded, &down, ContactSensorsWorking::ALL).contact,
+            "a new step-down starts afresh"
         );
     }
 
@@ -252,29 +279,9 @@ mod tests {
         };
         let bottom = sensed(-0.39, 0.0, 0.1, 0.0);
         let d = gc.update(&bottom, &c, ContactSensorsWorking::ALL);
-        assert!(step_in_hole(
-            &c,
-            &d,
-            ContactSensorsWorking::ALL,
-            &ContactParams::default()
-        ));
+        assert!(step_in_hole(&c, &d, ContactSensorsWorking::ALL));
         let on_ground = sensed(-0.2, 0.0, 6.0, 0.002);
         let d = gc.update(&on_ground, &c, ContactSensorsWorking::ALL);
-        assert!(!step_in_hole(
-            &c,
-            &d,
-            ContactSensorsWorking::ALL,
-            &ContactParams::default()
-        ));
-        let slipping = LegContext {
-            below_stance_m: 0.02,
-            ..ctx(StepPhase::Stance)
-        };
-        assert!(step_in_hole(
-            &slipping,
-            &d,
-            ContactSensorsWorking::ALL,
-            &ContactParams::default()
-        ));
+        assert!(!step_in_hole(&c, &d, ContactSensorsWorking::ALL));
     }
 }

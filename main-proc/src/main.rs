@@ -13,7 +13,8 @@ use ipc_types::process::{CommonArgs, RejectLog, bad_input, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::StackConfig;
-use robot_model::kinematics::LegKinematics;
+use robot_model::calibration::InclinometerCalibration;
+use robot_model::kinematics::{LegKinematics, level_height};
 use tracing::{info, warn};
 
 /// The main processor: gait, step-cycle coordination, holes and cliffs.
@@ -57,6 +58,7 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
     });
     let neutral_x: [f32; LEG_COUNT] =
         std::array::from_fn(|i| LegKinematics::new(Leg::ALL[i], &config.body).neutral_foot(&config.gait)[0]);
+    let inclinometer = InclinometerCalibration::new(&config.sensors);
     info!("main processor up");
 
     let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);
@@ -106,12 +108,14 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
             }
             *a = now_alive;
         }
+        let (roll, pitch) = inclinometer.to_degrees(frame.roll_counts, frame.pitch_counts);
         let observations: [LegObservation; LEG_COUNT] = std::array::from_fn(|i| match &status[i] {
             Some(s) if alive[i] => LegObservation {
                 alive: true,
                 ground_contact: s.ground_contact != 0,
                 step_in_hole: s.step_in_hole != 0,
                 foot_dx: s.foot_position[0] - neutral_x[i],
+                foot_z_level: level_height(s.foot_position, roll.to_radians(), pitch.to_radians()),
             },
             _ => LegObservation::default(),
         });

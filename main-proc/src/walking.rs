@@ -6,7 +6,11 @@
 //! waits an additional interval (a *pause*, paper Fig 8) and checks again. A leg whose
 //! step-in-hole virtual sensor fires is re-placed: lifted and put down at the next foothold
 //! offset, while the others wait. Both front legs finding holes close together, or a front leg
-//! finding no foothold at all, means a cliff: the robot steps back from it and stops.
+//! finding no foothold at all, means a cliff: that front foot is held up, the other five put
+//! their feet down and, without stepping, sweep them forward together, which moves the body and
+//! its weight back from the edge (a front foot cannot reach back far enough to find ground before
+//! the body has moved); then the held foot is put down as far back as it reaches, and the walk
+//! stops.
 
 use ipc_types::msg::LegCommand;
 use ipc_types::{LEG_COUNT, Leg, StepPhase, WalkState};
@@ -26,6 +30,9 @@ pub struct LegObservation {
     pub step_in_hole: bool,
     /// Sensed foot position, fore-aft, relative to the foot's neutral place (m).
     pub foot_dx: f32,
+    /// Sensed foot height in a level frame at the body (the leg's kinematics turned by the
+    /// inclinometer's roll and pitch) (m).
+    pub foot_z_level: f32,
 }
 
 /// A foot being re-placed after a hole.
@@ -38,6 +45,14 @@ struct Replacement {
     step_down_s: Option<f64>,
     foothold_dx: f32,
     started_s: f64,
+}
+
+/// The body moving back over planted feet, away from a cliff.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct WeightShift {
+    started_s: f64,
+    /// Each leg's stance progress when the shift began.
+    from_progress: [f32; LEG_COUNT],
 }
 
 /// The walking behaviour's state.
@@ -57,6 +72,12 @@ pub struct Walker {
     safe_dx: [f32; LEG_COUNT],
     /// When a front leg (L1 or R1) last stepped in a hole.
     front_hole_s: Option<f64>,
+    /// Backing off from a cliff: the front leg held up, and the weight shift once every other
+    /// foot is down.
+    held_up: Option<usize>,
+    shift: Option<WeightShift>,
+    /// The stance progress last commanded to each leg (a weight shift continues from it).
+    last_progress: [f32; LEG_COUNT],
     /// Per leg: when it last stepped in a hole, and the foothold attempt that followed.
     last_attempt: [Option<(f64, usize)>; LEG_COUNT],
     prev_phase: [StepPhase; LEG_COUNT],
@@ -81,6 +102,9 @@ impl Walker {
             replacing: [None; LEG_COUNT],
             safe_dx: [0.0; LEG_COUNT],
             front_hole_s: None,
+            held_up: None,
+            shift: None,
+            last_progress: [0.0; LEG_COUNT],
             last_attempt: [None; LEG_COUNT],
             prev_phase: [StepPhase::Stance; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
@@ -162,11 +186,86 @@ impl Walker {
         });
     }
 
-    /// A cliff ahead: step the leg back to safe ground and stop walking.
+    /// A cliff ahead: hold the front leg up and back off; once stopped, a foot that finds no
+    /// ground where it can reach stays up.
     fn stop_at_cliff(&mut self, i: usize, now_s: f64) {
-        tracing::warn!(leg = %Leg::ALL[i], "cliff ahead: stepping back and stopping the walk");
-        self.state = WalkState::StoppedAtCliff;
-        self.start_replacement(i, now_s, None);
+        self.replacing[i] = None;
+        match self.state {
+            WalkState::BackingOff | WalkState::StoppedAtCliff if self.held_up.is_some_and(|h| h != i) => {
+                // The other front foot too: it goes as far back as it reaches.
+                self.start_replacement(i, now_s, None);
+            }
+            WalkState::StoppedAtCliff => {
+                tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "no ground within reach: the foot stays up");
+                self.held_up = Some(i);
+            }
+            _ => {
+                tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "cliff ahead: backing off from the edge");
+                self.state = WalkState::BackingOff;
+                self.held_up = Some(i);
+            }
+        }
+    }
+
+    /// The command of a leg while the robot backs off from a cliff.
+    fn backing_off_command(&self, i: usize, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> LegCommand {
+        if self.held_up == Some(i) {
+            return LegCommand {
+                phase: StepPhase::Lift as u8,
+                progress: 1.0,
+                stride: self.params.stride_m,
+                ..Default::default()
+            };
+        }
+        match &self.shift {
+            Some(shift) => {
+                let u = ((now_s - shift.started_s) / self.params.cliff_shift_s as f64).clamp(0.0, 1.0) as f32;
+                LegCommand {
+                    phase: StepPhase::Stance as u8,
+                    progress: shift.from_progress[i] + u,
+                    stride: -self.params.cliff_shift_m,
+                    ..Default::default()
+                }
+            }
+            // First every foot down: a foot in the air steps down where it is going.
+            None if self.prev_phase[i] != StepPhase::Stance && !legs[i].ground_contact => LegCommand {
+                phase: StepPhase::StepDown as u8,
+                stride: self.params.stride_m,
+                ..Default::default()
+            },
+            None => LegCommand {
+                phase: StepPhase::Stance as u8,
+                progress: self.last_progress[i],
+                ..Default::default()
+            },
+        }
+    }
+
+    /// Backing off: starts the weight shift once every foot but the held one is down, and puts the
+    /// held foot down, as far back as it reaches, once the shift is done.
+    fn back_off(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
+        let down = |i: usize| Some(i) == self.held_up || !legs[i].alive || legs[i].ground_contact;
+        match self.shift {
+            None if self.replacing.iter().all(Option::is_none) && (0..LEG_COUNT).all(down) => {
+                self.shift = Some(WeightShift {
+                    started_s: now_s,
+                    from_progress: self.last_progress,
+                });
+            }
+            Some(s) if now_s - s.started_s >= self.params.cliff_shift_s as f64 => {
+                tracing::warn!(sim_s = now_s, "backed off from the cliff: the walk stops");
+                self.state = WalkState::StoppedAtCliff;
+                if let Some(h) = self.held_up.take() {
+                    self.replacing[h] = Some(Replacement {
+                        attempt: None,
+                        foothold_dx: -self.params.max_foot_dx_m - 0.5 * self.params.stride_m,
+                        started_s: now_s,
+                        step_down_s: None,
+                    });
+                }
+            }
+            _ => {}
+        }
     }
 
     /// A leg stepped in a hole at `now_s`.
@@ -192,16 +291,35 @@ impl Walker {
                 return self.stop_at_cliff(i, now_s);
             }
         }
+        // Only the front legs meet ground nobody has stood on: a middle or rear foot that has
+        // tried every foothold starts again from the first.
+        let offsets = self.params.replace_offsets_m.len();
+        let next = match next {
+            Some(a) if a >= offsets && !leg.is_front() => Some(a % offsets),
+            other => other,
+        };
         match next {
-            Some(a) if a < self.params.replace_offsets_m.len() => {
+            Some(a) if a < offsets => {
                 self.hole_replacements += 1;
-                tracing::info!(leg = %leg, attempt = a, "stepped in a hole: re-placing the foot");
+                tracing::info!(leg = %leg, attempt = a, sim_s = now_s, "stepped in a hole: re-placing the foot");
                 self.start_replacement(i, now_s, Some(a));
             }
             Some(_) => self.stop_at_cliff(i, now_s),
             // Stepping back from a cliff found a hole too: keep trying the same safe spot.
             None => self.start_replacement(i, now_s, None),
         }
+    }
+
+    /// True if supporting foot `i` is lower, in the level frame, than every other supporting
+    /// foot by more than the slip depth (at least two others are needed to tell).
+    fn sank_below_support(&self, i: usize, supporting: &[usize], legs: &[LegObservation; LEG_COUNT]) -> bool {
+        let others: Vec<f32> = supporting
+            .iter()
+            .filter(|&&j| j != i)
+            .map(|&j| legs[j].foot_z_level)
+            .collect();
+        let lowest_other = others.iter().copied().fold(f32::INFINITY, f32::min);
+        others.len() >= 2 && legs[i].foot_z_level < lowest_other - self.params.support_slip_m
     }
 
     /// One tick at simulation time `now_s`: the command for every leg.
@@ -231,18 +349,32 @@ impl Walker {
         }
         // A supporting foot that lost the ground under it slipped off an edge into a hole: it is
         // re-placed like a foot that stepped in one, and may step back behind the edge.
-        if matches!(self.state, WalkState::Walking | WalkState::Paused) {
-            for i in 0..LEG_COUNT {
-                if self.replacing[i].is_none() && self.prev_phase[i] == StepPhase::Stance && legs[i].step_in_hole {
-                    tracing::info!(leg = %Leg::ALL[i], "supporting foot slipped off an edge");
+        if matches!(
+            self.state,
+            WalkState::Walking | WalkState::Paused | WalkState::BackingOff
+        ) {
+            let supporting: Vec<usize> = (0..LEG_COUNT)
+                .filter(|&i| {
+                    legs[i].alive
+                        && self.replacing[i].is_none()
+                        && self.held_up != Some(i)
+                        && self.prev_phase[i] == StepPhase::Stance
+                })
+                .collect();
+            for &i in &supporting {
+                if self.sank_below_support(i, &supporting, legs) {
+                    tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "supporting foot slipped off an edge");
                     self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
                     self.on_hole(i, now_s);
                 }
             }
         }
+        if self.state == WalkState::BackingOff {
+            self.back_off(now_s, legs);
+        }
         let replacing = self.replacing.iter().any(Option::is_some);
 
-        if self.state != WalkState::Standing && self.state != WalkState::StoppedAtCliff && !replacing {
+        if matches!(self.state, WalkState::Walking | WalkState::Paused) && !replacing {
             let waiting = self.pause_until_s.is_some_and(|until| now_s < until);
             if !waiting {
                 self.pause_until_s = None;
@@ -269,7 +401,7 @@ impl Walker {
                     }
                 }
                 match blocked {
-                    Some(_) if self.state == WalkState::StoppedAtCliff => {}
+                    Some(_) if self.state == WalkState::BackingOff => {}
                     Some(_) if self.replacing.iter().any(Option::is_some) => self.state = WalkState::Paused,
                     Some(_) => {
                         self.pauses += 1;
@@ -287,16 +419,22 @@ impl Walker {
             }
         }
 
-        let walking = !matches!(self.state, WalkState::Standing | WalkState::StoppedAtCliff);
         let commands: [LegCommand; LEG_COUNT] = std::array::from_fn(|i| {
             if let Some(r) = &self.replacing[i] {
                 return self.replacement_command(r, now_s);
             }
-            if !walking {
-                return LegCommand {
-                    phase: StepPhase::Stance as u8,
-                    ..Default::default()
-                };
+            match self.state {
+                WalkState::BackingOff => return self.backing_off_command(i, now_s, legs),
+                WalkState::StoppedAtCliff if self.held_up == Some(i) => {
+                    return self.backing_off_command(i, now_s, legs);
+                }
+                WalkState::Standing | WalkState::StoppedAtCliff => {
+                    return LegCommand {
+                        phase: StepPhase::Stance as u8,
+                        ..Default::default()
+                    };
+                }
+                WalkState::Walking | WalkState::Paused => {}
             }
             let (phase, progress) = self.nominal(i);
             LegCommand {
@@ -308,7 +446,7 @@ impl Walker {
         });
         for (i, cmd) in commands.iter().enumerate() {
             let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
-            if phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance {
+            if phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance && self.state == WalkState::Walking {
                 // The foot held here; by the time it is down again the body has moved a stride on.
                 self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
             }
@@ -316,6 +454,11 @@ impl Walker {
                 && let Some(r) = &mut self.replacing[i]
             {
                 r.step_down_s.get_or_insert(now_s);
+            }
+            if phase == StepPhase::Stance {
+                self.last_progress[i] = cmd.progress;
+            } else {
+                self.last_progress[i] = 0.0;
             }
             self.prev_phase[i] = phase;
         }
@@ -416,24 +559,56 @@ mod tests {
     }
 
     #[test]
-    fn both_front_legs_in_holes_mean_a_cliff_and_the_walk_stops() {
-        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+    fn both_front_legs_in_holes_mean_a_cliff_the_body_shifts_back_and_the_walk_stops() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), [true; LEG_COUNT]);
         let mut t = 0.0;
         let mut obs = all(true);
-        while t < 6.0 {
+        let mut shifted = false;
+        let mut held = None;
+        while t < 10.0 {
             let cmds = w.tick(t, &obs);
+            if w.state() == WalkState::BackingOff {
+                // One front foot is held up; the others, once down, sweep forward together.
+                held = held.or_else(|| {
+                    [Leg::L1, Leg::R1]
+                        .into_iter()
+                        .find(|l| phase(&cmds[l.index()]) == StepPhase::Lift)
+                });
+                let planted: Vec<_> = cmds
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| Some(Leg::ALL[*i]) != held)
+                    .collect();
+                if planted
+                    .iter()
+                    .all(|(_, c)| phase(c) == StepPhase::Stance && c.stride < 0.0)
+                {
+                    shifted = true;
+                }
+            }
             for leg in [Leg::L1, Leg::R1] {
+                // The edge: a front foot put down at or ahead of its forward foothold.
                 let c = cmds[leg.index()];
                 let over_edge = phase(&c) == StepPhase::StepDown && c.foothold_dx >= 0.0;
-                obs[leg.index()].ground_contact = !over_edge;
+                obs[leg.index()].ground_contact = !over_edge && phase(&c) != StepPhase::Lift;
                 obs[leg.index()].step_in_hole = over_edge;
             }
             t += DT;
         }
+        assert!(held.is_some(), "the front foot that found the edge is held up");
+        assert!(
+            shifted,
+            "the body shifts back over the planted feet before the walk stops"
+        );
         assert_eq!(w.state(), WalkState::StoppedAtCliff);
         let cycles = w.step_cycles;
         for _ in 0..400 {
-            w.tick(t, &obs);
+            let cmds = w.tick(t, &obs);
+            assert!(
+                cmds.iter().all(|c| phase(c) != StepPhase::Swing || c.foothold_dx < 0.0),
+                "no step forward"
+            );
             t += DT;
         }
         assert_eq!(w.step_cycles, cycles, "a stopped robot takes no more steps");

@@ -42,6 +42,41 @@ impl ChannelCalibration {
     }
 }
 
+/// The inclinometer's nominal calibration: roll over ±`roll_range_deg` and pitch over
+/// ±`pitch_range_deg`, each centred on count 127.5.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InclinometerCalibration {
+    pub roll_range_deg: f32,
+    pub pitch_range_deg: f32,
+}
+
+impl InclinometerCalibration {
+    pub fn new(sensors: &SensorParams) -> Self {
+        InclinometerCalibration {
+            roll_range_deg: sensors.roll_range_deg,
+            pitch_range_deg: sensors.pitch_range_deg,
+        }
+    }
+
+    /// Counts for roll and pitch (degrees), before noise and quantisation.
+    pub fn to_counts(&self, roll_deg: f32, pitch_deg: f32) -> (f32, f32) {
+        let half = 0.5 * FULL_SCALE_COUNTS;
+        (
+            roll_deg / self.roll_range_deg * half + half,
+            pitch_deg / self.pitch_range_deg * half + half,
+        )
+    }
+
+    /// Roll and pitch (degrees) of a reading.
+    pub fn to_degrees(&self, roll_counts: u8, pitch_counts: u8) -> (f32, f32) {
+        let half = 0.5 * FULL_SCALE_COUNTS;
+        (
+            (roll_counts as f32 - half) / half * self.roll_range_deg,
+            (pitch_counts as f32 - half) / half * self.pitch_range_deg,
+        )
+    }
+}
+
 /// Quantises to the 8-bit converter: rounds and clamps at the rails.
 pub fn quantise(counts: f32) -> u8 {
     if counts.is_nan() {
@@ -68,5 +103,15 @@ mod tests {
         }
         assert_eq!(quantise(-3.0), 0);
         assert_eq!(quantise(300.0), 255);
+    }
+
+    #[test]
+    fn the_inclinometer_reads_back_within_a_count() {
+        let c = InclinometerCalibration::new(&SensorParams::default());
+        for (roll, pitch) in [(0.0, 0.0), (10.0, -5.0), (-30.0, 60.0)] {
+            let (r, p) = c.to_counts(roll, pitch);
+            let (r2, p2) = c.to_degrees(quantise(r), quantise(p));
+            assert!((r2 - roll).abs() <= c.roll_range_deg / 127.5 && (p2 - pitch).abs() <= c.pitch_range_deg / 127.5);
+        }
     }
 }

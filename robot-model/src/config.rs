@@ -325,8 +325,15 @@ pub struct GaitParams {
     pub replace_offsets_m: Vec<f32>,
     /// Front legs finding holes twice within this many step cycles means a cliff ahead.
     pub cliff_window_cycles: f32,
+    /// Backing off from a cliff: how far the body moves back over its planted feet (m), and in
+    /// how long (s).
+    pub cliff_shift_m: f32,
+    pub cliff_shift_s: f32,
     /// Farthest a foot may be from its neutral place, fore-aft (m).
     pub max_foot_dx_m: f32,
+    /// A supporting foot this far below the other supporting feet, in a level frame (from the
+    /// inclinometer), has slipped off an edge into a hole (m).
+    pub support_slip_m: f32,
 }
 
 impl Default for GaitParams {
@@ -342,14 +349,17 @@ impl Default for GaitParams {
             stance_z_m: -0.09,
             stance_preload_m: 0.003,
             foot_reach_m: 0.12,
-            neutral_dx_m: [0.035, 0.0, -0.02],
+            neutral_dx_m: [0.05, 0.04, 0.0],
             step_down_speed_m_s: 0.3,
             hole_probe_depth_m: 0.025,
             pause_interval_s: 0.05,
             step_down_timeout_s: 0.6,
             replace_offsets_m: vec![-0.045, 0.045],
             cliff_window_cycles: 3.0,
+            cliff_shift_m: 0.05,
+            cliff_shift_s: 1.0,
             max_foot_dx_m: 0.075,
+            support_slip_m: 0.02,
         }
     }
 }
@@ -375,9 +385,6 @@ pub struct ContactParams {
     pub position_stopped_frames: u32,
     /// The thigh is within this angle of its deepest probe position: the foot found nothing (rad).
     pub hole_depth_margin_rad: f32,
-    /// Stance: a supporting foot this far below the stance height has lost the ground under it
-    /// (it slipped off an edge) (m).
-    pub stance_slip_depth_m: f32,
 }
 
 impl Default for ContactParams {
@@ -392,7 +399,6 @@ impl Default for ContactParams {
             position_stopped_rad_s: 0.2,
             position_stopped_frames: 6,
             hole_depth_margin_rad: 0.05,
-            stance_slip_depth_m: 0.012,
         }
     }
 }

@@ -151,12 +151,30 @@ impl LegKinematics {
     }
 }
 
+/// The height of a body-frame point in a level frame at the body centre, for a body at `roll`
+/// and `pitch` (rad; rotations about x then y, as the inclinometer reports them).
+pub fn level_height(point: Vec3, roll: f32, pitch: f32) -> f32 {
+    let (sr, cr) = roll.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    -sp * point[0] + cp * sr * point[1] + cp * cr * point[2]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn close(a: Vec3, b: Vec3) -> bool {
         (0..3).all(|i| (a[i] - b[i]).abs() < 1e-4)
+    }
+
+    #[test]
+    fn a_nose_down_body_holds_its_front_feet_lower_in_the_level_frame() {
+        let front = [0.2, 0.1, -0.09];
+        assert!((level_height(front, 0.0, 0.0) + 0.09).abs() < 1e-6);
+        // Positive pitch about +y turns +x downwards.
+        assert!(level_height(front, 0.0, 0.1) < -0.09 - 0.015);
+        // Positive roll about +x turns +y upwards.
+        assert!(level_height(front, 0.1, 0.0) > -0.09 + 0.005);
     }
 
     #[test]

@@ -9,7 +9,8 @@ use body_sim::truth::TruthTracker;
 use ipc_types::{LEG_COUNT, Leg};
 use leg_proc::controller::LegController;
 use main_proc::walking::{LegObservation, Walker};
-use robot_model::kinematics::LegKinematics;
+use robot_model::calibration::InclinometerCalibration;
+use robot_model::kinematics::{LegKinematics, level_height};
 use robot_model::{StackConfig, World};
 
 struct Outcome {
@@ -36,8 +37,12 @@ fn walk(world: &World, seconds: f64, seed: u64) -> Outcome {
     // As over IPC: the legs answer frame N with the gait command main-proc computed from the
     // statuses of frame N-1, and main-proc's tick N sees the statuses of frame N.
     let mut commands = walker.tick(0.0, &obs);
+    let inclinometer = InclinometerCalibration::new(&config.sensors);
     for frame in 0..frames {
         let t = frame as f64 * frame_dt;
+        let [roll, pitch, _] = body.body_roll_pitch_yaw();
+        let (roll_counts, pitch_counts) = sensors.read_inclinometer(roll.to_degrees(), pitch.to_degrees());
+        let (roll, pitch) = inclinometer.to_degrees(roll_counts, pitch_counts);
         for (i, leg) in Leg::ALL.iter().enumerate() {
             let counts = sensors.read_leg(i, &body.channel_values(*leg, config.sensors.ankle_stiffness_n_m));
             let out = legs[i].step(&counts, t, &commands[i]);
@@ -47,6 +52,7 @@ fn walk(world: &World, seconds: f64, seed: u64) -> Outcome {
                 ground_contact: out.ground_contact,
                 step_in_hole: out.step_in_hole,
                 foot_dx: out.sensed.foot[0] - neutral_x[i],
+                foot_z_level: level_height(out.sensed.foot, roll.to_radians(), pitch.to_radians()),
             };
         }
         commands = walker.tick(t, &obs);
