@@ -2,11 +2,15 @@
 //! duty cycles the leg-procs last sent, publish each leg's sensor frame, the body frame and the
 //! ground truth at 200 Hz, and collect the answers.
 //!
-//! Paced (default): each physics step waits for its wall-clock deadline; a leg whose servo
-//! commands stop for `paced_silent_after_s` of simulated time goes limp. Lockstep (`--lockstep`):
+//! Paced (default): each physics step waits for its wall-clock deadline, blocked on the wake-up
+//! event so that every answer is taken in as it arrives; a leg whose servo commands stop for
+//! `paced_silent_after_s` of simulated time goes limp. Lockstep (`--lockstep`):
 //! the next frame is simulated only when every live leg-proc has answered the last one (and
 //! main-proc has answered its body frame); a process that has not answered within the wall-clock
 //! timeout is silent, and a silent leg goes limp, until it answers again.
+//!
+//! With `--latency-log FILE`, the servo loop of every servo command (its receipt here minus the
+//! CLOCK_MONOTONIC stamp of the sensor frame it answers) is written to FILE at exit.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -18,7 +22,8 @@ use body_sim::motor::JointDrive;
 use body_sim::sensors::SensorPipeline;
 use body_sim::truth::TruthTracker;
 use clap::Parser;
-use ipc_types::bus::{Bus, Inbox, Outbox, Signals, Wake};
+use ipc_types::bus::{Bus, Inbox, Outbox, Wake, Waker, Woken};
+use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{BodyFrame, GaitCommand, GroundTruth, SensorFrame, ServoCommand, Stamp};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
@@ -40,6 +45,13 @@ struct Args {
     /// Simulated seconds after which the physics holds (and ground truth says `finished`).
     #[arg(long)]
     duration: Option<f64>,
+    /// The leg-procs that are started, comma-separated (default: all six); the others are limp
+    /// from the start, so start-up and lockstep do not wait for them.
+    #[arg(long, value_delimiter = ',')]
+    legs: Option<Vec<Leg>>,
+    /// Write the servo-loop latency of every servo command to this CSV file at exit.
+    #[arg(long)]
+    latency_log: Option<std::path::PathBuf>,
 }
 
 /// How long body-sim waits at start-up for every process to answer its first frame.
@@ -48,6 +60,8 @@ const STARTUP_TIMEOUT: Duration = Duration::from_secs(20);
 const STARTUP_RESEND: Duration = Duration::from_millis(50);
 /// A paced run that falls this far behind its wall-clock schedule starts a new schedule.
 const MAX_PACED_LAG: Duration = Duration::from_millis(100);
+/// Simulated seconds of latency samples reserved up front when the run has no duration.
+const LATENCY_RESERVE_S: f64 = 60.0;
 
 fn main() -> ExitCode {
     let args = Args::parse();
@@ -116,6 +130,8 @@ struct Body {
     duty: [[f32; 3]; LEG_COUNT],
     main: Peer,
     rejected: RejectLog,
+    /// The servo loop of every servo command taken in.
+    servo_latency: LatencyLog,
     /// The frames last published (re-sent unchanged at start-up, so the noise stream, and with
     /// it a lockstep run, does not depend on how fast the other processes start).
     last_frames: Option<([SensorFrame; LEG_COUNT], BodyFrame)>,
@@ -223,6 +239,8 @@ impl Body {
         while let Some(cmd) = ports.servo_in.receive()? {
             match cmd.validate() {
                 Ok(leg) => {
+                    self.servo_latency
+                        .record_now(cmd.stamp.sim_time_ns, leg as u8, cmd.frame_mono_ns);
                     let peer = &mut self.legs[leg.index()];
                     let newest = cmd.stamp.seq >= peer.answered_seq;
                     if peer.answered(cmd.stamp.seq, cmd.stamp.sim_seconds()) {
@@ -278,7 +296,7 @@ impl Body {
 }
 
 fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
-    let bus = Bus::open(&args.common.namespace, "body", Signals::Handle)?;
+    let bus = args.common.open_bus(Wake::BodySim)?;
     let ports = Ports {
         sensor_out: Leg::ALL
             .iter()
@@ -291,8 +309,20 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
     };
     let waker = bus.waker(Wake::BodySim)?;
     let lockstep = args.common.lockstep;
-    info!(world = %world.name, lockstep, seed = args.seed, "body-sim up");
+    info!(world = %world.name, lockstep, seed = args.seed, transport = %bus.transport(), "body-sim up");
 
+    let started = args.legs.clone().unwrap_or_else(|| Leg::ALL.to_vec());
+    let mut legs = [Peer::new(); LEG_COUNT];
+    for (i, p) in legs.iter_mut().enumerate() {
+        if !started.contains(&Leg::ALL[i]) {
+            p.silent = true;
+            info!(leg = %Leg::ALL[i], "leg-proc not started: its leg is limp until it answers");
+        }
+    }
+    let expected_samples = {
+        let seconds = args.duration.unwrap_or(LATENCY_RESERVE_S);
+        (seconds * config.rates.sensor_hz as f64) as usize * started.len()
+    };
     let mut body = Body {
         hexapod: Hexapod::new(&world, &config),
         sensors: SensorPipeline::new(&config.sensors, args.seed),
@@ -301,13 +331,25 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
         seq: 1,
         step: 0,
         finished: false,
-        legs: [Peer::new(); LEG_COUNT],
+        legs,
         duty: [[0.0; 3]; LEG_COUNT],
         main: Peer::new(),
         rejected: RejectLog::default(),
+        servo_latency: LatencyLog::new(args.latency_log.clone(), expected_samples),
         last_frames: None,
         config,
     };
+    let result = simulate(args, &bus, &ports, &waker, &mut body);
+    // Whatever ended the run, what was measured is kept.
+    if let Err(e) = body.servo_latency.write() {
+        warn!("{e}");
+    }
+    result
+}
+
+/// The event loop, from start-up until a stop is requested.
+fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Body) -> Result<()> {
+    let lockstep = args.common.lockstep;
     let steps_per_frame = body.config.rates.steps_per_frame();
     let physics_dt = Duration::from_secs_f64(body.config.rates.physics_dt());
     let answer_timeout = Duration::from_millis(body.config.timing.lockstep_answer_timeout_ms);
@@ -315,17 +357,17 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
 
     // Start-up: hold the physics until every process has answered the first frame.
     let startup = Instant::now();
-    body.publish(&ports)?;
+    body.publish(ports)?;
     while !bus.stop_requested() && !body.all_answered() {
         if startup.elapsed() > STARTUP_TIMEOUT {
             body.silence_laggards("no answer at start-up");
             break;
         }
-        body.resend(&ports)?;
+        body.resend(ports)?;
         let resend_at = Instant::now() + STARTUP_RESEND;
         while Instant::now() < resend_at && !body.all_answered() {
             waker.wait(resend_at.saturating_duration_since(Instant::now()));
-            body.drain(&ports)?;
+            body.drain(ports)?;
         }
     }
     info!(
@@ -338,13 +380,13 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
         if body.finished {
             // Hold the physics; keep the final truth visible.
             waker.wait(idle);
-            body.drain(&ports)?;
+            body.drain(ports)?;
             ports.truth_out.publish(body.ground_truth())?;
             continue;
         }
         if lockstep {
             let deadline = Instant::now() + answer_timeout;
-            body.drain(&ports)?;
+            body.drain(ports)?;
             while !body.all_answered() && !bus.stop_requested() {
                 let left = deadline.saturating_duration_since(Instant::now());
                 if left.is_zero() {
@@ -352,7 +394,7 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
                     break;
                 }
                 waker.wait(left);
-                body.drain(&ports)?;
+                body.drain(ports)?;
             }
         }
         for _ in 0..steps_per_frame {
@@ -362,10 +404,15 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
                 if now > schedule + MAX_PACED_LAG {
                     schedule = now;
                 }
-                // Paced: sleep to the step's deadline, then take in whatever arrived.
-                std::thread::sleep(schedule.saturating_duration_since(Instant::now()));
-                waker.drain();
-                body.drain(&ports)?;
+                // Paced: block on the wake-up event until the step's deadline, taking in each
+                // answer as it arrives (so its latency is stamped on arrival, not at the deadline).
+                loop {
+                    body.drain(ports)?;
+                    let left = schedule.saturating_duration_since(Instant::now());
+                    if left.is_zero() || waker.wait(left) == Woken::Interrupted {
+                        break;
+                    }
+                }
                 let now_s = body.now_s();
                 let silent_after = body.config.timing.paced_silent_after_s;
                 for (i, p) in body.legs.iter_mut().enumerate() {
@@ -386,11 +433,13 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
             body.finished = true;
             info!(sim_s = body.now_s(), "duration reached: the physics holds");
         }
-        body.publish(&ports).context("publishing a frame")?;
+        body.publish(ports).context("publishing a frame")?;
     }
     info!(
         sim_s = body.now_s(),
         frames = body.seq,
+        rejected = body.rejected.count(),
+        servo_latency_samples = body.servo_latency.samples().len(),
         "stop requested; body-sim exits"
     );
     Ok(())

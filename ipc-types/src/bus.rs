@@ -8,10 +8,21 @@
 //!
 //! Stop signals: processes use iceoryx2's own SIGINT/SIGTERM handling. [`Bus::open`] installs it,
 //! a signal interrupts a blocking [`Waker::wait`], and [`Bus::stop_requested`] reports it.
+//!
+//! Transports ([`Transport`]): with a socket transport, the same [`Outbox`], [`Inbox`] and
+//! [`Waker`] carry every topic with a fixed receiver ([`Topic::socket_receivers`]) as datagrams
+//! instead: an outbox sends one datagram per receiver, each receiving process reads its one socket
+//! through a [`Demux`] (one drop-oldest queue per topic, of the topic's QoS buffer size), an inbox
+//! reads its topic's queue, and the waker is `ppoll(2)` on the socket, woken by the same topics
+//! that notify the process over iceoryx2. Every process still has its iceoryx2 node (liveness,
+//! `hannibal ps`, signal handling), and the topics the launcher and tests observe
+//! ([`Topic::observed`]: ground truth, gait, leg status) are also published on iceoryx2, without a
+//! wake-up event, after the datagrams have gone out.
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::fmt::Debug;
-use std::time::Duration;
+use std::rc::Rc;
+use std::time::{Duration, Instant};
 
 use iceoryx2::node::{NodeView, NodeWaitFailure};
 use iceoryx2::port::listener::Listener;
@@ -21,7 +32,10 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use crate::names::Leg;
+use crate::process::RejectLog;
 use crate::service::{MAX_LISTENERS, MAX_NODES_PER_SERVICE, MAX_NOTIFIERS, Namespace, Topic};
+use crate::transport::{DatagramSocket, PeerAddress, Readiness, Sent, SocketError, Transport, remove_socket_dir};
+use crate::wire::{Demux, MAX_DATAGRAM, Plain, Rejected, encode};
 
 /// The iceoryx2 service flavour of the stack (single-threaded ports).
 pub type Ipc = ipc::Service;
@@ -44,6 +58,14 @@ pub enum BusError {
     Send { service: String, detail: String },
     #[error("cannot receive on `{service}`: {detail}")]
     Receive { service: String, detail: String },
+    #[error(transparent)]
+    Socket(#[from] SocketError),
+    #[error("this process receives over {transport} as {endpoint}, it cannot wait as {requested}")]
+    NotMyEndpoint {
+        transport: Transport,
+        endpoint: String,
+        requested: String,
+    },
 }
 
 /// Whose wake-up event a message triggers.
@@ -62,6 +84,15 @@ impl Wake {
             Wake::Leg(leg) => format!("wake/leg/{leg}"),
         }
     }
+
+    /// The process's name in the stack (its iceoryx2 node is `hannibal/{ns}/{name}`).
+    pub fn process_name(self) -> String {
+        match self {
+            Wake::BodySim => "body".into(),
+            Wake::MainProc => "main".into(),
+            Wake::Leg(leg) => format!("leg-{leg}"),
+        }
+    }
 }
 
 impl Topic {
@@ -73,6 +104,29 @@ impl Topic {
             Topic::LegStatus | Topic::Body => Some(Wake::MainProc),
             Topic::Injury | Topic::Truth => None,
         }
+    }
+
+    /// The processes that act on this topic: over a socket transport, each gets one datagram per
+    /// message. The process the topic wakes comes last, so that in lockstep the others have their
+    /// copy before it reacts (the gait reaches the leg-procs before body-sim sends the next frame).
+    pub fn socket_receivers(self) -> Vec<Wake> {
+        match self {
+            Topic::Sensor(leg) => vec![Wake::Leg(leg)],
+            Topic::Servo | Topic::Fault => vec![Wake::BodySim],
+            Topic::LegStatus | Topic::Injury | Topic::Body => vec![Wake::MainProc],
+            Topic::Gait => Leg::ALL
+                .iter()
+                .map(|l| Wake::Leg(*l))
+                .chain(std::iter::once(Wake::BodySim))
+                .collect(),
+            Topic::Truth => Vec::new(),
+        }
+    }
+
+    /// True for the topics that the launcher and the tests observe: they stay on iceoryx2 (without
+    /// a wake-up event) whatever the transport.
+    pub fn observed(self) -> bool {
+        matches!(self, Topic::Truth | Topic::Gait | Topic::LegStatus)
     }
 }
 
@@ -93,16 +147,71 @@ pub enum Signals {
     Ignore,
 }
 
-/// One process's connection to the stack: an iceoryx2 node in the stack's namespace.
+/// One process's connection to the stack: an iceoryx2 node in the stack's namespace and, over a
+/// socket transport, the process's datagram socket.
 pub struct Bus {
     node: Node<Ipc>,
     ns: Namespace,
     stop: Cell<bool>,
+    transport: Transport,
+    socket: Option<Rc<SocketPort>>,
+}
+
+/// A process's datagram socket and what it has received.
+struct SocketPort {
+    socket: DatagramSocket,
+    /// The process it receives as (`None`: it only sends).
+    endpoint: Option<Wake>,
+    demux: RefCell<Demux>,
+    /// A datagram of a topic that wakes this process arrived since the last wait.
+    woken: Cell<bool>,
+    rejected: RefCell<RejectLog>,
+}
+
+impl SocketPort {
+    /// Takes every queued datagram off the socket into the per-topic queues.
+    fn pump(&self) -> Result<(), BusError> {
+        let mut buf = [0u8; MAX_DATAGRAM];
+        while let Some(len) = self.socket.recv(&mut buf).map_err(|e| BusError::Receive {
+            service: self.socket.address().to_string(),
+            detail: e.to_string(),
+        })? {
+            let accepted = if len > buf.len() {
+                Err(Rejected::TooLong { len })
+            } else {
+                self.demux.borrow_mut().accept(&buf[..len])
+            };
+            match accepted {
+                Ok(topic) => {
+                    if self.endpoint.is_some() && topic.wakes() == self.endpoint {
+                        self.woken.set(true);
+                    }
+                }
+                Err(r) => self
+                    .rejected
+                    .borrow_mut()
+                    .reject(&format_args!("{r} (on {})", self.socket.address())),
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Bus {
-    /// Creates the node `hannibal/{ns}/{process}`.
+    /// Creates the node `hannibal/{ns}/{process}` (iceoryx2 only: launchers, observers, commands).
     pub fn open(ns: &Namespace, process: &str, signals: Signals) -> Result<Self, BusError> {
+        Self::open_with(ns, process, signals, Transport::Iceoryx2, None)
+    }
+
+    /// Creates the node `hannibal/{ns}/{process}`; over a socket transport also binds the socket
+    /// of `endpoint` (the process it receives as), or opens a send-only socket without one.
+    pub fn open_with(
+        ns: &Namespace,
+        process: &str,
+        signals: Signals,
+        transport: Transport,
+        endpoint: Option<Wake>,
+    ) -> Result<Self, BusError> {
         let node_name = ns.node_name(process);
         let err = |detail: String| BusError::Node {
             node: node_name.clone(),
@@ -119,10 +228,27 @@ impl Bus {
             .signal_handling_mode(mode)
             .create::<Ipc>()
             .map_err(|e| err(format!("{e:?}")))?;
+        let socket = if transport.is_socket() {
+            let socket = match endpoint {
+                Some(e) => DatagramSocket::bind(transport, ns, e)?,
+                None => DatagramSocket::unbound(transport)?,
+            };
+            Some(Rc::new(SocketPort {
+                socket,
+                endpoint,
+                demux: RefCell::new(Demux::default()),
+                woken: Cell::new(false),
+                rejected: RefCell::new(RejectLog::default()),
+            }))
+        } else {
+            None
+        };
         let bus = Bus {
             node,
             ns: ns.clone(),
             stop: Cell::new(false),
+            transport,
+            socket,
         };
         if signals == Signals::Handle {
             // The first wait installs iceoryx2's signal handler.
@@ -133,6 +259,11 @@ impl Bus {
 
     pub fn namespace(&self) -> &Namespace {
         &self.ns
+    }
+
+    /// What carries the control topics.
+    pub fn transport(&self) -> Transport {
+        self.transport
     }
 
     /// True once SIGINT or SIGTERM has been received (stays true).
@@ -153,7 +284,7 @@ impl Bus {
         self.node.try_cleanup_dead_nodes().cleanups as usize
     }
 
-    fn pubsub<T: Debug + ZeroCopySend + Copy + 'static>(
+    fn pubsub<T: Debug + ZeroCopySend + Plain>(
         &self,
         topic: Topic,
     ) -> Result<
@@ -224,50 +355,171 @@ impl Bus {
     }
 
     /// A publisher on `topic` that also wakes the topic's receiver.
-    pub fn outbox<T: Debug + ZeroCopySend + Copy + 'static>(&self, topic: Topic) -> Result<Outbox<T>, BusError> {
-        let (service, factory) = self.pubsub::<T>(topic)?;
-        let publisher = factory.publisher_builder().create().map_err(|e| BusError::Port {
-            service: service.clone(),
-            detail: format!("{e:?}"),
-        })?;
-        let notifier = topic.wakes().map(|w| self.wake_notifier(w)).transpose()?;
+    pub fn outbox<T: Debug + ZeroCopySend + Plain>(&self, topic: Topic) -> Result<Outbox<T>, BusError> {
+        let service = self.ns.service_name(topic);
+        let datagrams = match &self.socket {
+            Some(port) if !topic.socket_receivers().is_empty() => Some(DatagramOut {
+                port: port.clone(),
+                receivers: topic
+                    .socket_receivers()
+                    .into_iter()
+                    .map(|w| {
+                        Ok(Receiver {
+                            address: PeerAddress::of(self.transport, &self.ns, w)?,
+                            congested: Cell::new(false),
+                            dropped: Cell::new(0),
+                        })
+                    })
+                    .collect::<Result<_, SocketError>>()?,
+            }),
+            _ => None,
+        };
+        // Over iceoryx2 every topic; over sockets the observed ones (and any without receivers).
+        let on_iceoryx2 = datagrams.is_none() || topic.observed();
+        let publisher = if on_iceoryx2 {
+            let (_, factory) = self.pubsub::<T>(topic)?;
+            Some(factory.publisher_builder().create().map_err(|e| BusError::Port {
+                service: service.clone(),
+                detail: format!("{e:?}"),
+            })?)
+        } else {
+            None
+        };
+        let notifier = match (&datagrams, topic.wakes()) {
+            (None, Some(w)) => Some(self.wake_notifier(w)?),
+            _ => None,
+        };
         Ok(Outbox {
             publisher,
             notifier,
+            datagrams,
+            topic,
             service,
         })
     }
 
-    /// A subscriber on `topic`.
-    pub fn inbox<T: Debug + ZeroCopySend + Copy + 'static>(&self, topic: Topic) -> Result<Inbox<T>, BusError> {
+    /// A subscriber on `topic`: over a socket transport, the topic's queue of this process's socket
+    /// if this process is one of the topic's receivers, else the topic's iceoryx2 service.
+    pub fn inbox<T: Debug + ZeroCopySend + Plain>(&self, topic: Topic) -> Result<Inbox<T>, BusError> {
+        if let Some(port) = &self.socket
+            && let Some(me) = port.endpoint
+            && topic.socket_receivers().contains(&me)
+        {
+            let service = format!("{} ({})", self.ns.service_name(topic), port.socket.address());
+            port.demux
+                .borrow_mut()
+                .register::<T>(topic, topic.qos().buffer)
+                .map_err(|e| BusError::Port {
+                    service: service.clone(),
+                    detail: e.to_string(),
+                })?;
+            return Ok(Inbox {
+                source: Source::Datagrams(port.clone(), topic),
+                service,
+            });
+        }
         let (service, factory) = self.pubsub::<T>(topic)?;
         let subscriber = factory.subscriber_builder().create().map_err(|e| BusError::Port {
             service: service.clone(),
             detail: format!("{e:?}"),
         })?;
-        Ok(Inbox { subscriber, service })
+        Ok(Inbox {
+            source: Source::Shm(subscriber),
+            service,
+        })
     }
 
-    /// The wake-up event this process blocks on.
+    /// The wake-up event this process blocks on (over a socket transport: its socket, which must
+    /// be the endpoint `wake` the bus was opened as).
     pub fn waker(&self, wake: Wake) -> Result<Waker, BusError> {
+        if let Some(port) = &self.socket {
+            if port.endpoint != Some(wake) {
+                return Err(BusError::NotMyEndpoint {
+                    transport: self.transport,
+                    endpoint: port.endpoint.map_or("a send-only socket".into(), Wake::process_name),
+                    requested: wake.process_name(),
+                });
+            }
+            return Ok(Waker {
+                kind: WakerKind::Socket(port.clone()),
+            });
+        }
         let service = self.ns.path_name(&wake.path());
         let factory = self.event(&service)?;
         let listener = factory.listener_builder().create().map_err(|e| BusError::Port {
             service: service.clone(),
             detail: format!("{e:?}"),
         })?;
-        Ok(Waker { listener })
+        Ok(Waker {
+            kind: WakerKind::Listener(Box::new(listener)),
+        })
+    }
+}
+
+/// One receiver of an outbox's datagrams.
+struct Receiver {
+    address: PeerAddress,
+    /// Its queue was full and a wait for room timed out: later datagrams to it are dropped at
+    /// once until one goes through.
+    congested: Cell<bool>,
+    dropped: Cell<u64>,
+}
+
+/// The socket side of an outbox.
+struct DatagramOut {
+    port: Rc<SocketPort>,
+    receivers: Vec<Receiver>,
+}
+
+impl DatagramOut {
+    fn send(&self, service: &str, bytes: &[u8]) -> Result<(), BusError> {
+        let socket = &self.port.socket;
+        let err = |e: std::io::Error, r: &Receiver| BusError::Send {
+            service: format!("{service} (to {})", r.address),
+            detail: e.to_string(),
+        };
+        for r in &self.receivers {
+            let mut sent = socket.send_to(&r.address, bytes, false).map_err(|e| err(e, r))?;
+            if sent == Sent::Full && !r.congested.get() {
+                sent = socket.send_to(&r.address, bytes, true).map_err(|e| err(e, r))?;
+            }
+            match sent {
+                Sent::Delivered => {
+                    if r.congested.replace(false) {
+                        tracing::info!(
+                            receiver = %r.address,
+                            dropped = r.dropped.get(),
+                            "{service}: the receiver reads again"
+                        );
+                    }
+                }
+                Sent::Full => {
+                    r.dropped.set(r.dropped.get() + 1);
+                    if !r.congested.replace(true) {
+                        tracing::warn!(
+                            receiver = %r.address,
+                            "{service}: the receiver's socket queue stays full; dropping its datagrams until it reads again"
+                        );
+                    }
+                }
+                // Nobody listens there (the receiver is not running), as with no subscriber.
+                Sent::NoReceiver => {}
+            }
+        }
+        Ok(())
     }
 }
 
 /// Publishes one topic and wakes its receiver.
 pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
-    publisher: Publisher<Ipc, T, ()>,
+    publisher: Option<Publisher<Ipc, T, ()>>,
     notifier: Option<Notifier<Ipc>>,
+    datagrams: Option<DatagramOut>,
+    topic: Topic,
     service: String,
 }
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
+impl<T: Debug + ZeroCopySend + Plain> Outbox<T> {
     /// Publishes `message` and notifies the receiver.
     pub fn send(&self, message: T) -> Result<(), BusError> {
         self.publish(message)?;
@@ -275,14 +527,19 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     }
 
     /// Publishes `message` without waking anyone (several messages, then one [`Self::wake`]).
+    /// Over a socket transport each datagram itself wakes its receiver, if the topic wakes it.
     pub fn publish(&self, message: T) -> Result<(), BusError> {
-        self.publisher
-            .send_copy(message)
-            .map(|_| ())
-            .map_err(|e| BusError::Send {
+        if let Some(d) = &self.datagrams {
+            let mut buf = [0u8; MAX_DATAGRAM];
+            d.send(&self.service, encode(self.topic, &message, &mut buf))?;
+        }
+        if let Some(p) = &self.publisher {
+            p.send_copy(message).map(|_| ()).map_err(|e| BusError::Send {
                 service: self.service.clone(),
                 detail: format!("{e:?}"),
-            })
+            })?;
+        }
+        Ok(())
     }
 
     /// Wakes the receiver.
@@ -297,21 +554,35 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     }
 }
 
+enum Source<T: Debug + ZeroCopySend + 'static> {
+    Shm(Subscriber<Ipc, T, ()>),
+    Datagrams(Rc<SocketPort>, Topic),
+}
+
 /// Reads one topic.
 pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
-    subscriber: Subscriber<Ipc, T, ()>,
+    source: Source<T>,
     service: String,
 }
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
+impl<T: Debug + ZeroCopySend + Plain> Inbox<T> {
     /// The next queued message, if any.
     pub fn receive(&self) -> Result<Option<T>, BusError> {
-        match self.subscriber.receive() {
-            Ok(sample) => Ok(sample.map(|s| *s.payload())),
-            Err(e) => Err(BusError::Receive {
-                service: self.service.clone(),
-                detail: format!("{e:?}"),
-            }),
+        match &self.source {
+            Source::Shm(subscriber) => match subscriber.receive() {
+                Ok(sample) => Ok(sample.map(|s| *s.payload())),
+                Err(e) => Err(BusError::Receive {
+                    service: self.service.clone(),
+                    detail: format!("{e:?}"),
+                }),
+            },
+            Source::Datagrams(port, topic) => {
+                if let Some(m) = port.demux.borrow_mut().pop::<T>(*topic) {
+                    return Ok(Some(m));
+                }
+                port.pump()?;
+                Ok(port.demux.borrow_mut().pop::<T>(*topic))
+            }
         }
     }
 
@@ -341,42 +612,84 @@ pub enum Woken {
 }
 
 /// Shorter waits poll instead of blocking in the kernel (see [`Waker::wait`]).
-const MIN_BLOCKING_WAIT: Duration = Duration::from_millis(1);
+pub const MIN_BLOCKING_WAIT: Duration = Duration::from_micros(5);
+
+enum WakerKind {
+    Listener(Box<Listener<Ipc>>),
+    Socket(Rc<SocketPort>),
+}
 
 /// The one event a process blocks on.
 pub struct Waker {
-    listener: Listener<Ipc>,
+    kind: WakerKind,
 }
 
 impl Waker {
     /// Blocks until notified or `timeout`; drains every pending notification.
     pub fn wait(&self, timeout: Duration) -> Woken {
+        match &self.kind {
+            WakerKind::Listener(listener) => Self::wait_listener(listener, timeout),
+            WakerKind::Socket(port) => Self::wait_socket(port, timeout),
+        }
+    }
+
+    fn wait_listener(listener: &Listener<Ipc>, timeout: Duration) -> Woken {
         if timeout < MIN_BLOCKING_WAIT {
-            // A socket receive timeout that rounds down to zero blocks forever: sleep and poll.
-            if let Some(w) = self.poll() {
+            // iceoryx2's event is a socket whose receive timeout has microsecond resolution: one
+            // that rounds down to zero blocks forever. Sleep and poll instead.
+            if let Some(w) = Self::poll_listener(listener) {
                 return w;
             }
             std::thread::sleep(timeout);
-            return self.poll().unwrap_or(Woken::TimedOut);
+            return Self::poll_listener(listener).unwrap_or(Woken::TimedOut);
         }
-        match self.listener.timed_wait(|_| {}, timeout) {
+        match listener.timed_wait(|_| {}, timeout) {
             Ok(0) => Woken::TimedOut,
             Ok(_) => Woken::Notified,
             Err(_) => Woken::Interrupted,
         }
     }
 
-    fn poll(&self) -> Option<Woken> {
-        match self.listener.try_wait(|_| {}) {
+    fn poll_listener(listener: &Listener<Ipc>) -> Option<Woken> {
+        match listener.try_wait(|_| {}) {
             Ok(0) => None,
             Ok(_) => Some(Woken::Notified),
             Err(_) => Some(Woken::Interrupted),
         }
     }
 
+    /// Waits for a datagram of a topic that wakes this process (others are queued and waited past).
+    fn wait_socket(port: &SocketPort, timeout: Duration) -> Woken {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Err(e) = port.pump() {
+                tracing::warn!("{e}");
+            }
+            if port.woken.replace(false) {
+                return Woken::Notified;
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Woken::TimedOut;
+            }
+            match port.socket.wait_readable(left) {
+                Readiness::Readable | Readiness::TimedOut => {}
+                Readiness::Interrupted => return Woken::Interrupted,
+            }
+        }
+    }
+
     /// Drains pending notifications without blocking.
     pub fn drain(&self) {
-        let _ = self.listener.try_wait(|_| {});
+        match &self.kind {
+            WakerKind::Listener(listener) => {
+                let _ = listener.try_wait(|_| {});
+            }
+            WakerKind::Socket(port) => {
+                let _ = port.pump();
+                port.woken.set(false);
+            }
+        }
     }
 }
 
@@ -415,8 +728,9 @@ pub fn list_nodes(ns: &Namespace) -> Vec<NodeInfo> {
     nodes
 }
 
-/// After the last process of a namespace is gone: removes what dead nodes left behind and the
-/// namespace's persistent node counter in /dev/shm, so nothing of the namespace remains.
+/// After the last process of a namespace is gone: removes what dead nodes left behind, the
+/// namespace's persistent node counter in /dev/shm and its socket folder (socket transports), so
+/// nothing of the namespace remains.
 /// Does nothing while a node of the namespace is alive. Returns true if the namespace is clean.
 pub fn remove_namespace_leftovers(ns: &Namespace) -> bool {
     let config = namespace_config(ns);
@@ -434,6 +748,7 @@ pub fn remove_namespace_leftovers(ns: &Namespace) -> bool {
     if any_alive {
         return false;
     }
+    remove_socket_dir(ns);
     let prefix = ns.file_prefix();
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
         for entry in entries.flatten() {
@@ -468,6 +783,154 @@ mod tests {
                 Woken::TimedOut,
                 "the notification was drained"
             );
+        }
+        assert!(remove_namespace_leftovers(&ns));
+    }
+
+    use crate::msg::{GaitCommand, LegStatus, SensorFrame, ServoCommand, Stamp};
+    use crate::transport::{DatagramSocket, socket_dir};
+
+    fn servo(leg: Leg, seq: u64) -> ServoCommand {
+        ServoCommand {
+            stamp: Stamp {
+                seq,
+                ..Default::default()
+            },
+            leg: leg as u8,
+            ..Default::default()
+        }
+    }
+
+    /// Two processes of one namespace over a socket transport: body-sim and leg-proc L1.
+    fn socket_pair(transport: Transport, tag: &str) -> (Namespace, Bus, Bus) {
+        let ns = Namespace::new(&format!("unit-{tag}-{}", std::process::id())).unwrap();
+        let body = Bus::open_with(&ns, "body", Signals::Ignore, transport, Some(Wake::BodySim)).unwrap();
+        let leg = Bus::open_with(&ns, "leg-L1", Signals::Ignore, transport, Some(Wake::Leg(Leg::L1))).unwrap();
+        (ns, body, leg)
+    }
+
+    #[test]
+    fn over_sockets_a_message_reaches_and_wakes_its_receiver() {
+        for transport in [Transport::Udp, Transport::Unix] {
+            let (ns, body, leg) = socket_pair(transport, &format!("sock-{transport}"));
+            {
+                let body_wake = body.waker(Wake::BodySim).unwrap();
+                let servo_in = body.inbox::<ServoCommand>(Topic::Servo).unwrap();
+                let frames_out = body.outbox::<SensorFrame>(Topic::Sensor(Leg::L1)).unwrap();
+                let leg_wake = leg.waker(Wake::Leg(Leg::L1)).unwrap();
+                let frames_in = leg.inbox::<SensorFrame>(Topic::Sensor(Leg::L1)).unwrap();
+                let servo_out = leg.outbox::<ServoCommand>(Topic::Servo).unwrap();
+
+                assert_eq!(body_wake.wait(Duration::from_micros(300)), Woken::TimedOut);
+                frames_out
+                    .send(SensorFrame {
+                        leg: 0,
+                        ..Default::default()
+                    })
+                    .unwrap();
+                assert_eq!(leg_wake.wait(Duration::from_secs(5)), Woken::Notified, "{transport}");
+                assert_eq!(frames_in.receive().unwrap().map(|f| f.leg), Some(0));
+                servo_out.send(servo(Leg::L1, 7)).unwrap();
+                assert_eq!(body_wake.wait(Duration::from_secs(5)), Woken::Notified, "{transport}");
+                assert_eq!(servo_in.latest().unwrap(), Some(servo(Leg::L1, 7)));
+                assert_eq!(body_wake.wait(Duration::from_millis(2)), Woken::TimedOut, "drained");
+                // A waker of another process's endpoint is refused.
+                assert!(matches!(
+                    body.waker(Wake::MainProc),
+                    Err(BusError::NotMyEndpoint { .. })
+                ));
+            }
+            drop((body, leg));
+            assert!(remove_namespace_leftovers(&ns));
+            assert!(!socket_dir(&ns).exists());
+        }
+    }
+
+    #[test]
+    fn over_sockets_the_gait_is_queued_for_a_leg_without_waking_it() {
+        let (ns, body, leg) = socket_pair(Transport::Unix, "gait");
+        {
+            let main = Bus::open_with(&ns, "main", Signals::Ignore, Transport::Unix, Some(Wake::MainProc)).unwrap();
+            let gait_out = main.outbox::<GaitCommand>(Topic::Gait).unwrap();
+            let leg_wake = leg.waker(Wake::Leg(Leg::L1)).unwrap();
+            let leg_gait = leg.inbox::<GaitCommand>(Topic::Gait).unwrap();
+            let body_wake = body.waker(Wake::BodySim).unwrap();
+            let body_gait = body.inbox::<GaitCommand>(Topic::Gait).unwrap();
+            // An observer on iceoryx2 still sees the gait.
+            let observer = Bus::open(&ns, "observer", Signals::Ignore).unwrap();
+            let observed = observer.inbox::<GaitCommand>(Topic::Gait).unwrap();
+
+            let gait = GaitCommand {
+                step_cycles: 3,
+                ..Default::default()
+            };
+            gait_out.send(gait).unwrap();
+            assert_eq!(body_wake.wait(Duration::from_secs(5)), Woken::Notified);
+            assert_eq!(
+                leg_wake.wait(Duration::from_millis(20)),
+                Woken::TimedOut,
+                "gait does not wake a leg"
+            );
+            assert_eq!(leg_gait.receive().unwrap(), Some(gait));
+            assert_eq!(body_gait.receive().unwrap(), Some(gait));
+            assert_eq!(observed.receive().unwrap(), Some(gait));
+        }
+        drop((body, leg));
+        assert!(remove_namespace_leftovers(&ns));
+    }
+
+    #[test]
+    fn over_sockets_malformed_datagrams_are_dropped_and_full_queues_drop_the_oldest() {
+        let (ns, body, leg) = socket_pair(Transport::Udp, "junk");
+        {
+            let body_wake = body.waker(Wake::BodySim).unwrap();
+            let servo_in = body.inbox::<ServoCommand>(Topic::Servo).unwrap();
+            let servo_out = leg.outbox::<ServoCommand>(Topic::Servo).unwrap();
+            let to = PeerAddress::of(Transport::Udp, &ns, Wake::BodySim).unwrap();
+            let raw = DatagramSocket::unbound(Transport::Udp).unwrap();
+            // Junk, a truncated servo command, and a leg status where a servo command belongs.
+            raw.send_to(&to, b"not a datagram of the stack", false).unwrap();
+            let mut buf = [0u8; MAX_DATAGRAM];
+            let good = encode(Topic::Servo, &servo(Leg::L2, 1), &mut buf).to_vec();
+            raw.send_to(&to, &good[..good.len() - 3], false).unwrap();
+            let mut buf2 = [0u8; MAX_DATAGRAM];
+            let status = encode(Topic::LegStatus, &LegStatus::default(), &mut buf2).to_vec();
+            raw.send_to(&to, &status, false).unwrap();
+            raw.send_to(&to, &[0u8; MAX_DATAGRAM + 100], false).unwrap();
+            // Then more servo commands than the topic's buffer holds.
+            let buffer = Topic::Servo.qos().buffer as u64;
+            for seq in 1..=buffer + 3 {
+                servo_out.send(servo(Leg::L1, seq)).unwrap();
+            }
+            assert_eq!(body_wake.wait(Duration::from_secs(5)), Woken::Notified);
+            let mut got = Vec::new();
+            // UDP on loopback delivers in order; wait until the last one is in.
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while got.last() != Some(&(buffer + 3)) && Instant::now() < deadline {
+                while let Some(c) = servo_in.receive().unwrap() {
+                    got.push(c.stamp.seq);
+                }
+                body_wake.wait(Duration::from_millis(10));
+            }
+            let expected: Vec<u64> = (4..=buffer + 3).collect();
+            assert_eq!(got, expected, "the oldest three were dropped, nothing malformed got in");
+            let port = body.socket.as_ref().unwrap();
+            assert_eq!(port.rejected.borrow().count(), 4);
+        }
+        drop((body, leg));
+        assert!(remove_namespace_leftovers(&ns));
+    }
+
+    #[test]
+    fn a_sub_millisecond_wait_blocks_on_the_event_and_is_woken_by_it() {
+        let ns = Namespace::new(&format!("unit-waker2-{}", std::process::id())).unwrap();
+        {
+            let bus = Bus::open(&ns, "waker-test", Signals::Ignore).unwrap();
+            let waker = bus.waker(Wake::BodySim).unwrap();
+            assert_eq!(waker.wait(Duration::from_micros(200)), Woken::TimedOut);
+            let out = bus.outbox::<ServoCommand>(Topic::Servo).unwrap();
+            out.send(servo(Leg::R3, 1)).unwrap();
+            assert_eq!(waker.wait(Duration::from_micros(200)), Woken::Notified);
         }
         assert!(remove_namespace_leftovers(&ns));
     }

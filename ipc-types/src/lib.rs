@@ -2,16 +2,22 @@
 //! every QoS limit, and the thin iceoryx2 [`bus`] that opens them.
 //!
 //! Payloads are `#[repr(C)]`, fixed-size and made of plain arrays, so they travel zero-copy
-//! through shared memory. Service names carry the stack's namespace and a layout version.
+//! through shared memory. Service names carry the stack's namespace and a layout version. The same
+//! payloads can also travel as datagrams over loopback sockets ([`transport`], [`wire`]), behind
+//! the same bus interface, for comparison with a socket-based stack.
 
 pub mod bus;
+pub mod latency;
 pub mod msg;
 pub mod names;
 pub mod process;
 pub mod service;
+pub mod transport;
+pub mod wire;
 
 pub use names::{CHANNELS_PER_LEG, Channel, FaultMode, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg, StepPhase, WalkState};
 pub use service::{Namespace, Topic};
+pub use transport::Transport;
 
 /// A name that does not exist (a leg, a channel, a namespace, ...).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

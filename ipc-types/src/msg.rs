@@ -347,7 +347,110 @@ pub struct FaultCommand {
     pub reserved: [u8; 3],
     /// `offset N` counts, `drift R` counts/s, `noise P` probability.
     pub value: f32,
+    /// Fills the struct to its 8-byte alignment (no implicit padding).
+    pub reserved2: [u8; 4],
 }
+
+// Every payload travels as raw bytes over the socket transports: each is declared plain here,
+// which checks at compile time that it has no padding and only fields whose every bit pattern is
+// valid (see `crate::wire::Plain`).
+crate::plain!(Stamp {
+    seq: u64,
+    sim_time_ns: u64,
+    mono_ns: u64
+});
+crate::plain!(SensorFrame {
+    stamp: Stamp,
+    leg: u8,
+    counts: [u8; CHANNELS_PER_LEG],
+    reserved: [u8; 5]
+});
+crate::plain!(ServoCommand {
+    stamp: Stamp,
+    frame_mono_ns: u64,
+    leg: u8,
+    reserved: [u8; 3],
+    duty: [f32; JOINTS_PER_LEG]
+});
+crate::plain!(LegStatus {
+    stamp: Stamp,
+    frame_mono_ns: u64,
+    gait_seq: u64,
+    leg: u8,
+    phase: u8,
+    ground_contact: u8,
+    step_in_hole: u8,
+    contact_sensors_used: u8,
+    reserved: [u8; 1],
+    broken_channels: u16,
+    pain: [u8; CHANNELS_PER_LEG],
+    reserved2: [u8; 2],
+    joint_angle: [f32; JOINTS_PER_LEG],
+    foot_position: [f32; 3],
+    duty: [f32; JOINTS_PER_LEG],
+});
+crate::plain!(InjuryMessage {
+    stamp: Stamp,
+    leg: u8,
+    potentiometer_broken: [u8; JOINTS_PER_LEG],
+    potentiometer_pain: [u8; JOINTS_PER_LEG],
+    reserved: [u8; 1],
+});
+crate::plain!(LegCommand {
+    phase: u8,
+    lesioned: u8,
+    reserved: [u8; 2],
+    progress: f32,
+    foothold_dx: f32,
+    stride: f32
+});
+crate::plain!(GaitCommand {
+    stamp: Stamp,
+    legs: [LegCommand; LEG_COUNT],
+    step_cycles: u64,
+    pauses: u64,
+    hole_replacements: u32,
+    walk_state: u8,
+    lesioned_legs: u8,
+    reserved: [u8; 2],
+});
+crate::plain!(BodyFrame {
+    stamp: Stamp,
+    roll_counts: u8,
+    pitch_counts: u8,
+    reserved: [u8; 6]
+});
+crate::plain!(GroundTruth {
+    stamp: Stamp,
+    body_position: [f32; 3],
+    body_orientation: [f32; 4],
+    roll_deg: f32,
+    pitch_deg: f32,
+    yaw_deg: f32,
+    distance_m: f32,
+    max_abs_roll_deg: f32,
+    max_abs_pitch_deg: f32,
+    max_foot_in_hole_s: f32,
+    cliff_x: f32,
+    foot_position: [[f32; 3]; LEG_COUNT],
+    joint_angle: [[f32; JOINTS_PER_LEG]; LEG_COUNT],
+    foot_contact: [u8; LEG_COUNT],
+    foot_in_hole: [u8; LEG_COUNT],
+    leg_driven: [u8; LEG_COUNT],
+    fell: u8,
+    finished: u8,
+});
+crate::plain!(FaultCommand {
+    stamp: Stamp,
+    leg: u8,
+    target_is_joint: u8,
+    target: u8,
+    mode: u8,
+    clear: u8,
+    reserved: [u8; 3],
+    value: f32,
+    reserved2: [u8; 4],
+});
 
 #[cfg(test)]
 mod tests {

@@ -4,7 +4,9 @@
 
 use std::path::PathBuf;
 
+use crate::bus::{Bus, BusError, Signals, Wake};
 use crate::service::{DEFAULT_NAMESPACE, Namespace};
+use crate::transport::Transport;
 
 /// Options every stack process takes.
 #[derive(Debug, Clone, clap::Args)]
@@ -18,6 +20,24 @@ pub struct CommonArgs {
     /// Lockstep: run as fast as the slowest process allows instead of paced to real time.
     #[arg(long)]
     pub lockstep: bool,
+    /// What carries the control topics: iceoryx2 shared memory, or datagrams on loopback (udp,
+    /// unix) for comparison. Every process of a stack must use the same.
+    #[arg(long, value_enum, default_value_t = Transport::Iceoryx2)]
+    pub transport: Transport,
+}
+
+impl CommonArgs {
+    /// Opens the bus of the stack process that receives as `me`, over the chosen transport,
+    /// with iceoryx2's SIGINT/SIGTERM handling.
+    pub fn open_bus(&self, me: Wake) -> Result<Bus, BusError> {
+        Bus::open_with(
+            &self.namespace,
+            &me.process_name(),
+            Signals::Handle,
+            self.transport,
+            Some(me),
+        )
+    }
 }
 
 /// Parses a namespace for clap.

@@ -171,6 +171,17 @@ pub const MAX_NOTIFIERS: usize = 24;
 /// Most listeners on one event service.
 pub const MAX_LISTENERS: usize = 12;
 
+/// Processes that receive over a socket transport: body-sim, main-proc and six leg-procs.
+pub const SOCKET_ENDPOINTS: usize = 8;
+/// UDP transport: the first port of the range the namespaces' ports are spread over. The range
+/// ends below Linux's default ephemeral ports (32768 and up).
+pub const UDP_PORT_BASE: u16 = 20_000;
+/// UDP transport: how many namespaces' port blocks ([`SOCKET_ENDPOINTS`] ports each) fit the range.
+pub const UDP_NAMESPACE_SLOTS: u16 = 1_500;
+/// Socket transports: when a receiver's socket queue is full, how long a sender waits for room
+/// once, before it drops datagrams to that receiver until one goes through again.
+pub const SOCKET_SEND_WAIT: std::time::Duration = std::time::Duration::from_millis(5);
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -58,6 +58,8 @@ fn options(tag: &str, lockstep: bool, duration: f64) -> Result<StackOptions> {
         seed: 1,
         respawn: false,
         legs: Leg::ALL.to_vec(),
+        transport: ipc_types::Transport::Iceoryx2,
+        latency_logs: false,
     })
 }
 

@@ -23,7 +23,7 @@ use clap::{Parser, Subcommand};
 use ipc_types::bus::list_nodes;
 use ipc_types::process::{init_tracing, parse_namespace};
 use ipc_types::service::DEFAULT_NAMESPACE;
-use ipc_types::{Leg, Namespace};
+use ipc_types::{Leg, Namespace, Transport};
 use robot_model::{StackConfig, World};
 
 use crate::stack::{Stack, StackOptions};
@@ -97,6 +97,14 @@ pub struct RunArgs {
     /// Which leg processors to start, comma-separated (default: all six).
     #[arg(long, value_delimiter = ',')]
     legs: Option<Vec<Leg>>,
+    /// What carries the control topics: iceoryx2 shared memory (the stack's design), or
+    /// datagrams on loopback (udp, unix) for comparison.
+    #[arg(long, value_enum, default_value_t = Transport::Iceoryx2)]
+    transport: Transport,
+    /// Write every servo-loop and upward-path latency sample into the run folder
+    /// (servo-latency.csv, upward-latency.csv).
+    #[arg(long)]
+    latency_logs: bool,
 }
 
 /// An error in the user's input: exit status 2.
@@ -163,6 +171,8 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         run_dir,
         respawn: args.respawn && !args.no_respawn,
         legs: args.legs.clone().unwrap_or_else(|| Leg::ALL.to_vec()),
+        transport: args.transport,
+        latency_logs: args.latency_logs,
     })
 }
 

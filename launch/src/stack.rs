@@ -15,11 +15,15 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use ipc_types::bus::{Bus, Inbox, Signals, list_nodes, remove_namespace_leftovers};
 use ipc_types::msg::{GaitCommand, GroundTruth, LegStatus};
-use ipc_types::{LEG_COUNT, Leg, Namespace, Topic};
+use ipc_types::{LEG_COUNT, Leg, Namespace, Topic, Transport};
 use serde::Serialize;
 
 /// How long stopping waits for the processes to exit after SIGTERM.
 pub const STOP_GRACE: Duration = Duration::from_secs(2);
+/// The servo-loop latency log body-sim writes in the run folder (with `latency_logs`).
+pub const SERVO_LATENCY_LOG: &str = "servo-latency.csv";
+/// The upward-path latency log main-proc writes in the run folder (with `latency_logs`).
+pub const UPWARD_LATENCY_LOG: &str = "upward-latency.csv";
 
 /// What to start.
 #[derive(Debug, Clone)]
@@ -34,6 +38,10 @@ pub struct StackOptions {
     pub respawn: bool,
     /// Which leg processors to start (all six normally).
     pub legs: Vec<Leg>,
+    /// What carries the control topics.
+    pub transport: Transport,
+    /// body-sim and main-proc write their latency samples into the run folder at exit.
+    pub latency_logs: bool,
 }
 
 /// How a process ended.
@@ -165,8 +173,14 @@ impl Stack {
         remove_namespace_leftovers(ns);
         std::fs::create_dir_all(&options.run_dir)
             .with_context(|| format!("cannot create run folder {}", options.run_dir.display()))?;
+        let run_dir = std::fs::canonicalize(&options.run_dir).unwrap_or_else(|_| options.run_dir.clone());
         let bins = bin_dir()?;
-        let mut common = vec!["--ns".to_string(), ns.to_string()];
+        let mut common = vec![
+            "--ns".to_string(),
+            ns.to_string(),
+            "--transport".to_string(),
+            options.transport.to_string(),
+        ];
         if let Some(c) = &options.config {
             common.extend(["--config".into(), c.display().to_string()]);
         }
@@ -181,13 +195,25 @@ impl Stack {
         if let Some(d) = options.duration {
             body_args.extend(["--duration".into(), d.to_string()]);
         }
+        let mut main_args = common.clone();
+        if options.legs.len() < LEG_COUNT {
+            let legs: Vec<String> = options.legs.iter().map(Leg::to_string).collect();
+            for a in [&mut body_args, &mut main_args] {
+                a.extend(["--legs".into(), legs.join(",")]);
+            }
+        }
+        if options.latency_logs {
+            let log = |name: &str| run_dir.join(name).display().to_string();
+            body_args.extend(["--latency-log".into(), log(SERVO_LATENCY_LOG)]);
+            main_args.extend(["--latency-log".into(), log(UPWARD_LATENCY_LOG)]);
+        }
         let mut specs = vec![("body".to_string(), "body-sim", body_args)];
         for leg in &options.legs {
             let mut a = common.clone();
             a.extend(["--leg".into(), leg.to_string()]);
             specs.push((format!("leg-{leg}"), "leg-proc", a));
         }
-        specs.push(("main".to_string(), "main-proc", common.clone()));
+        specs.push(("main".to_string(), "main-proc", main_args));
 
         // The launcher's own node first, so that the observers exist before the first frame.
         let bus = Bus::open(ns, "launcher", Signals::Ignore)?;
@@ -325,8 +351,8 @@ impl Stack {
         }
     }
 
-    /// Stops the set and cleans the namespace: nothing of it is left in /dev/shm or the
-    /// iceoryx2 root folder.
+    /// Stops the set and cleans the namespace: nothing of it is left in /dev/shm, the iceoryx2
+    /// root folder or the socket folder.
     pub fn stop(&mut self) {
         self.stop_processes();
         self.truth_in = None;

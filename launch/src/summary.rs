@@ -25,6 +25,8 @@ pub struct Summary {
     pub namespace: String,
     pub world: String,
     pub lockstep: bool,
+    /// What carried the control topics (`iceoryx2`, `udp`, `unix`).
+    pub transport: String,
     pub seed: u64,
     pub sim_seconds: f64,
     pub wall_seconds: f64,
@@ -65,6 +67,7 @@ impl Summary {
                 .map(|p| p.display().to_string())
                 .unwrap_or_else(|| "default".into()),
             lockstep: stack.options.lockstep,
+            transport: stack.options.transport.to_string(),
             seed: stack.options.seed,
             sim_seconds: sim,
             wall_seconds: wall,

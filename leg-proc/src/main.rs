@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use ipc_types::bus::{Bus, Signals, Wake, Woken};
+use ipc_types::bus::{Wake, Woken};
 use ipc_types::msg::{GaitCommand, InjuryMessage, LegCommand, LegStatus, SensorFrame, ServoCommand, Stamp};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, init_tracing};
 use ipc_types::{Leg, StepPhase, Topic, monotonic_ns};
@@ -45,7 +45,7 @@ fn main() -> std::process::ExitCode {
 
 fn run(args: &Args, config: StackConfig) -> Result<()> {
     let leg = args.leg;
-    let bus = Bus::open(&args.common.namespace, &format!("leg-{leg}"), Signals::Handle)?;
+    let bus = args.common.open_bus(Wake::Leg(leg))?;
     let sensor_in = bus.inbox::<SensorFrame>(Topic::Sensor(leg))?;
     let gait_in = bus.inbox::<GaitCommand>(Topic::Gait)?;
     let servo_out = bus.outbox::<ServoCommand>(Topic::Servo)?;
@@ -53,7 +53,7 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
     let injury_out = bus.outbox::<InjuryMessage>(Topic::Injury)?;
     let waker = bus.waker(Wake::Leg(leg))?;
     let idle = Duration::from_millis(config.timing.idle_wake_ms);
-    info!("leg processor up");
+    info!(transport = %bus.transport(), "leg processor up");
 
     let mut controller = LegController::new(leg, &config);
     let standing = LegCommand {

@@ -1,13 +1,17 @@
 //! `main-proc`: the main processor. One event loop: for each body frame, gather the six leg
 //! statuses of that frame (waiting a bounded time for late ones), run the walking behaviour, and
 //! publish the gait command every leg-proc follows.
+//!
+//! With `--latency-log FILE`, the upward path of every leg status (its receipt here minus the
+//! CLOCK_MONOTONIC stamp of the sensor frame it was computed from) is written to FILE at exit.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use clap::Parser;
-use ipc_types::bus::{Bus, Signals, Wake};
+use ipc_types::bus::Wake;
+use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegStatus, Stamp};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
@@ -22,7 +26,17 @@ use tracing::{info, warn};
 struct Args {
     #[command(flatten)]
     common: CommonArgs,
+    /// The leg-procs that are started, comma-separated (default: all six); the others are taken
+    /// as silent from the start, so the first frame does not wait for them.
+    #[arg(long, value_delimiter = ',')]
+    legs: Option<Vec<Leg>>,
+    /// Write the upward-path latency of every leg status to this CSV file at exit.
+    #[arg(long)]
+    latency_log: Option<std::path::PathBuf>,
 }
+
+/// Simulated seconds of latency samples reserved up front.
+const LATENCY_RESERVE_S: f64 = 60.0;
 
 fn main() -> ExitCode {
     let args = Args::parse();
@@ -33,7 +47,15 @@ fn main() -> ExitCode {
         Ok(c) => c,
         Err(e) => return bad_input("main-proc", &e),
     };
-    match run(&args, config) {
+    let started = args.legs.clone().unwrap_or_else(|| Leg::ALL.to_vec());
+    let expected = (LATENCY_RESERVE_S * config.rates.sensor_hz as f64) as usize * started.len();
+    let mut upward = LatencyLog::new(args.latency_log.clone(), expected);
+    let result = run(&args, config, &started, &mut upward);
+    // Whatever ended the run, what was measured is kept.
+    if let Err(e) = upward.write() {
+        warn!("{e}");
+    }
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             tracing::error!("{e:#}");
@@ -42,8 +64,8 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(args: &Args, config: StackConfig) -> Result<()> {
-    let bus = Bus::open(&args.common.namespace, "main", Signals::Handle)?;
+fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLog) -> Result<()> {
+    let bus = args.common.open_bus(Wake::MainProc)?;
     let body_in = bus.inbox::<BodyFrame>(Topic::Body)?;
     let status_in = bus.inbox::<LegStatus>(Topic::LegStatus)?;
     let injury_in = bus.inbox::<InjuryMessage>(Topic::Injury)?;
@@ -57,11 +79,11 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
     });
     let neutral_x: [f32; LEG_COUNT] =
         std::array::from_fn(|i| LegKinematics::new(Leg::ALL[i], &config.body).neutral_foot(&config.gait)[0]);
-    info!("main processor up");
+    info!(transport = %bus.transport(), "main processor up");
 
     let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);
     let mut status: [Option<LegStatus>; LEG_COUNT] = [None; LEG_COUNT];
-    let mut alive = [true; LEG_COUNT];
+    let mut alive: [bool; LEG_COUNT] = std::array::from_fn(|i| started.contains(&Leg::ALL[i]));
     let mut pending: Option<(BodyFrame, Instant)> = None;
     let mut rejected = RejectLog::default();
 
@@ -74,6 +96,7 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
         while let Some(s) = status_in.receive()? {
             match s.validate() {
                 Ok(leg) => {
+                    upward.record_now(s.stamp.sim_time_ns, leg as u8, s.frame_mono_ns);
                     let slot = &mut status[leg.index()];
                     if slot.is_none_or(|old| s.stamp.seq >= old.stamp.seq) {
                         *slot = Some(s);
@@ -134,6 +157,8 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
     info!(
         step_cycles = walker.step_cycles,
         pauses = walker.pauses,
+        rejected = rejected.count(),
+        upward_latency_samples = upward.samples().len(),
         "stop requested; main processor exits"
     );
     Ok(())

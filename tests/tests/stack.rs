@@ -1,6 +1,6 @@
-//! System tests: the real binaries over real iceoryx2, in lockstep, each test in its own
-//! namespace. The stacks run one at a time (a lock), so a loaded 2-core machine runs one set of
-//! eight processes per test, never several.
+//! System tests: the real binaries over real iceoryx2 (and over the socket transports), in
+//! lockstep, each test in its own namespace. The stacks run one at a time (a lock), so a loaded
+//! 2-core machine runs one set of eight processes per test, never several.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -56,10 +56,18 @@ fn summary(dir: &Path) -> Value {
     serde_json::from_str(&text).unwrap()
 }
 
-/// Files of the namespace left in /dev/shm or the iceoryx2 root folder.
+/// Files of the namespace left in /dev/shm, the iceoryx2 root folder, or the temp dir (the
+/// socket folder of the socket transports).
 fn leftovers(ns: &Namespace) -> Vec<String> {
     let prefix = ns.file_prefix();
     let mut found = Vec::new();
+    if let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                found.push(e.path().display().to_string());
+            }
+        }
+    }
     let mut visit = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
     while let Some(dir) = visit.pop() {
         let Ok(entries) = std::fs::read_dir(&dir) else { continue };
@@ -101,6 +109,10 @@ fn processes(s: &Value) -> Vec<(String, Option<i64>, bool)> {
 }
 
 fn run_lockstep(ns: &Namespace, dir: &Path, world: Option<&str>, seconds: f64) -> Output {
+    run_lockstep_with(ns, dir, world, seconds, &[])
+}
+
+fn run_lockstep_with(ns: &Namespace, dir: &Path, world: Option<&str>, seconds: f64, extra: &[&str]) -> Output {
     let duration = seconds.to_string();
     let mut args = vec![
         "run",
@@ -116,7 +128,67 @@ fn run_lockstep(ns: &Namespace, dir: &Path, world: Option<&str>, seconds: f64) -
     if let Some(w) = world {
         args.extend(["--world", w]);
     }
+    args.extend(extra);
     hannibal(&args).output().unwrap()
+}
+
+/// Data lines of a latency log in the run folder.
+fn latency_samples(dir: &Path, name: &str) -> usize {
+    let text = std::fs::read_to_string(dir.join(name)).unwrap_or_else(|e| panic!("{name} is written: {e}"));
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("sim_time_ns,leg,latency_ns"), "{name}");
+    lines
+        .map(|l| {
+            let fields: Vec<u64> = l.split(',').map(|f| f.parse().unwrap()).collect();
+            assert_eq!(fields.len(), 3, "{name}: {l}");
+            assert!(fields[1] < 6, "{name}: a leg index: {l}");
+        })
+        .count()
+}
+
+#[test]
+fn it_walks_over_unix_and_udp_sockets_and_leaves_nothing_behind() {
+    let _one = serial();
+    for transport in ["unix", "udp"] {
+        let ns = namespace(&format!("sock-{transport}"));
+        let dir = run_dir(&ns);
+        let out = run_lockstep_with(
+            &ns,
+            &dir,
+            Some("worlds/flat.toml"),
+            10.0,
+            &["--transport", transport, "--latency-logs"],
+        );
+        assert!(
+            out.status.success(),
+            "{transport}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let s = summary(&dir);
+        assert_eq!(s["transport"], Value::String(transport.into()));
+        assert!(s["sim_seconds"].as_f64().unwrap() >= 9.99, "{s}");
+        assert!(
+            s["distance_m"].as_f64().unwrap() >= 0.4,
+            "{transport}: walked {} m",
+            s["distance_m"]
+        );
+        assert!(
+            s["step_cycles"].as_u64().unwrap() >= 5,
+            "{transport}: {}",
+            s["step_cycles"]
+        );
+        assert_eq!(s["fell"], Value::Bool(false));
+        for (name, status, _) in processes(&s) {
+            assert_eq!(status, Some(0), "{transport}: {name}");
+        }
+        // One sample per servo command and per leg status: 200 frames/s for 6 legs.
+        for log in ["servo-latency.csv", "upward-latency.csv"] {
+            let n = latency_samples(&dir, log);
+            assert!(n >= 10 * 200 * 6, "{transport}: {log} has {n} samples");
+        }
+        assert_clean(&ns);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 #[test]
