@@ -1,52 +1,235 @@
-//! `hannibal bench`: lockstep speed with the whole set, and the CPU and peak memory of every
-//! process over a run paced to real time. Prints a table and writes `bench.json`.
+//! `hannibal bench [--quick]`: the latency and throughput benchmarks of DESIGN §10, in one run on
+//! one machine.
+//!
+//! 1. The floor ([`crate::floor`]): one hop and the two-hop round trip between two processes for
+//!    the sensor-frame payload, over iceoryx2 woken by an event, iceoryx2 busy-polling, UDP and
+//!    Unix datagram sockets.
+//! 2. The stack on the default world with six leg-procs, over iceoryx2 and over the socket
+//!    peer(s) ([`Transport`]), each in lockstep and paced to real time: the servo loop (sensor
+//!    frame published by body-sim → the servo command computed from it taken in by body-sim) and
+//!    the upward path (sensor frame → the leg status computed from it taken in by main-proc), from
+//!    the CLOCK_MONOTONIC stamps in the frames, each also as a ratio to the two-hop floor; lockstep
+//!    speed; CPU and peak RSS of each process paced.
+//! 3. Scaling: the same over iceoryx2 with 1, 2, 4 and 6 leg-procs.
+//!
+//! Every run skips its first [`WARM_UP_S`] simulated seconds. The report is printed as markdown
+//! and every figure is written to a JSON file (`bench.json` by default). A missed target is
+//! reported, not an error.
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::{Result, bail};
-use ipc_types::{Leg, Namespace};
+use anyhow::{Context, Result, bail};
+use ipc_types::latency::LatencyLog;
+use ipc_types::{LEG_COUNT, Leg, Namespace, Transport};
+use robot_model::StackConfig;
 use serde::Serialize;
 
+use crate::figures::{LatencyFigures, Ratios, cell};
+use crate::floor::{self, FloorFigures, FloorMode};
 use crate::procfs;
-use crate::stack::{Stack, StackOptions};
+use crate::stack::{SERVO_LATENCY_LOG, Stack, StackOptions, UPWARD_LATENCY_LOG};
 
 /// Simulated seconds at the start of a run that the measurements skip (start-up).
 const WARM_UP_S: f64 = 1.0;
+/// Counted round trips per floor mode (full run, quick run).
+const FLOOR_SAMPLES: u64 = 2_000;
+const QUICK_FLOOR_SAMPLES: u64 = 300;
+/// Simulated seconds of each six-leg run, lockstep and paced (full run, quick run).
+const LOCKSTEP_S: f64 = 30.0;
+const PACED_S: f64 = 21.0;
+const QUICK_LOCKSTEP_S: f64 = 8.0;
+const QUICK_PACED_S: f64 = 6.0;
+/// Simulated seconds of each scaling run with fewer leg-procs (full run, quick run).
+const SCALING_LOCKSTEP_S: f64 = 15.0;
+const SCALING_PACED_S: f64 = 11.0;
+const QUICK_SCALING_LOCKSTEP_S: f64 = 5.0;
+const QUICK_SCALING_PACED_S: f64 = 4.0;
+/// Leg-proc counts of the scaling runs.
+const SCALING_LEGS: [usize; 4] = [1, 2, 4, 6];
+/// The socket peers the stack runs over (full run, quick run).
+const PEERS: [Transport; 2] = [Transport::Udp, Transport::Unix];
+const QUICK_PEERS: [Transport; 1] = [Transport::Udp];
+/// How long one stack run may take (wall) before the benchmark gives up on it.
+const STACK_RUN_LIMIT: Duration = Duration::from_secs(600);
+/// How often the benchmark looks at a running stack.
+const POLL: Duration = Duration::from_millis(5);
+/// Hops of each measured stack path (both go through one process and back out).
+const PATH_HOPS: u32 = 2;
 
-#[derive(Debug, Serialize)]
-struct ProcessCost {
+/// Targets (issue 3): servo-loop p99 at most this many times the two-hop event floor's p99.
+const SERVO_P99_FLOOR_RATIO_TARGET: f64 = 2.0;
+/// Lockstep: at least this many simulated seconds per wall second.
+const LOCKSTEP_REAL_TIME_TARGET: f64 = 8.0;
+/// Paced: every process together at most this share of one core (%).
+const PACED_CPU_TARGET_PERCENT: f64 = 20.0;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ProcessCost {
     name: String,
     cpu_percent: f64,
     peak_rss_mb: f64,
 }
 
-#[derive(Debug, Serialize)]
-struct BenchReport {
-    machine: String,
-    lockstep_sim_seconds: f64,
-    lockstep_wall_seconds: f64,
-    lockstep_real_time_factor: f64,
-    paced_sim_seconds: f64,
-    paced_wall_seconds: f64,
-    processes: Vec<ProcessCost>,
-    total_cpu_percent: f64,
+/// A stack path's latencies and their ratios to the floors of the same number of hops.
+#[derive(Debug, Clone, Serialize)]
+struct PathFigures {
+    hops: u32,
+    latency: LatencyFigures,
+    /// Each figure over the same figure of the two-hop iceoryx2 event floor.
+    to_event_floor: Ratios,
+    /// Each figure over the same figure of the two-hop floor of the run's own transport.
+    to_transport_floor: Ratios,
 }
 
-fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+#[derive(Debug, Clone, Serialize)]
+struct LockstepFigures {
+    sim_seconds: f64,
+    wall_seconds: f64,
+    real_time_factor: f64,
+    servo_loop: Option<PathFigures>,
+    upward: Option<PathFigures>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct PacedFigures {
+    sim_seconds: f64,
+    wall_seconds: f64,
+    servo_loop: Option<PathFigures>,
+    upward: Option<PathFigures>,
+    processes: Vec<ProcessCost>,
+    total_cpu_percent: f64,
+    largest_peak_rss_mb: f64,
+}
+
+fn transport_name<S: serde::Serializer>(t: &Transport, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(t.name())
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct RunFigures {
+    #[serde(serialize_with = "transport_name")]
+    transport: Transport,
+    leg_procs: usize,
+    lockstep: LockstepFigures,
+    paced: PacedFigures,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct ScalingRow {
+    leg_procs: usize,
+    lockstep_real_time_factor: f64,
+    paced_total_cpu_percent: f64,
+    body_cpu_percent: f64,
+    main_cpu_percent: f64,
+    mean_leg_proc_cpu_percent: f64,
+    /// Total paced CPU added per leg-proc added since the previous row (%).
+    added_cpu_per_added_leg_proc_percent: Option<f64>,
+    servo_loop_paced: Option<LatencyFigures>,
+    upward_paced: Option<LatencyFigures>,
+    servo_loop_lockstep: Option<LatencyFigures>,
+    upward_lockstep: Option<LatencyFigures>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+struct TargetCheck {
+    target: String,
+    measured: String,
+    met: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct Machine {
+    description: String,
+    cores: usize,
+    cpu: String,
+    memory_gib: f64,
+    kernel: String,
+    build: &'static str,
+    /// /proc/loadavg at the start of the run (1, 5, 15 minutes).
+    load_average_at_start: [f64; 3],
+}
+
+#[derive(Debug, Serialize)]
+struct BenchReport {
+    quick: bool,
+    machine: Machine,
+    /// /proc/loadavg at the end of the run: with other work on the machine, figures vary.
+    load_average_at_end: [f64; 3],
+    wall_seconds: f64,
+    floor_rate_hz: f64,
+    floor: Vec<FloorFigures>,
+    /// The six-leg runs of every transport, then the scaling runs.
+    runs: Vec<RunFigures>,
+    scaling: Vec<ScalingRow>,
+    targets: Vec<TargetCheck>,
+}
+
+#[derive(Debug, Serialize)]
+struct FloorReport {
+    machine: Machine,
+    floor_rate_hz: f64,
+    floor: Vec<FloorFigures>,
+}
+
+fn machine() -> Machine {
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let cpu = cpuinfo
+        .lines()
+        .find(|l| l.starts_with("model name"))
+        .and_then(|l| l.split(':').nth(1))
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let memory_gib = std::fs::read_to_string("/proc/meminfo")
         .ok()
         .and_then(|t| {
             t.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+                .find(|l| l.starts_with("MemTotal:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|kb| kb.parse::<f64>().ok())
         })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    format!("{cores} cores, {cpu}")
+        .map(|kb| (kb / 1024.0 / 1024.0 * 10.0).round() / 10.0)
+        .unwrap_or(0.0);
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_default();
+    let load = load_average();
+    let build = if cfg!(debug_assertions) { "debug" } else { "release" };
+    Machine {
+        description: format!("{cores} cores, {cpu}, {memory_gib} GiB, Linux {kernel}, {build} build"),
+        cores,
+        cpu,
+        memory_gib,
+        kernel,
+        build,
+        load_average_at_start: load,
+    }
 }
 
-fn options(tag: &str, lockstep: bool, duration: f64) -> Result<StackOptions> {
+/// /proc/loadavg: runnable tasks averaged over 1, 5 and 15 minutes.
+fn load_average() -> [f64; 3] {
+    let mut load = [0.0; 3];
+    if let Ok(text) = std::fs::read_to_string("/proc/loadavg") {
+        for (slot, v) in load.iter_mut().zip(text.split_whitespace()) {
+            *slot = v.parse().unwrap_or(0.0);
+        }
+    }
+    load
+}
+
+/// Ctrl-C and SIGTERM end the benchmark cleanly: the running stack or floor is stopped.
+fn stop_flag() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let s = stop.clone();
+    ctrlc::set_handler(move || s.store(true, Ordering::SeqCst)).context("cannot install the signal handler")?;
+    Ok(stop)
+}
+
+fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duration: f64) -> Result<StackOptions> {
     let namespace = Namespace::new(&format!("bench-{}-{tag}", std::process::id()))?;
     Ok(StackOptions {
         run_dir: std::env::temp_dir().join(format!("hannibal-{namespace}")),
@@ -57,28 +240,46 @@ fn options(tag: &str, lockstep: bool, duration: f64) -> Result<StackOptions> {
         duration: Some(duration),
         seed: 1,
         respawn: false,
-        legs: Leg::ALL.to_vec(),
-        transport: ipc_types::Transport::Iceoryx2,
-        latency_logs: false,
+        legs: Leg::ALL.iter().copied().take(legs).collect(),
+        transport,
+        latency_logs: true,
     })
 }
 
-/// What one measured run gives.
+/// What one measured stack run gives.
 struct Measured {
     sim_s: f64,
     wall_s: f64,
     processes: Vec<ProcessCost>,
+    servo: Vec<u64>,
+    upward: Vec<u64>,
+}
+
+/// The latencies of a log from the end of the warm-up on.
+fn read_latencies(path: &Path) -> Result<Vec<u64>> {
+    let warm_up_ns = (WARM_UP_S * 1e9) as u64;
+    Ok(LatencyLog::read(path)?
+        .into_iter()
+        .filter(|s| s.sim_time_ns >= warm_up_ns)
+        .map(|s| s.latency_ns)
+        .collect())
 }
 
 /// Runs a stack until its duration and measures it from the end of the warm-up to the end:
-/// simulated and wall time, and each process's CPU share and peak memory.
-fn measure(options: StackOptions) -> Result<Measured> {
+/// simulated and wall time, each process's CPU share and peak memory, and both latency logs.
+fn measure(options: StackOptions, stop: &AtomicBool) -> Result<Measured> {
     let run_dir = options.run_dir.clone();
+    let _ = std::fs::remove_dir_all(&run_dir);
     let mut stack = Stack::start(options)?;
     let mut start: Option<(f64, Instant, Vec<f64>)> = None;
-    let limit = Instant::now() + Duration::from_secs(600);
+    let limit = Instant::now() + STACK_RUN_LIMIT;
     while !stack.finished() {
         stack.poll()?;
+        if stop.load(Ordering::SeqCst) {
+            stack.stop();
+            let _ = std::fs::remove_dir_all(&run_dir);
+            bail!("interrupted");
+        }
         if stack.body_lost() || Instant::now() > limit {
             stack.stop();
             bail!(
@@ -94,7 +295,7 @@ fn measure(options: StackOptions) -> Result<Measured> {
                 .collect();
             start = Some((stack.sim_time_s(), Instant::now(), cpu));
         }
-        std::thread::sleep(Duration::from_millis(5));
+        std::thread::sleep(POLL);
     }
     let (sim1, wall1) = (stack.sim_time_s(), Instant::now());
     let (sim0, wall0, cpu0) = start.unwrap_or((0.0, wall1, vec![0.0; stack.children.len()]));
@@ -105,60 +306,625 @@ fn measure(options: StackOptions) -> Result<Measured> {
         .zip(cpu0)
         .map(|(c, c0)| ProcessCost {
             name: c.name.clone(),
-            cpu_percent: (procfs::cpu_seconds(c.pid).unwrap_or(c0) - c0) / wall_s.max(1e-9) * 100.0,
-            peak_rss_mb: procfs::peak_rss_mb(c.pid).unwrap_or(0.0),
+            cpu_percent: round2((procfs::cpu_seconds(c.pid).unwrap_or(c0) - c0) / wall_s.max(1e-9) * 100.0),
+            peak_rss_mb: round2(procfs::peak_rss_mb(c.pid).unwrap_or(0.0)),
         })
         .collect();
+    // The processes write their latency logs as they exit.
     stack.stop();
+    let servo = read_latencies(&run_dir.join(SERVO_LATENCY_LOG));
+    let upward = read_latencies(&run_dir.join(UPWARD_LATENCY_LOG));
+    let (servo, upward) = match (servo, upward) {
+        (Ok(s), Ok(u)) => (s, u),
+        (Err(e), _) | (_, Err(e)) => {
+            return Err(e.context(format!("the run's logs are in {}", run_dir.display())));
+        }
+    };
     let _ = std::fs::remove_dir_all(&run_dir);
     Ok(Measured {
         sim_s: sim1 - sim0,
         wall_s,
         processes,
+        servo,
+        upward,
     })
 }
 
-pub fn run(quick: bool) -> Result<ExitCode> {
-    let (lockstep_s, paced_s) = if quick { (10.0, 8.0) } else { (60.0, 31.0) };
-    eprintln!("lockstep run: {lockstep_s} simulated s ...");
-    let lockstep = measure(options("lockstep", true, lockstep_s)?)?;
-    let (ls_sim, ls_wall) = (lockstep.sim_s, lockstep.wall_s);
-    eprintln!("paced run: {paced_s} simulated s (real time) ...");
-    let paced = measure(options("paced", false, paced_s)?)?;
-    let (p_sim, p_wall, costs) = (paced.sim_s, paced.wall_s, paced.processes);
-    let total: f64 = costs.iter().map(|c| c.cpu_percent).sum();
-    let report = BenchReport {
-        machine: machine(),
-        lockstep_sim_seconds: ls_sim,
-        lockstep_wall_seconds: ls_wall,
-        lockstep_real_time_factor: ls_sim / ls_wall,
-        paced_sim_seconds: p_sim,
-        paced_wall_seconds: p_wall,
-        processes: costs,
-        total_cpu_percent: total,
-    };
-    println!("Hannibal stack benchmark on {}", report.machine);
-    println!();
-    println!("| measure | value | target |");
-    println!("|---|---|---|");
-    println!(
-        "| lockstep speed, all 8 processes | {:.1} x real time ({:.1} simulated s in {:.2} wall s) | >= 5 x |",
-        report.lockstep_real_time_factor, ls_sim, ls_wall
-    );
-    println!("| CPU, all 8 processes paced | {total:.1} % of one core | <= 25 % |");
-    let max_rss = report.processes.iter().map(|p| p.peak_rss_mb).fold(0.0, f64::max);
-    println!("| largest peak RSS | {max_rss:.1} MB | <= 40 MB per process |");
-    println!();
-    println!("Paced to real time for {p_sim:.1} simulated s ({p_wall:.1} wall s):");
-    println!();
-    println!("| process | CPU % of one core | peak RSS (MB) |");
-    println!("|---|---|---|");
-    for p in &report.processes {
-        println!("| {} | {:.2} | {:.1} |", p.name, p.cpu_percent, p.peak_rss_mb);
+fn round2(v: f64) -> f64 {
+    (v * 100.0).round() / 100.0
+}
+
+/// The floors the stack's paths are compared with.
+struct Floors<'a> {
+    all: &'a [FloorFigures],
+}
+
+impl Floors<'_> {
+    fn round_trip(&self, mode: FloorMode) -> Option<&LatencyFigures> {
+        self.all.iter().find(|f| f.mode == mode).map(|f| &f.round_trip)
     }
-    println!("| total | {total:.2} | |");
-    let path = std::path::PathBuf::from("bench.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")?;
-    eprintln!("figures written to {}", path.display());
+
+    fn path(&self, values: &mut [u64], transport: Transport) -> Option<PathFigures> {
+        let latency = LatencyFigures::of(values)?;
+        let nan = Ratios {
+            p50: f64::NAN,
+            p90: f64::NAN,
+            p99: f64::NAN,
+            p999: f64::NAN,
+            max: f64::NAN,
+        };
+        let ratio = |m: FloorMode| self.round_trip(m).map_or(nan, |f| latency.ratio_to(f));
+        Some(PathFigures {
+            hops: PATH_HOPS,
+            latency,
+            to_event_floor: ratio(FloorMode::Iceoryx2Event),
+            to_transport_floor: ratio(FloorMode::of(transport)),
+        })
+    }
+}
+
+/// Lockstep and paced runs of one transport and leg-proc count.
+fn run_pair(
+    transport: Transport,
+    legs: usize,
+    (lockstep_s, paced_s): (f64, f64),
+    floors: &Floors,
+    stop: &AtomicBool,
+) -> Result<RunFigures> {
+    let tag = |mode: &str| format!("{}-{legs}-{mode}", transport.name());
+    eprintln!("{transport}, {legs} leg-procs: lockstep, {lockstep_s} simulated s ...");
+    let mut ls = measure(options(&tag("ls"), transport, legs, true, lockstep_s)?, stop)?;
+    eprintln!("{transport}, {legs} leg-procs: paced to real time, {paced_s} s ...");
+    let mut pc = measure(options(&tag("pc"), transport, legs, false, paced_s)?, stop)?;
+    let total: f64 = pc.processes.iter().map(|p| p.cpu_percent).sum();
+    let largest = pc.processes.iter().map(|p| p.peak_rss_mb).fold(0.0, f64::max);
+    Ok(RunFigures {
+        transport,
+        leg_procs: legs,
+        lockstep: LockstepFigures {
+            sim_seconds: round2(ls.sim_s),
+            wall_seconds: round2(ls.wall_s),
+            real_time_factor: round2(ls.sim_s / ls.wall_s.max(1e-9)),
+            servo_loop: floors.path(&mut ls.servo, transport),
+            upward: floors.path(&mut ls.upward, transport),
+        },
+        paced: PacedFigures {
+            sim_seconds: round2(pc.sim_s),
+            wall_seconds: round2(pc.wall_s),
+            servo_loop: floors.path(&mut pc.servo, transport),
+            upward: floors.path(&mut pc.upward, transport),
+            processes: pc.processes,
+            total_cpu_percent: round2(total),
+            largest_peak_rss_mb: largest,
+        },
+    })
+}
+
+fn scaling(runs: &[RunFigures]) -> Vec<ScalingRow> {
+    let mut rows: Vec<ScalingRow> = Vec::new();
+    for legs in SCALING_LEGS {
+        let Some(r) = runs
+            .iter()
+            .find(|r| r.transport == Transport::Iceoryx2 && r.leg_procs == legs)
+        else {
+            continue;
+        };
+        let cpu = |name: &str| {
+            r.paced
+                .processes
+                .iter()
+                .find(|p| p.name == name)
+                .map_or(0.0, |p| p.cpu_percent)
+        };
+        let leg_cpu: Vec<f64> = r
+            .paced
+            .processes
+            .iter()
+            .filter(|p| p.name.starts_with("leg-"))
+            .map(|p| p.cpu_percent)
+            .collect();
+        let added = rows.last().map(|prev| {
+            round2((r.paced.total_cpu_percent - prev.paced_total_cpu_percent) / (legs - prev.leg_procs) as f64)
+        });
+        rows.push(ScalingRow {
+            leg_procs: legs,
+            lockstep_real_time_factor: r.lockstep.real_time_factor,
+            paced_total_cpu_percent: r.paced.total_cpu_percent,
+            body_cpu_percent: cpu("body"),
+            main_cpu_percent: cpu("main"),
+            mean_leg_proc_cpu_percent: round2(leg_cpu.iter().sum::<f64>() / leg_cpu.len().max(1) as f64),
+            added_cpu_per_added_leg_proc_percent: added,
+            servo_loop_paced: r.paced.servo_loop.as_ref().map(|p| p.latency),
+            upward_paced: r.paced.upward.as_ref().map(|p| p.latency),
+            servo_loop_lockstep: r.lockstep.servo_loop.as_ref().map(|p| p.latency),
+            upward_lockstep: r.lockstep.upward.as_ref().map(|p| p.latency),
+        });
+    }
+    rows
+}
+
+fn targets(floors: &Floors, runs: &[RunFigures], peers: &[Transport]) -> Vec<TargetCheck> {
+    let mut checks = Vec::new();
+    let six = |t: Transport| runs.iter().find(|r| r.transport == t && r.leg_procs == LEG_COUNT);
+    let Some(ice) = six(Transport::Iceoryx2) else {
+        return checks;
+    };
+    let floor_p99 = floors.round_trip(FloorMode::Iceoryx2Event).map(|f| f.p99_us);
+    for (mode, servo) in [
+        ("paced", ice.paced.servo_loop.as_ref()),
+        ("lockstep", ice.lockstep.servo_loop.as_ref()),
+    ] {
+        let (measured, met) = match (servo, floor_p99) {
+            (Some(s), Some(f)) => {
+                let limit = SERVO_P99_FLOOR_RATIO_TARGET * f;
+                (
+                    format!(
+                        "{:.1} µs vs {SERVO_P99_FLOOR_RATIO_TARGET} × {f:.1} µs = {limit:.1} µs ({:.2} ×)",
+                        s.latency.p99_us, s.to_event_floor.p99
+                    ),
+                    s.latency.p99_us <= limit,
+                )
+            }
+            _ => ("not measured".into(), false),
+        };
+        checks.push(TargetCheck {
+            target: format!(
+                "servo-loop p99 ≤ {SERVO_P99_FLOOR_RATIO_TARGET} × the two-hop iceoryx2 event floor's p99 ({mode})"
+            ),
+            measured,
+            met,
+        });
+    }
+    for peer in peers {
+        let Some(p) = six(*peer) else { continue };
+        for (mode, ours, theirs) in [
+            (
+                "paced",
+                [&ice.paced.servo_loop, &ice.paced.upward],
+                [&p.paced.servo_loop, &p.paced.upward],
+            ),
+            (
+                "lockstep",
+                [&ice.lockstep.servo_loop, &ice.lockstep.upward],
+                [&p.lockstep.servo_loop, &p.lockstep.upward],
+            ),
+        ] {
+            let mut parts = Vec::new();
+            let mut met = true;
+            for ((name, a), b) in ["servo loop", "upward path"].iter().zip(ours).zip(theirs) {
+                match (a, b) {
+                    (Some(a), Some(b)) => {
+                        let (a, b) = (a.latency, b.latency);
+                        met &= a.p50_us < b.p50_us && a.p99_us < b.p99_us;
+                        parts.push(format!(
+                            "{name} p50 {:.1} vs {:.1}, p99 {:.1} vs {:.1} µs",
+                            a.p50_us, b.p50_us, a.p99_us, b.p99_us
+                        ));
+                    }
+                    _ => {
+                        met = false;
+                        parts.push(format!("{name} not measured"));
+                    }
+                }
+            }
+            checks.push(TargetCheck {
+                target: format!("iceoryx2 p50 and p99 below {peer}'s ({mode})"),
+                measured: parts.join("; "),
+                met,
+            });
+        }
+    }
+    let rtf = ice.lockstep.real_time_factor;
+    checks.push(TargetCheck {
+        target: format!("lockstep ≥ {LOCKSTEP_REAL_TIME_TARGET} × real time (iceoryx2, six leg-procs)"),
+        measured: format!("{rtf:.2} × real time"),
+        met: rtf >= LOCKSTEP_REAL_TIME_TARGET,
+    });
+    let cpu = ice.paced.total_cpu_percent;
+    checks.push(TargetCheck {
+        target: format!(
+            "all {} processes together ≤ {PACED_CPU_TARGET_PERCENT} % of one core, paced",
+            ice.paced.processes.len()
+        ),
+        measured: format!("{cpu:.1} %"),
+        met: cpu <= PACED_CPU_TARGET_PERCENT,
+    });
+    checks
+}
+
+fn row(values: [f64; 5]) -> String {
+    values.map(|v| format!("{v:.1}")).join(" | ")
+}
+
+fn floor_table(out: &mut String, floors: &[FloorFigures]) {
+    use std::fmt::Write;
+    let event = |hops: u32| {
+        floors.iter().find(|f| f.mode == FloorMode::Iceoryx2Event).map(
+            |f| {
+                if hops == 1 { f.one_hop } else { f.round_trip }
+            },
+        )
+    };
+    let _ = writeln!(
+        out,
+        "| floor | hops | samples | p50 | p90 | p99 | p99.9 | max | p50 ratio | p99 ratio |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
+    for f in floors {
+        for (hops, l) in [(1, f.one_hop), (2, f.round_trip)] {
+            let r = event(hops).map(|e| l.ratio_to(&e));
+            let lost = if hops == 2 && f.lost > 0 {
+                format!(" ({} lost)", f.lost)
+            } else {
+                String::new()
+            };
+            let _ = writeln!(
+                out,
+                "| {} {} | {hops} | {}{lost} | {} | {} | {} |",
+                f.mode.name(),
+                if hops == 1 { "one hop" } else { "round trip" },
+                l.samples,
+                row(l.row()),
+                cell(r.map(|r| r.p50)),
+                cell(r.map(|r| r.p99)),
+            );
+        }
+    }
+}
+
+fn render(report: &BenchReport) -> String {
+    use std::fmt::Write;
+    let mut out = String::new();
+    let m = &report.machine;
+    let (l0, l1) = (m.load_average_at_start, report.load_average_at_end);
+    let _ = writeln!(
+        out,
+        "Hannibal stack benchmark{} on {}; load average {:.2} {:.2} {:.2} at start, {:.2} {:.2} {:.2} at end; {:.0} s",
+        if report.quick { " (quick)" } else { "" },
+        m.description,
+        l0[0],
+        l0[1],
+        l0[2],
+        l1[0],
+        l1[1],
+        l1[2],
+        report.wall_seconds
+    );
+    let _ = writeln!(out);
+    let _ = writeln!(
+        out,
+        "Latency in µs. Floor: two processes, one sensor frame each way at {:.0} Hz. Stack: servo loop = \
+         sensor frame published by body-sim → servo command taken in by body-sim; upward = sensor frame → \
+         leg status taken in by main-proc; both {PATH_HOPS} hops. Ratios: each figure over the same figure \
+         of the iceoryx2 event floor of the same number of hops.",
+        report.floor_rate_hz
+    );
+    let _ = writeln!(out);
+    floor_table(&mut out, &report.floor);
+    for r in report.runs.iter().filter(|r| r.leg_procs == LEG_COUNT) {
+        for (path, mode, p) in [
+            ("servo loop", "paced", &r.paced.servo_loop),
+            ("servo loop", "lockstep", &r.lockstep.servo_loop),
+            ("upward", "paced", &r.paced.upward),
+            ("upward", "lockstep", &r.lockstep.upward),
+        ] {
+            match p {
+                Some(p) => {
+                    let _ = writeln!(
+                        out,
+                        "| stack {path}, {}, {mode} | {} | {} | {} | {} | {} |",
+                        r.transport,
+                        p.hops,
+                        p.latency.samples,
+                        row(p.latency.row()),
+                        cell(Some(p.to_event_floor.p50)),
+                        cell(Some(p.to_event_floor.p99)),
+                    );
+                }
+                None => {
+                    let _ = writeln!(
+                        out,
+                        "| stack {path}, {}, {mode} | {PATH_HOPS} | 0 | - | - | - | - | - | - | - |",
+                        r.transport
+                    );
+                }
+            }
+        }
+    }
+    let _ = writeln!(out);
+    let _ = writeln!(
+        out,
+        "Throughput and cost, six leg-procs (CPU: user + system time over wall time of the paced run, % of one core):"
+    );
+    let _ = writeln!(out);
+    let six: Vec<&RunFigures> = report.runs.iter().filter(|r| r.leg_procs == LEG_COUNT).collect();
+    let mut header = "| process |".to_string();
+    let mut rule = "|---|".to_string();
+    for r in &six {
+        let _ = write!(header, " {} CPU % | {} peak RSS MB |", r.transport, r.transport);
+        rule.push_str("---|---|");
+    }
+    let _ = writeln!(out, "{header}");
+    let _ = writeln!(out, "{rule}");
+    if let Some(first) = six.first() {
+        for (i, p) in first.paced.processes.iter().enumerate() {
+            let mut line = format!("| {} |", p.name);
+            for r in &six {
+                match r.paced.processes.get(i) {
+                    Some(q) => {
+                        let _ = write!(line, " {:.2} | {:.1} |", q.cpu_percent, q.peak_rss_mb);
+                    }
+                    None => line.push_str(" - | - |"),
+                }
+            }
+            let _ = writeln!(out, "{line}");
+        }
+    }
+    let mut total = "| **total paced** |".to_string();
+    let mut speed = "| **lockstep, x real time** |".to_string();
+    for r in &six {
+        let _ = write!(
+            total,
+            " {:.2} | {:.1} (largest) |",
+            r.paced.total_cpu_percent, r.paced.largest_peak_rss_mb
+        );
+        let _ = write!(speed, " {:.2} | |", r.lockstep.real_time_factor);
+    }
+    let _ = writeln!(out, "{total}");
+    let _ = writeln!(out, "{speed}");
+    let _ = writeln!(out);
+    let _ = writeln!(out, "Scaling over iceoryx2 (latency paced, µs):");
+    let _ = writeln!(out);
+    let _ = writeln!(
+        out,
+        "| leg-procs | lockstep x real time | paced CPU total % | body % | main % | per leg-proc % | added CPU per added leg-proc % | servo p50 | servo p99 | upward p50 | upward p99 |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
+    for s in &report.scaling {
+        let _ = writeln!(
+            out,
+            "| {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {} | {} | {} | {} |",
+            s.leg_procs,
+            s.lockstep_real_time_factor,
+            s.paced_total_cpu_percent,
+            s.body_cpu_percent,
+            s.main_cpu_percent,
+            s.mean_leg_proc_cpu_percent,
+            s.added_cpu_per_added_leg_proc_percent
+                .map_or("-".into(), |v| format!("{v:.2}")),
+            cell(s.servo_loop_paced.map(|l| l.p50_us)),
+            cell(s.servo_loop_paced.map(|l| l.p99_us)),
+            cell(s.upward_paced.map(|l| l.p50_us)),
+            cell(s.upward_paced.map(|l| l.p99_us)),
+        );
+    }
+    let _ = writeln!(out);
+    let _ = writeln!(out, "Targets:");
+    let _ = writeln!(out);
+    let _ = writeln!(out, "| target | measured | met |");
+    let _ = writeln!(out, "|---|---|---|");
+    for t in &report.targets {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} |",
+            t.target,
+            t.measured,
+            if t.met { "yes" } else { "**no**" }
+        );
+    }
+    out
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    std::fs::write(path, serde_json::to_string_pretty(value)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn frame_rate_hz() -> f64 {
+    StackConfig::default().rates.sensor_hz as f64
+}
+
+fn measure_floors(samples: u64, stop: &AtomicBool) -> Result<Vec<FloorFigures>> {
+    let rate = frame_rate_hz();
+    let stopped = || stop.load(Ordering::SeqCst);
+    FloorMode::ALL
+        .iter()
+        .map(|m| {
+            eprintln!("floor {}: {samples} round trips at {rate} Hz ...", m.name());
+            floor::measure(*m, samples, rate, &stopped)
+        })
+        .collect()
+}
+
+/// `hannibal bench [--quick]`.
+pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
+    let stop = stop_flag()?;
+    let started = Instant::now();
+    let machine = machine();
+    let floor = measure_floors(if quick { QUICK_FLOOR_SAMPLES } else { FLOOR_SAMPLES }, &stop)?;
+    let floors = Floors { all: &floor };
+    let six = if quick {
+        (QUICK_LOCKSTEP_S, QUICK_PACED_S)
+    } else {
+        (LOCKSTEP_S, PACED_S)
+    };
+    let fewer = if quick {
+        (QUICK_SCALING_LOCKSTEP_S, QUICK_SCALING_PACED_S)
+    } else {
+        (SCALING_LOCKSTEP_S, SCALING_PACED_S)
+    };
+    let peers: &[Transport] = if quick { &QUICK_PEERS } else { &PEERS };
+    let mut runs = Vec::new();
+    for transport in std::iter::once(Transport::Iceoryx2).chain(peers.iter().copied()) {
+        runs.push(run_pair(transport, LEG_COUNT, six, &floors, &stop)?);
+    }
+    for legs in SCALING_LEGS.into_iter().filter(|n| *n != LEG_COUNT) {
+        runs.push(run_pair(Transport::Iceoryx2, legs, fewer, &floors, &stop)?);
+    }
+    let report = BenchReport {
+        quick,
+        machine,
+        load_average_at_end: load_average(),
+        wall_seconds: round2(started.elapsed().as_secs_f64()),
+        floor_rate_hz: frame_rate_hz(),
+        scaling: scaling(&runs),
+        targets: targets(&floors, &runs, peers),
+        floor: floor.clone(),
+        runs,
+    };
+    print!("{}", render(&report));
+    write_json(json, &report)?;
+    eprintln!("figures written to {}", json.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// The hidden `hannibal floor`: the floor alone.
+pub fn floor_only(samples: u64, json: &Path) -> Result<ExitCode> {
+    if samples == 0 {
+        bail!(crate::BadInput("--samples must be at least 1".into()));
+    }
+    let stop = stop_flag()?;
+    let machine = machine();
+    let floor = measure_floors(samples, &stop)?;
+    let mut out = format!("Floor on {}\n\n", machine.description);
+    floor_table(&mut out, &floor);
+    print!("{out}");
+    write_json(
+        json,
+        &FloorReport {
+            machine,
+            floor_rate_hz: frame_rate_hz(),
+            floor,
+        },
+    )?;
+    eprintln!("figures written to {}", json.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The default JSON file of `bench`.
+pub fn default_json() -> PathBuf {
+    PathBuf::from("bench.json")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lat(p50: f64, p99: f64) -> LatencyFigures {
+        LatencyFigures {
+            samples: 100,
+            p50_us: p50,
+            p90_us: p50,
+            p99_us: p99,
+            p999_us: p99,
+            max_us: p99,
+        }
+    }
+
+    fn floor(mode: FloorMode, rt: LatencyFigures) -> FloorFigures {
+        FloorFigures {
+            mode,
+            namespace: "unit".into(),
+            one_hop: rt,
+            round_trip: rt,
+            lost: 0,
+        }
+    }
+
+    fn run(t: Transport, legs: usize, floors: &Floors, servo: LatencyFigures, cpu: f64, rtf: f64) -> RunFigures {
+        let path = |l: LatencyFigures| {
+            let mut v: Vec<u64> = vec![(l.p50_us * 1000.0) as u64; 98];
+            v.extend([(l.p99_us * 1000.0) as u64; 2]);
+            floors.path(&mut v, t)
+        };
+        let processes: Vec<ProcessCost> = std::iter::once("body".to_string())
+            .chain((0..legs).map(|i| format!("leg-{}", Leg::ALL[i])))
+            .chain(std::iter::once("main".to_string()))
+            .map(|name| ProcessCost {
+                name,
+                cpu_percent: cpu / (legs + 2) as f64,
+                peak_rss_mb: 8.0,
+            })
+            .collect();
+        RunFigures {
+            transport: t,
+            leg_procs: legs,
+            lockstep: LockstepFigures {
+                sim_seconds: 10.0,
+                wall_seconds: 10.0 / rtf,
+                real_time_factor: rtf,
+                servo_loop: path(servo),
+                upward: path(servo),
+            },
+            paced: PacedFigures {
+                sim_seconds: 10.0,
+                wall_seconds: 10.0,
+                servo_loop: path(servo),
+                upward: path(servo),
+                processes,
+                total_cpu_percent: cpu,
+                largest_peak_rss_mb: 8.0,
+            },
+        }
+    }
+
+    #[test]
+    fn targets_compare_the_stack_with_the_floor_and_the_peer() {
+        let all = [
+            floor(FloorMode::Iceoryx2Event, lat(50.0, 100.0)),
+            floor(FloorMode::Udp, lat(80.0, 150.0)),
+        ];
+        let floors = Floors { all: &all };
+        let runs = vec![
+            run(Transport::Iceoryx2, 6, &floors, lat(120.0, 190.0), 18.0, 9.0),
+            run(Transport::Udp, 6, &floors, lat(150.0, 400.0), 25.0, 7.0),
+            run(Transport::Iceoryx2, 1, &floors, lat(60.0, 90.0), 8.0, 12.0),
+        ];
+        let checks = targets(&floors, &runs, &[Transport::Udp]);
+        let met: Vec<bool> = checks.iter().map(|c| c.met).collect();
+        // servo p99 190 ≤ 2 × 100 (paced, lockstep); below udp (paced, lockstep); 9 ≥ 8; 18 ≤ 20.
+        assert_eq!(met, vec![true, true, true, true, true, true], "{checks:?}");
+        let s = &runs[0].paced.servo_loop.as_ref().unwrap();
+        assert_eq!(s.to_event_floor.p50, 2.4);
+        assert_eq!(s.to_transport_floor.p50, 2.4, "iceoryx2's own floor is the event floor");
+        let u = &runs[1].paced.servo_loop.as_ref().unwrap();
+        assert_eq!(u.to_transport_floor.p99, 2.67);
+
+        let slow = vec![
+            run(Transport::Iceoryx2, 6, &floors, lat(120.0, 250.0), 30.0, 5.0),
+            run(Transport::Udp, 6, &floors, lat(100.0, 400.0), 25.0, 7.0),
+        ];
+        let met: Vec<bool> = targets(&floors, &slow, &[Transport::Udp])
+            .iter()
+            .map(|c| c.met)
+            .collect();
+        assert_eq!(met, vec![false, false, false, false, false, false]);
+
+        let rows = scaling(&runs);
+        assert_eq!(rows.iter().map(|r| r.leg_procs).collect::<Vec<_>>(), vec![1, 6]);
+        assert_eq!(rows[1].added_cpu_per_added_leg_proc_percent, Some(2.0));
+        assert_eq!(rows[0].added_cpu_per_added_leg_proc_percent, None);
+
+        let report = BenchReport {
+            quick: true,
+            machine: machine(),
+            load_average_at_end: load_average(),
+            wall_seconds: 1.0,
+            floor_rate_hz: 200.0,
+            floor: all.to_vec(),
+            scaling: rows,
+            targets: checks,
+            runs,
+        };
+        let text = render(&report);
+        for needle in [
+            "| iceoryx2-event round trip | 2 |",
+            "| stack servo loop, iceoryx2, paced | 2 | 100 |",
+            "| **total paced** | 18.00 |",
+            "| 6 | 9.00 | 18.00 |",
+            "| lockstep ≥ 8 × real time (iceoryx2, six leg-procs) | 9.00 × real time | yes |",
+        ] {
+            assert!(text.contains(needle), "missing `{needle}` in:\n{text}");
+        }
+    }
 }

@@ -3,9 +3,12 @@
 //! `hannibal run` starts body-sim, six leg-procs and main-proc, shows each leg live, and on exit
 //! (duration reached, Ctrl-C, SIGTERM) stops every process and writes `summary.json` in the run
 //! folder beside each process's log. `hannibal ps` lists a running set. `hannibal bench` measures
-//! lockstep speed and the per-process cost of a paced run.
+//! the latency of the stack's paths beside the raw iceoryx2 floor and a socket-based peer, lockstep
+//! speed, the per-process cost of a paced run, and how it all scales with the number of leg-procs.
 
 mod bench;
+mod figures;
+mod floor;
 mod procfs;
 mod stack;
 mod summary;
@@ -54,12 +57,29 @@ enum Cmd {
         #[arg(long = "ns", default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
         namespace: Namespace,
     },
-    /// Measure lockstep speed and the CPU and memory of each process paced to real time.
+    /// Measure latency (beside the iceoryx2 floor and a socket peer), lockstep speed, and the CPU
+    /// and memory of each process paced to real time, with 1, 2, 4 and 6 leg-procs.
     Bench {
         /// A shorter run.
         #[arg(long)]
         quick: bool,
+        /// Where to write every figure as JSON.
+        #[arg(long, default_value_os_t = bench::default_json())]
+        json: PathBuf,
     },
+    /// The floor alone: one hop and the round trip between two processes over each transport.
+    #[command(hide = true)]
+    Floor {
+        /// Counted round trips per transport.
+        #[arg(long, default_value_t = 1000)]
+        samples: u64,
+        /// Where to write the figures as JSON.
+        #[arg(long, default_value = "floor.json")]
+        json: PathBuf,
+    },
+    /// One end of a floor measurement (started by `bench` and `floor`).
+    #[command(hide = true)]
+    FloorPeer(floor::PeerArgs),
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -126,7 +146,9 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Cmd::Run(args) => run(args),
         Cmd::Ps { namespace } => ps(&namespace),
-        Cmd::Bench { quick } => bench::run(quick),
+        Cmd::Bench { quick, json } => bench::run(quick, &json),
+        Cmd::Floor { samples, json } => bench::floor_only(samples, &json),
+        Cmd::FloorPeer(args) => floor::peer(args),
     };
     match result {
         Ok(code) => code,

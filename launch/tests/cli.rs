@@ -1,4 +1,5 @@
-//! The launcher's command line: bad input is named, exits with status 2, and starts nothing.
+//! The launcher's command line: bad input is named, exits with status 2, and starts nothing; the
+//! floor measurement writes every figure.
 
 use std::process::Command;
 
@@ -22,4 +23,64 @@ fn ps_of_an_empty_namespace_says_so() {
     let out = hannibal(&["ps", "--ns", "cli-launch-empty"]);
     assert_eq!(out.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&out.stdout).contains("no processes"));
+}
+
+#[test]
+fn the_floor_writes_every_figure_of_every_transport_as_json() {
+    let json = std::env::temp_dir().join(format!("hannibal-floor-test-{}.json", std::process::id()));
+    let json_s = json.display().to_string();
+    let out = hannibal(&["floor", "--samples", "20", "--json", &json_s]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let _ = std::fs::remove_file(&json);
+    assert!(report["machine"]["cores"].as_u64().unwrap() >= 1);
+    let floor = report["floor"].as_array().unwrap();
+    let modes: Vec<&str> = floor.iter().map(|f| f["mode"].as_str().unwrap()).collect();
+    assert_eq!(modes, ["iceoryx2-event", "iceoryx2-poll", "udp", "unix"]);
+    for f in floor {
+        for path in ["one_hop", "round_trip"] {
+            let p = &f[path];
+            assert_eq!(p["samples"].as_u64(), Some(20), "{f}");
+            let figures: Vec<f64> = ["p50_us", "p90_us", "p99_us", "p999_us", "max_us"]
+                .iter()
+                .map(|k| p[k].as_f64().unwrap_or_else(|| panic!("{path}.{k} in {f}")))
+                .collect();
+            assert!(figures.windows(2).all(|w| w[0] <= w[1]), "percentiles in order: {f}");
+        }
+        assert_eq!(f["lost"].as_u64(), Some(0), "{f}");
+    }
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("| iceoryx2-event round trip | 2 | 20 |"), "{table}");
+    // Nothing of the floor's namespaces is left in /dev/shm, the iceoryx2 root or the temp dir.
+    let entries: Vec<String> = [
+        "/dev/shm",
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/services",
+        "/tmp/iceoryx2/nodes",
+    ]
+    .iter()
+    .map(std::path::PathBuf::from)
+    .chain([std::env::temp_dir()])
+    .filter_map(|d| std::fs::read_dir(d).ok())
+    .flatten()
+    .flatten()
+    .map(|e| e.file_name().to_string_lossy().to_string())
+    .collect();
+    for f in floor {
+        let prefix = format!("hannibal_{}_", f["namespace"].as_str().unwrap());
+        let left: Vec<&String> = entries.iter().filter(|n| n.contains(&prefix)).collect();
+        assert!(left.is_empty(), "{left:?}");
+    }
+}
+
+#[test]
+fn bad_floor_and_bench_input_exits_2() {
+    let out = hannibal(&["floor", "--samples", "0"]);
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--samples"));
+    let out = hannibal(&["bench", "--fast"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = hannibal(&["run", "--transport", "tcp", "--ns", "cli-launch-tcp"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("tcp"));
 }
