@@ -183,18 +183,31 @@ impl Body {
             ..Default::default()
         };
         self.last_frames = Some((frames, body));
-        self.resend(ports)?;
+        // Ground truth (evaluation only) first: nothing stands between the frames going out and
+        // body-sim taking the answers in.
         ports.truth_out.publish(self.ground_truth())?;
-        Ok(())
+        self.resend(ports)
     }
 
-    /// Sends the last frames again, unchanged.
+    /// Sends the last frames again, unchanged but for the CLOCK_MONOTONIC stamp, which each
+    /// frame gets as it is sent (so a latency counts from the frame's own publication, not from
+    /// the start of reading the sensors of every leg).
     fn resend(&self, ports: &Ports) -> Result<()> {
+        let sent = |mut stamp: Stamp| {
+            stamp.mono_ns = monotonic_ns();
+            stamp
+        };
         if let Some((frames, body)) = &self.last_frames {
             for (out, frame) in ports.sensor_out.iter().zip(frames) {
-                out.send(*frame)?;
+                out.send(SensorFrame {
+                    stamp: sent(frame.stamp),
+                    ..*frame
+                })?;
             }
-            ports.body_out.send(*body)?;
+            ports.body_out.send(BodyFrame {
+                stamp: sent(body.stamp),
+                ..*body
+            })?;
         }
         Ok(())
     }

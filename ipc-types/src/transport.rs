@@ -565,6 +565,20 @@ mod tests {
     }
 
     #[test]
+    fn the_namespace_clean_up_removes_the_socket_of_a_process_that_was_killed() {
+        let ns = Namespace::new(&format!("unit-sock5-{}", std::process::id())).unwrap();
+        // A killed process never runs its drop: its socket file stays.
+        std::mem::forget(DatagramSocket::bind(Transport::Unix, &ns, Wake::Leg(Leg::R2)).unwrap());
+        let kept = DatagramSocket::bind(Transport::Unix, &ns, Wake::MainProc).unwrap();
+        let to = PeerAddress::of(Transport::Unix, &ns, Wake::MainProc).unwrap();
+        assert_eq!(kept.send_to(&to, b"x", false).unwrap(), Sent::Delivered);
+        drop(kept);
+        assert!(socket_path(&ns, Wake::Leg(Leg::R2)).exists());
+        assert!(remove_socket_dir(&ns));
+        assert!(!socket_dir(&ns).exists());
+    }
+
+    #[test]
     fn a_taken_udp_port_is_named_in_the_error() {
         let ns = Namespace::new(&format!("unit-sock4-{}", std::process::id())).unwrap();
         let _first = DatagramSocket::bind(Transport::Udp, &ns, Wake::BodySim).unwrap();
