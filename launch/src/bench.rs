@@ -12,7 +12,9 @@
 //!    speed; CPU and peak RSS of each process paced.
 //! 3. Scaling: the same over iceoryx2 with 1, 2, 4 and 6 leg-procs.
 //!
-//! Every run skips its first [`WARM_UP_S`] simulated seconds. The report is printed as markdown
+//! Every run skips its first [`WARM_UP_S`] simulated seconds, and every measurement is made in two
+//! halves in ABBA order over the transports, so that a change of load during the benchmark weighs
+//! on all of them alike. The report is printed as markdown
 //! and every figure is written to a JSON file (`bench.json` by default). A missed target is
 //! reported, not an error.
 
@@ -38,16 +40,13 @@ const WARM_UP_S: f64 = 1.0;
 /// Counted round trips per floor mode (full run, quick run).
 const FLOOR_SAMPLES: u64 = 2_000;
 const QUICK_FLOOR_SAMPLES: u64 = 300;
-/// Simulated seconds of each six-leg run, lockstep and paced (full run, quick run).
-const LOCKSTEP_S: f64 = 30.0;
-const PACED_S: f64 = 21.0;
-const QUICK_LOCKSTEP_S: f64 = 8.0;
-const QUICK_PACED_S: f64 = 6.0;
-/// Simulated seconds of each scaling run with fewer leg-procs (full run, quick run).
-const SCALING_LOCKSTEP_S: f64 = 15.0;
-const SCALING_PACED_S: f64 = 11.0;
-const QUICK_SCALING_LOCKSTEP_S: f64 = 5.0;
-const QUICK_SCALING_PACED_S: f64 = 4.0;
+/// Measured simulated seconds per transport of the six-leg runs, (lockstep, paced), full and quick.
+/// Each is measured in two halves, in ABBA order over the transports (see [`measure_interleaved`]).
+const SIX_LEG_S: (f64, f64) = (28.0, 20.0);
+const QUICK_SIX_LEG_S: (f64, f64) = (7.0, 5.0);
+/// Measured simulated seconds of each scaling run with fewer leg-procs, (lockstep, paced).
+const SCALING_S: (f64, f64) = (14.0, 10.0);
+const QUICK_SCALING_S: (f64, f64) = (4.0, 3.0);
 /// Leg-proc counts of the scaling runs.
 const SCALING_LEGS: [usize; 4] = [1, 2, 4, 6];
 /// The socket peers the stack runs over (full run, quick run).
@@ -87,6 +86,7 @@ struct PathFigures {
 
 #[derive(Debug, Clone, Serialize)]
 struct LockstepFigures {
+    /// Measured simulated and wall seconds (both halves, warm-ups excluded).
     sim_seconds: f64,
     wall_seconds: f64,
     real_time_factor: f64,
@@ -246,13 +246,40 @@ fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duratio
     })
 }
 
-/// What one measured stack run gives.
+/// What one measured stack run gives (or several merged).
 struct Measured {
     sim_s: f64,
     wall_s: f64,
-    processes: Vec<ProcessCost>,
+    /// Per process: name, CPU seconds over the measured time, peak RSS (MB).
+    processes: Vec<(String, f64, f64)>,
     servo: Vec<u64>,
     upward: Vec<u64>,
+}
+
+impl Measured {
+    /// Both runs as one: times and CPU seconds added, samples pooled, the larger peak RSS.
+    fn merge(mut self, other: Measured) -> Measured {
+        self.sim_s += other.sim_s;
+        self.wall_s += other.wall_s;
+        for (mine, theirs) in self.processes.iter_mut().zip(other.processes) {
+            mine.1 += theirs.1;
+            mine.2 = mine.2.max(theirs.2);
+        }
+        self.servo.extend(other.servo);
+        self.upward.extend(other.upward);
+        self
+    }
+
+    fn costs(&self) -> Vec<ProcessCost> {
+        self.processes
+            .iter()
+            .map(|(name, cpu_s, rss)| ProcessCost {
+                name: name.clone(),
+                cpu_percent: round2(cpu_s / self.wall_s.max(1e-9) * 100.0),
+                peak_rss_mb: round2(*rss),
+            })
+            .collect()
+    }
 }
 
 /// The latencies of a log from the end of the warm-up on.
@@ -304,10 +331,9 @@ fn measure(options: StackOptions, stop: &AtomicBool) -> Result<Measured> {
         .children
         .iter()
         .zip(cpu0)
-        .map(|(c, c0)| ProcessCost {
-            name: c.name.clone(),
-            cpu_percent: round2((procfs::cpu_seconds(c.pid).unwrap_or(c0) - c0) / wall_s.max(1e-9) * 100.0),
-            peak_rss_mb: round2(procfs::peak_rss_mb(c.pid).unwrap_or(0.0)),
+        .map(|(c, c0)| {
+            let cpu_s = procfs::cpu_seconds(c.pid).unwrap_or(c0) - c0;
+            (c.name.clone(), cpu_s, procfs::peak_rss_mb(c.pid).unwrap_or(0.0))
         })
         .collect();
     // The processes write their latency logs as they exit.
@@ -363,22 +389,39 @@ impl Floors<'_> {
     }
 }
 
-/// Lockstep and paced runs of one transport and leg-proc count.
-fn run_pair(
-    transport: Transport,
+/// Measures every transport of `transports` for `seconds` measured simulated seconds each, in two
+/// halves in ABBA order (A B C, then C B A), each half after its own warm-up, and merges the
+/// halves: so a change of load on the machine during the run weighs on every transport alike.
+fn measure_interleaved(
+    transports: &[Transport],
     legs: usize,
-    (lockstep_s, paced_s): (f64, f64),
-    floors: &Floors,
+    lockstep: bool,
+    seconds: f64,
     stop: &AtomicBool,
-) -> Result<RunFigures> {
-    let tag = |mode: &str| format!("{}-{legs}-{mode}", transport.name());
-    eprintln!("{transport}, {legs} leg-procs: lockstep, {lockstep_s} simulated s ...");
-    let mut ls = measure(options(&tag("ls"), transport, legs, true, lockstep_s)?, stop)?;
-    eprintln!("{transport}, {legs} leg-procs: paced to real time, {paced_s} s ...");
-    let mut pc = measure(options(&tag("pc"), transport, legs, false, paced_s)?, stop)?;
-    let total: f64 = pc.processes.iter().map(|p| p.cpu_percent).sum();
-    let largest = pc.processes.iter().map(|p| p.peak_rss_mb).fold(0.0, f64::max);
-    Ok(RunFigures {
+) -> Result<Vec<Measured>> {
+    let half = WARM_UP_S + seconds / 2.0;
+    let order: Vec<usize> = (0..transports.len()).chain((0..transports.len()).rev()).collect();
+    let mut merged: Vec<Option<Measured>> = transports.iter().map(|_| None).collect();
+    for (pass, i) in order.into_iter().enumerate() {
+        let t = transports[i];
+        let mode = if lockstep { "lockstep" } else { "paced to real time" };
+        eprintln!("{t}, {legs} leg-procs, {mode}: {half} simulated s ...");
+        let tag = format!("{}-{legs}-{}{pass}", t.name(), if lockstep { "ls" } else { "pc" });
+        let m = measure(options(&tag, t, legs, lockstep, half)?, stop)?;
+        merged[i] = Some(match merged[i].take() {
+            Some(first) => first.merge(m),
+            None => m,
+        });
+    }
+    Ok(merged.into_iter().flatten().collect())
+}
+
+/// The figures of one transport and leg-proc count from its lockstep and paced measurements.
+fn run_figures(transport: Transport, legs: usize, mut ls: Measured, mut pc: Measured, floors: &Floors) -> RunFigures {
+    let processes = pc.costs();
+    let total: f64 = processes.iter().map(|p| p.cpu_percent).sum();
+    let largest = processes.iter().map(|p| p.peak_rss_mb).fold(0.0, f64::max);
+    RunFigures {
         transport,
         leg_procs: legs,
         lockstep: LockstepFigures {
@@ -393,11 +436,28 @@ fn run_pair(
             wall_seconds: round2(pc.wall_s),
             servo_loop: floors.path(&mut pc.servo, transport),
             upward: floors.path(&mut pc.upward, transport),
-            processes: pc.processes,
+            processes,
             total_cpu_percent: round2(total),
             largest_peak_rss_mb: largest,
         },
-    })
+    }
+}
+
+/// Lockstep and paced runs of `transports` with `legs` leg-procs.
+fn run_set(
+    transports: &[Transport],
+    legs: usize,
+    (lockstep_s, paced_s): (f64, f64),
+    floors: &Floors,
+    stop: &AtomicBool,
+) -> Result<Vec<RunFigures>> {
+    let ls = measure_interleaved(transports, legs, true, lockstep_s, stop)?;
+    let pc = measure_interleaved(transports, legs, false, paced_s, stop)?;
+    Ok(transports
+        .iter()
+        .zip(ls.into_iter().zip(pc))
+        .map(|(t, (l, p))| run_figures(*t, legs, l, p, floors))
+        .collect())
 }
 
 fn scaling(runs: &[RunFigures]) -> Vec<ScalingRow> {
@@ -743,23 +803,18 @@ pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
     let machine = machine();
     let floor = measure_floors(if quick { QUICK_FLOOR_SAMPLES } else { FLOOR_SAMPLES }, &stop)?;
     let floors = Floors { all: &floor };
-    let six = if quick {
-        (QUICK_LOCKSTEP_S, QUICK_PACED_S)
+    let (six, fewer) = if quick {
+        (QUICK_SIX_LEG_S, QUICK_SCALING_S)
     } else {
-        (LOCKSTEP_S, PACED_S)
-    };
-    let fewer = if quick {
-        (QUICK_SCALING_LOCKSTEP_S, QUICK_SCALING_PACED_S)
-    } else {
-        (SCALING_LOCKSTEP_S, SCALING_PACED_S)
+        (SIX_LEG_S, SCALING_S)
     };
     let peers: &[Transport] = if quick { &QUICK_PEERS } else { &PEERS };
-    let mut runs = Vec::new();
-    for transport in std::iter::once(Transport::Iceoryx2).chain(peers.iter().copied()) {
-        runs.push(run_pair(transport, LEG_COUNT, six, &floors, &stop)?);
-    }
+    let transports: Vec<Transport> = std::iter::once(Transport::Iceoryx2)
+        .chain(peers.iter().copied())
+        .collect();
+    let mut runs = run_set(&transports, LEG_COUNT, six, &floors, &stop)?;
     for legs in SCALING_LEGS.into_iter().filter(|n| *n != LEG_COUNT) {
-        runs.push(run_pair(Transport::Iceoryx2, legs, fewer, &floors, &stop)?);
+        runs.extend(run_set(&[Transport::Iceoryx2], legs, fewer, &floors, &stop)?);
     }
     let report = BenchReport {
         quick,
@@ -866,6 +921,25 @@ mod tests {
                 largest_peak_rss_mb: 8.0,
             },
         }
+    }
+
+    #[test]
+    fn two_halves_merge_into_one_measurement() {
+        let half = |sim: f64, wall: f64, cpu: f64, rss: f64, lat: u64| Measured {
+            sim_s: sim,
+            wall_s: wall,
+            processes: vec![("body".into(), cpu, rss), ("main".into(), cpu / 10.0, 5.0)],
+            servo: vec![lat; 3],
+            upward: vec![lat; 2],
+        };
+        let m = half(10.0, 1.0, 0.05, 9.0, 100).merge(half(10.0, 3.0, 0.15, 11.0, 300));
+        assert_eq!((m.sim_s, m.wall_s), (20.0, 4.0));
+        assert_eq!(m.servo, vec![100, 100, 100, 300, 300, 300]);
+        assert_eq!(m.upward.len(), 4);
+        let costs = m.costs();
+        assert_eq!(costs[0].cpu_percent, 5.0, "0.2 CPU s over 4 wall s");
+        assert_eq!(costs[0].peak_rss_mb, 11.0);
+        assert_eq!(costs[1].cpu_percent, 0.5);
     }
 
     #[test]
