@@ -34,7 +34,9 @@ use iceoryx2::prelude::*;
 use crate::names::Leg;
 use crate::process::RejectLog;
 use crate::service::{MAX_LISTENERS, MAX_NODES_PER_SERVICE, MAX_NOTIFIERS, Namespace, Topic};
-use crate::transport::{DatagramSocket, PeerAddress, Readiness, Sent, SocketError, Transport, remove_socket_dir};
+use crate::transport::{
+    DatagramSocket, PeerAddress, Readiness, Sent, SocketError, Transport, remove_socket_dir, wait_readable,
+};
 use crate::wire::{Demux, MAX_DATAGRAM, Plain, Rejected, encode};
 
 /// The iceoryx2 service flavour of the stack (single-threaded ports).
@@ -611,8 +613,54 @@ pub enum Woken {
     Interrupted,
 }
 
-/// Shorter waits poll instead of blocking in the kernel (see [`Waker::wait`]).
+/// Shorter waits poll instead of blocking in the kernel (see [`wait_listener`]).
 pub const MIN_BLOCKING_WAIT: Duration = Duration::from_micros(5);
+
+/// Blocks on an iceoryx2 listener until notified, `timeout`, or a signal; drains every pending
+/// notification.
+///
+/// The wait is `ppoll(2)` on the listener's file descriptor, then a non-blocking `try_wait`.
+/// iceoryx2 0.10's own `Listener::timed_wait` is a blocking receive with a socket timeout, which
+/// the kernel counts in scheduler ticks: a timeout below a tick sleeps a whole tick or two
+/// (milliseconds), and one that rounds down to zero microseconds blocks forever. Waits shorter
+/// than [`MIN_BLOCKING_WAIT`] do not block at all: they sleep and poll.
+pub fn wait_listener(listener: &Listener<Ipc>, timeout: Duration) -> Woken {
+    if let Some(w) = poll_listener(listener) {
+        return w;
+    }
+    if timeout < MIN_BLOCKING_WAIT {
+        std::thread::sleep(timeout);
+        return poll_listener(listener).unwrap_or(Woken::TimedOut);
+    }
+    // SAFETY: the descriptor belongs to the listener, stays the same for its whole life (which
+    // outlasts this call), and is only polled here, never closed or read.
+    let fd = unsafe { listener.file_descriptor().native_handle() };
+    let deadline = Instant::now() + timeout;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Woken::TimedOut;
+        }
+        match wait_readable(fd, left) {
+            Readiness::Interrupted => return Woken::Interrupted,
+            Readiness::TimedOut => return poll_listener(listener).unwrap_or(Woken::TimedOut),
+            // Readable without a new notification (one already taken in): wait on.
+            Readiness::Readable => {
+                if let Some(w) = poll_listener(listener) {
+                    return w;
+                }
+            }
+        }
+    }
+}
+
+fn poll_listener(listener: &Listener<Ipc>) -> Option<Woken> {
+    match listener.try_wait(|_| {}) {
+        Ok(0) => None,
+        Ok(_) => Some(Woken::Notified),
+        Err(_) => Some(Woken::Interrupted),
+    }
+}
 
 enum WakerKind {
     Listener(Box<Listener<Ipc>>),
@@ -628,33 +676,8 @@ impl Waker {
     /// Blocks until notified or `timeout`; drains every pending notification.
     pub fn wait(&self, timeout: Duration) -> Woken {
         match &self.kind {
-            WakerKind::Listener(listener) => Self::wait_listener(listener, timeout),
+            WakerKind::Listener(listener) => wait_listener(listener, timeout),
             WakerKind::Socket(port) => Self::wait_socket(port, timeout),
-        }
-    }
-
-    fn wait_listener(listener: &Listener<Ipc>, timeout: Duration) -> Woken {
-        if timeout < MIN_BLOCKING_WAIT {
-            // iceoryx2's event is a socket whose receive timeout has microsecond resolution: one
-            // that rounds down to zero blocks forever. Sleep and poll instead.
-            if let Some(w) = Self::poll_listener(listener) {
-                return w;
-            }
-            std::thread::sleep(timeout);
-            return Self::poll_listener(listener).unwrap_or(Woken::TimedOut);
-        }
-        match listener.timed_wait(|_| {}, timeout) {
-            Ok(0) => Woken::TimedOut,
-            Ok(_) => Woken::Notified,
-            Err(_) => Woken::Interrupted,
-        }
-    }
-
-    fn poll_listener(listener: &Listener<Ipc>) -> Option<Woken> {
-        match listener.try_wait(|_| {}) {
-            Ok(0) => None,
-            Ok(_) => Some(Woken::Notified),
-            Err(_) => Some(Woken::Interrupted),
         }
     }
 

@@ -414,22 +414,28 @@ impl DatagramSocket {
 
     /// Blocks until a datagram is queued, `timeout` passes, or a signal arrives.
     pub fn wait_readable(&self, timeout: Duration) -> Readiness {
-        let mut pfd = libc::pollfd {
-            fd: self.fd,
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        let ts = libc::timespec {
-            tv_sec: timeout.as_secs().min(i32::MAX as u64) as libc::time_t,
-            tv_nsec: timeout.subsec_nanos() as libc::c_long,
-        };
-        // SAFETY: one valid pollfd, a valid timespec, and no signal mask change.
-        let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
-        match r {
-            0 => Readiness::TimedOut,
-            r if r > 0 => Readiness::Readable,
-            _ => Readiness::Interrupted,
-        }
+        wait_readable(self.fd, timeout)
+    }
+}
+
+/// `ppoll(2)` for input on one descriptor: until it is readable, `timeout` passes (with the
+/// kernel's high-resolution timers), or a signal arrives.
+pub fn wait_readable(fd: RawFd, timeout: Duration) -> Readiness {
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ts = libc::timespec {
+        tv_sec: timeout.as_secs().min(i32::MAX as u64) as libc::time_t,
+        tv_nsec: timeout.subsec_nanos() as libc::c_long,
+    };
+    // SAFETY: one valid pollfd, a valid timespec, and no signal mask change.
+    let r = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+    match r {
+        0 => Readiness::TimedOut,
+        r if r > 0 => Readiness::Readable,
+        _ => Readiness::Interrupted,
     }
 }
 

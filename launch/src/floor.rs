@@ -28,7 +28,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use ipc_types::bus::{Ipc, MIN_BLOCKING_WAIT, Wake, namespace_config, remove_namespace_leftovers};
+use ipc_types::bus::{Ipc, Wake, Woken, namespace_config, remove_namespace_leftovers, wait_listener};
 use ipc_types::msg::{SensorFrame, Stamp};
 use ipc_types::process::parse_namespace;
 use ipc_types::service::{MAX_LISTENERS, MAX_NODES_PER_SERVICE, MAX_NOTIFIERS};
@@ -246,12 +246,11 @@ impl Link for Iceoryx2Link {
                 return Ok(None);
             }
             match &self.listener {
-                // As the stack's waker: block on the event, never with a timeout that rounds to 0.
-                Some(l) if left >= MIN_BLOCKING_WAIT => {
-                    l.timed_wait(|_| {}, left).map_err(ice("wait"))?;
-                }
+                // As the stack's waker waits.
                 Some(l) => {
-                    l.try_wait(|_| {}).map_err(ice("wait"))?;
+                    if wait_listener(l, left) == Woken::Interrupted {
+                        bail!("interrupted by a signal");
+                    }
                 }
                 // Busy-polling, yielding between polls: on an idle core the yield returns at once;
                 // on a machine with fewer free cores than spinning processes it lets the peer run
