@@ -625,10 +625,10 @@ pub const MIN_BLOCKING_WAIT: Duration = Duration::from_micros(5);
 /// (milliseconds), and one that rounds down to zero microseconds blocks forever. Waits shorter
 /// than [`MIN_BLOCKING_WAIT`] do not block at all: they sleep and poll.
 pub fn wait_listener(listener: &Listener<Ipc>, timeout: Duration) -> Woken {
-    if let Some(w) = poll_listener(listener) {
-        return w;
-    }
     if timeout < MIN_BLOCKING_WAIT {
+        if let Some(w) = poll_listener(listener) {
+            return w;
+        }
         std::thread::sleep(timeout);
         return poll_listener(listener).unwrap_or(Woken::TimedOut);
     }
@@ -641,10 +641,13 @@ pub fn wait_listener(listener: &Listener<Ipc>, timeout: Duration) -> Woken {
         if left.is_zero() {
             return Woken::TimedOut;
         }
+        // A pending notification always has its datagram in the listener's socket (the notifier
+        // sends one whenever the event goes from idle to notified), so a timeout means nothing is
+        // pending: one system call per wait that times out.
         match wait_readable(fd, left) {
             Readiness::Interrupted => return Woken::Interrupted,
-            Readiness::TimedOut => return poll_listener(listener).unwrap_or(Woken::TimedOut),
-            // Readable without a new notification (one already taken in): wait on.
+            Readiness::TimedOut => return Woken::TimedOut,
+            // Readable without a new notification (its events already taken in): wait on.
             Readiness::Readable => {
                 if let Some(w) = poll_listener(listener) {
                     return w;
@@ -684,19 +687,25 @@ impl Waker {
     /// Waits for a datagram of a topic that wakes this process (others are queued and waited past).
     fn wait_socket(port: &SocketPort, timeout: Duration) -> Woken {
         let deadline = Instant::now() + timeout;
+        let mut first = true;
         loop {
-            if let Err(e) = port.pump() {
-                tracing::warn!("{e}");
-            }
+            // Set by a receive that already took such a datagram in.
             if port.woken.replace(false) {
                 return Woken::Notified;
             }
             let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
+            // The first pass always looks (a zero timeout polls).
+            if left.is_zero() && !first {
                 return Woken::TimedOut;
             }
+            first = false;
             match port.socket.wait_readable(left) {
-                Readiness::Readable | Readiness::TimedOut => {}
+                Readiness::Readable => {
+                    if let Err(e) = port.pump() {
+                        tracing::warn!("{e}");
+                    }
+                }
+                Readiness::TimedOut => return Woken::TimedOut,
                 Readiness::Interrupted => return Woken::Interrupted,
             }
         }
@@ -845,12 +854,17 @@ mod tests {
                 let servo_out = leg.outbox::<ServoCommand>(Topic::Servo).unwrap();
 
                 assert_eq!(body_wake.wait(Duration::from_micros(300)), Woken::TimedOut);
-                frames_out
-                    .send(SensorFrame {
-                        leg: 0,
-                        ..Default::default()
-                    })
-                    .unwrap();
+                let frame = SensorFrame {
+                    leg: 0,
+                    ..Default::default()
+                };
+                frames_out.send(frame).unwrap();
+                // A wait without timeout sees what is queued (Unix sockets deliver during the
+                // send; over UDP on loopback it may take a moment, so there wait for it).
+                if transport == Transport::Unix {
+                    assert_eq!(leg_wake.wait(Duration::ZERO), Woken::Notified);
+                    frames_out.send(frame).unwrap();
+                }
                 assert_eq!(leg_wake.wait(Duration::from_secs(5)), Woken::Notified, "{transport}");
                 assert_eq!(frames_in.receive().unwrap().map(|f| f.leg), Some(0));
                 servo_out.send(servo(Leg::L1, 7)).unwrap();
