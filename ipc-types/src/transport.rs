@@ -290,7 +290,6 @@ enum Socket {
 /// One datagram socket: bound at a process's endpoint (it receives), or unbound (it only sends).
 pub struct DatagramSocket {
     socket: Socket,
-    fd: RawFd,
     /// The Unix socket file this socket created (removed on drop).
     bound_path: Option<PathBuf>,
     shown: String,
@@ -348,18 +347,25 @@ impl DatagramSocket {
         transport: Transport,
     ) -> Result<Self, SocketError> {
         let timeout = Some(SOCKET_SEND_WAIT);
-        let (fd, r) = match &socket {
-            Socket::Udp(s) => (s.as_raw_fd(), s.set_write_timeout(timeout)),
-            Socket::Unix(s) => (s.as_raw_fd(), s.set_write_timeout(timeout)),
+        let r = match &socket {
+            Socket::Udp(s) => s.set_write_timeout(timeout),
+            Socket::Unix(s) => s.set_write_timeout(timeout),
         };
+        // Built before the check, so that a failure still removes the socket file it bound.
         let s = DatagramSocket {
             socket,
-            fd,
             bound_path,
             shown,
         };
         r.map_err(|source| SocketError::Create { transport, source })?;
         Ok(s)
+    }
+
+    fn fd(&self) -> RawFd {
+        match &self.socket {
+            Socket::Udp(s) => s.as_raw_fd(),
+            Socket::Unix(s) => s.as_raw_fd(),
+        }
     }
 
     /// The socket's own address (for messages).
@@ -373,7 +379,7 @@ impl DatagramSocket {
         let (addr, len) = to.raw();
         let flags = libc::MSG_NOSIGNAL | if wait { 0 } else { libc::MSG_DONTWAIT };
         // SAFETY: a valid fd we own, a buffer of `bytes.len()` bytes, and an address of `len` bytes.
-        let n = unsafe { libc::sendto(self.fd, bytes.as_ptr().cast(), bytes.len(), flags, addr, len) };
+        let n = unsafe { libc::sendto(self.fd(), bytes.as_ptr().cast(), bytes.len(), flags, addr, len) };
         if n >= 0 {
             return Ok(Sent::Delivered);
         }
@@ -392,7 +398,7 @@ impl DatagramSocket {
             // SAFETY: a valid fd we own and a writable buffer of `buf.len()` bytes.
             let n = unsafe {
                 libc::recv(
-                    self.fd,
+                    self.fd(),
                     buf.as_mut_ptr().cast(),
                     buf.len(),
                     libc::MSG_DONTWAIT | libc::MSG_TRUNC,
@@ -414,7 +420,7 @@ impl DatagramSocket {
 
     /// Blocks until a datagram is queued, `timeout` passes, or a signal arrives.
     pub fn wait_readable(&self, timeout: Duration) -> Readiness {
-        wait_readable(self.fd, timeout)
+        wait_readable(self.fd(), timeout)
     }
 }
 
@@ -448,8 +454,6 @@ impl Drop for DatagramSocket {
                 let _ = std::fs::remove_dir(dir);
             }
         }
-        // Keeps `socket` (and with it the fd) alive until here.
-        let _ = &self.socket;
     }
 }
 
