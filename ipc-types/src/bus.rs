@@ -625,10 +625,14 @@ pub const MIN_BLOCKING_WAIT: Duration = Duration::from_micros(5);
 /// (milliseconds), and one that rounds down to zero microseconds blocks forever. Waits shorter
 /// than [`MIN_BLOCKING_WAIT`] do not block at all: they sleep and poll.
 pub fn wait_listener(listener: &Listener<Ipc>, timeout: Duration) -> Woken {
+    // First take in what is pending. This is not only a shortcut: a notifier sends no datagram
+    // while the event is already notified, and a notification that raced with the last drain can
+    // leave it notified with its datagram already read; only this check sees such a notification
+    // (the descriptor does not), as iceoryx2's own waits check before they block.
+    if let Some(w) = poll_listener(listener) {
+        return w;
+    }
     if timeout < MIN_BLOCKING_WAIT {
-        if let Some(w) = poll_listener(listener) {
-            return w;
-        }
         std::thread::sleep(timeout);
         return poll_listener(listener).unwrap_or(Woken::TimedOut);
     }
@@ -641,12 +645,9 @@ pub fn wait_listener(listener: &Listener<Ipc>, timeout: Duration) -> Woken {
         if left.is_zero() {
             return Woken::TimedOut;
         }
-        // A pending notification always has its datagram in the listener's socket (the notifier
-        // sends one whenever the event goes from idle to notified), so a timeout means nothing is
-        // pending: one system call per wait that times out.
         match wait_readable(fd, left) {
             Readiness::Interrupted => return Woken::Interrupted,
-            Readiness::TimedOut => return Woken::TimedOut,
+            Readiness::TimedOut => return poll_listener(listener).unwrap_or(Woken::TimedOut),
             // Readable without a new notification (its events already taken in): wait on.
             Readiness::Readable => {
                 if let Some(w) = poll_listener(listener) {
