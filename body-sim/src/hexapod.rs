@@ -55,6 +55,8 @@ pub struct Hexapod {
     /// strain gauges and the ankle read their mean, as the analog filter before a real A/D
     /// converter does (a resting contact's force in a rigid-body solver jumps from step to step).
     recent_foot_forces: Vec<[Vector; LEG_COUNT]>,
+    /// How many steps `recent_foot_forces` holds (the physics steps of one frame).
+    force_window: usize,
     /// Where the next step's forces go in `recent_foot_forces`.
     next_force_slot: usize,
 }
@@ -210,6 +212,7 @@ impl Hexapod {
             kinematics,
             build_angles,
             recent_foot_forces: Vec::with_capacity(config.rates.steps_per_frame().max(1) as usize),
+            force_window: config.rates.steps_per_frame().max(1) as usize,
             next_force_slot: 0,
         }
     }
@@ -243,12 +246,12 @@ impl Hexapod {
             &(),
         );
         let forces = std::array::from_fn(|i| self.foot_force_world(Leg::ALL[i]));
-        if self.recent_foot_forces.len() < self.recent_foot_forces.capacity() {
+        if self.recent_foot_forces.len() < self.force_window {
             self.recent_foot_forces.push(forces);
         } else {
             self.recent_foot_forces[self.next_force_slot] = forces;
         }
-        self.next_force_slot = (self.next_force_slot + 1) % self.recent_foot_forces.capacity();
+        self.next_force_slot = (self.next_force_slot + 1) % self.force_window;
     }
 
     /// The ground's mean force on a foot over the last frame's physics steps, in the body frame

@@ -25,7 +25,7 @@ use clap::Parser;
 use ipc_types::bus::{Bus, Inbox, Outbox, Wake, Waker, Woken};
 use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{BodyFrame, GaitCommand, GroundTruth, SensorFrame, ServoCommand, Stamp};
-use ipc_types::process::{CommonArgs, RejectLog, bad_input, init_tracing};
+use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
 use robot_model::{StackConfig, World};
 use tracing::{info, warn};
@@ -60,8 +60,6 @@ const STARTUP_TIMEOUT: Duration = Duration::from_secs(20);
 const STARTUP_RESEND: Duration = Duration::from_millis(50);
 /// A paced run that falls this far behind its wall-clock schedule starts a new schedule.
 const MAX_PACED_LAG: Duration = Duration::from_millis(100);
-/// Simulated seconds of latency samples reserved up front when the run has no duration.
-const LATENCY_RESERVE_S: f64 = 60.0;
 
 fn main() -> ExitCode {
     let args = Args::parse();
@@ -76,13 +74,7 @@ fn main() -> ExitCode {
         Ok(c) => c,
         Err(e) => return bad_input("body-sim", &e),
     };
-    match run(&args, world, config) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!("{e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    exit_status(run(&args, world, config))
 }
 
 /// What body-sim knows of one process that answers its frames.
@@ -102,6 +94,11 @@ impl Peer {
             answered_s: 0.0,
             silent: false,
         }
+    }
+
+    /// True if the peer is expected to answer frame `seq` and has not yet.
+    fn lags(&self, seq: u64) -> bool {
+        !self.silent && self.answered_seq < seq
     }
 
     /// Records an answer to frame `seq` at time `t`; returns true if the peer was silent.
@@ -279,19 +276,19 @@ impl Body {
         self.legs
             .iter()
             .chain(std::iter::once(&self.main))
-            .all(|p| p.silent || p.answered_seq >= seq)
+            .all(|p| !p.lags(seq))
     }
 
     /// Declares silent every peer that has not answered the current frame.
     fn silence_laggards(&mut self, why: &str) {
         let seq = self.seq;
         for (i, p) in self.legs.iter_mut().enumerate() {
-            if !p.silent && p.answered_seq < seq {
+            if p.lags(seq) {
                 p.silent = true;
                 warn!(leg = %Leg::ALL[i], frame = seq, "leg-proc silent ({why}): its motors lose drive");
             }
         }
-        if !self.main.silent && self.main.answered_seq < seq {
+        if self.main.lags(seq) {
             self.main.silent = true;
             warn!(frame = seq, "main-proc silent ({why})");
         }
@@ -332,10 +329,7 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
             info!(leg = %Leg::ALL[i], "leg-proc not started: its leg is limp until it answers");
         }
     }
-    let expected_samples = {
-        let seconds = args.duration.unwrap_or(LATENCY_RESERVE_S);
-        (seconds * config.rates.sensor_hz as f64) as usize * started.len()
-    };
+    let expected_samples = LatencyLog::expected_samples(args.duration, config.rates.sensor_hz, started.len());
     let mut body = Body {
         hexapod: Hexapod::new(&world, &config),
         sensors: SensorPipeline::new(&config.sensors, args.seed),

@@ -37,7 +37,7 @@ use crate::service::{MAX_LISTENERS, MAX_NODES_PER_SERVICE, MAX_NOTIFIERS, Namesp
 use crate::transport::{
     DatagramSocket, PeerAddress, Readiness, Sent, SocketError, Transport, remove_socket_dir, wait_readable,
 };
-use crate::wire::{Demux, MAX_DATAGRAM, Plain, Rejected, encode};
+use crate::wire::{Demux, MAX_DATAGRAM, Plain, encode};
 
 /// The iceoryx2 service flavour of the stack (single-threaded ports).
 pub type Ipc = ipc::Service;
@@ -173,17 +173,8 @@ struct SocketPort {
 impl SocketPort {
     /// Takes every queued datagram off the socket into the per-topic queues.
     fn pump(&self) -> Result<(), BusError> {
-        let mut buf = [0u8; MAX_DATAGRAM];
-        while let Some(len) = self.socket.recv(&mut buf).map_err(|e| BusError::Receive {
-            service: self.socket.address().to_string(),
-            detail: e.to_string(),
-        })? {
-            let accepted = if len > buf.len() {
-                Err(Rejected::TooLong { len })
-            } else {
-                self.demux.borrow_mut().accept(&buf[..len])
-            };
-            match accepted {
+        self.socket
+            .receive_all(&mut self.demux.borrow_mut(), |accepted| match accepted {
                 Ok(topic) => {
                     if self.endpoint.is_some() && topic.wakes() == self.endpoint {
                         self.woken.set(true);
@@ -193,9 +184,11 @@ impl SocketPort {
                     .rejected
                     .borrow_mut()
                     .reject(&format_args!("{r} (on {})", self.socket.address())),
-            }
-        }
-        Ok(())
+            })
+            .map_err(|e| BusError::Receive {
+                service: self.socket.address().to_string(),
+                detail: e.to_string(),
+            })
     }
 }
 

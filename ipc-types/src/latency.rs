@@ -44,7 +44,16 @@ pub struct LatencyLog {
     samples: Vec<LatencySample>,
 }
 
+/// Simulated seconds of samples a log reserves room for when the run has no duration.
+pub const RESERVE_S: f64 = 60.0;
+
 impl LatencyLog {
+    /// How many samples a run of `duration_s` (or [`RESERVE_S`]) at `frame_hz` frames a second
+    /// with `legs` leg-procs records: one per leg and frame.
+    pub fn expected_samples(duration_s: Option<f64>, frame_hz: u32, legs: usize) -> usize {
+        (duration_s.unwrap_or(RESERVE_S) * frame_hz as f64) as usize * legs
+    }
+
     /// A log written to `path` at exit, with room for `expected` samples reserved up front (so
     /// recording does not reallocate during a run of the expected length); nothing if `None`.
     pub fn new(path: Option<PathBuf>, expected: usize) -> Self {

@@ -77,6 +77,17 @@ impl RejectLog {
     }
 }
 
+/// The exit status of a stack process's run: 0, or 1 with the error (its whole chain) logged.
+pub fn exit_status<E: std::fmt::Display>(result: Result<(), E>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 /// Reports bad input (a config or world file that cannot be used) and gives exit status 2.
 pub fn bad_input(process: &str, error: &dyn std::fmt::Display) -> std::process::ExitCode {
     tracing::error!("{error}");

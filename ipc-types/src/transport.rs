@@ -23,7 +23,9 @@ use std::str::FromStr;
 use std::time::Duration;
 
 use crate::bus::Wake;
+use crate::service::Topic;
 use crate::service::{Namespace, SOCKET_ENDPOINTS, SOCKET_SEND_WAIT, UDP_NAMESPACE_SLOTS, UDP_PORT_BASE};
+use crate::wire::{Demux, MAX_DATAGRAM, Rejected};
 
 const _: () = assert!(
     UDP_PORT_BASE as u32 + UDP_NAMESPACE_SLOTS as u32 * SOCKET_ENDPOINTS as u32 <= 32_768,
@@ -389,6 +391,20 @@ impl DatagramSocket {
             Some(libc::ECONNREFUSED | libc::ENOENT | libc::ENOTCONN) => Ok(Sent::NoReceiver),
             _ => Err(e),
         }
+    }
+
+    /// Takes every queued datagram off the socket into `demux`, telling `on` what each was: the
+    /// topic it was queued under, or why it was dropped.
+    pub fn receive_all(&self, demux: &mut Demux, mut on: impl FnMut(Result<Topic, Rejected>)) -> io::Result<()> {
+        let mut buf = [0u8; MAX_DATAGRAM];
+        while let Some(len) = self.recv(&mut buf)? {
+            on(if len > buf.len() {
+                Err(Rejected::TooLong { len })
+            } else {
+                demux.accept(&buf[..len])
+            });
+        }
+        Ok(())
     }
 
     /// Receives one datagram into `buf` without blocking: its real length (which may exceed

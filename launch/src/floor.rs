@@ -33,7 +33,7 @@ use ipc_types::msg::{SensorFrame, Stamp};
 use ipc_types::process::parse_namespace;
 use ipc_types::service::{MAX_LISTENERS, MAX_NODES_PER_SERVICE, MAX_NOTIFIERS};
 use ipc_types::transport::{DatagramSocket, PeerAddress, Readiness, Sent};
-use ipc_types::wire::{Demux, MAX_DATAGRAM, Rejected, encode};
+use ipc_types::wire::{Demux, MAX_DATAGRAM, encode};
 use ipc_types::{Leg, Namespace, Topic, Transport, monotonic_ns};
 use serde::Serialize;
 
@@ -288,18 +288,13 @@ impl SocketLink {
     }
 
     fn pump(&mut self) -> Result<()> {
-        let mut buf = [0u8; MAX_DATAGRAM];
-        while let Some(len) = self.socket.recv(&mut buf)? {
-            let accepted = if len > buf.len() {
-                Err(Rejected::TooLong { len })
-            } else {
-                self.demux.accept(&buf[..len]).map(|_| ())
-            };
+        let rejected = &mut self.rejected;
+        self.socket.receive_all(&mut self.demux, |accepted| {
             if let Err(e) = accepted {
-                self.rejected += 1;
+                *rejected += 1;
                 tracing::warn!("floor: {e}");
             }
-        }
+        })?;
         Ok(())
     }
 }

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use ipc_types::bus::{Wake, Woken};
 use ipc_types::msg::{GaitCommand, InjuryMessage, LegCommand, LegStatus, SensorFrame, ServoCommand, Stamp};
-use ipc_types::process::{CommonArgs, RejectLog, bad_input, init_tracing};
+use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{Leg, StepPhase, Topic, monotonic_ns};
 use leg_proc::controller::LegController;
 use robot_model::StackConfig;
@@ -34,13 +34,7 @@ fn main() -> std::process::ExitCode {
         Ok(c) => c,
         Err(e) => return bad_input("leg-proc", &e),
     };
-    match run(&args, config) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!("{e:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
+    exit_status(run(&args, config))
 }
 
 fn run(args: &Args, config: StackConfig) -> Result<()> {

@@ -76,7 +76,7 @@ pub struct GroundContactSensor {
 }
 
 /// One decision of the ground-contact virtual sensor.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ContactDecision {
     pub contact: bool,
     /// How many sensors the decision used.

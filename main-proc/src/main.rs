@@ -13,7 +13,7 @@ use clap::Parser;
 use ipc_types::bus::Wake;
 use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegStatus, Stamp};
-use ipc_types::process::{CommonArgs, RejectLog, bad_input, init_tracing};
+use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::StackConfig;
@@ -36,9 +36,6 @@ struct Args {
     latency_log: Option<std::path::PathBuf>,
 }
 
-/// Simulated seconds of latency samples reserved up front.
-const LATENCY_RESERVE_S: f64 = 60.0;
-
 fn main() -> ExitCode {
     let args = Args::parse();
     init_tracing();
@@ -49,20 +46,14 @@ fn main() -> ExitCode {
         Err(e) => return bad_input("main-proc", &e),
     };
     let started = args.legs.clone().unwrap_or_else(|| Leg::ALL.to_vec());
-    let expected = (LATENCY_RESERVE_S * config.rates.sensor_hz as f64) as usize * started.len();
+    let expected = LatencyLog::expected_samples(None, config.rates.sensor_hz, started.len());
     let mut upward = LatencyLog::new(args.latency_log.clone(), expected);
     let result = run(&args, config, &started, &mut upward);
     // Whatever ended the run, what was measured is kept.
     if let Err(e) = upward.write() {
         warn!("{e}");
     }
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!("{e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    exit_status(result)
 }
 
 fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLog) -> Result<()> {

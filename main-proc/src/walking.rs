@@ -178,6 +178,11 @@ impl Walker {
             Some(a) => self.params.replace_offsets_m[a],
             None => safe,
         };
+        self.replace_at(i, now_s, attempt, foothold_dx);
+    }
+
+    /// Re-places leg `i`'s foot at `foothold_dx` (offset from its forward foothold).
+    fn replace_at(&mut self, i: usize, now_s: f64, attempt: Option<usize>, foothold_dx: f32) {
         self.replacing[i] = Some(Replacement {
             attempt,
             foothold_dx,
@@ -256,12 +261,8 @@ impl Walker {
                 tracing::warn!(sim_s = now_s, "backed off from the cliff: the walk stops");
                 self.state = WalkState::StoppedAtCliff;
                 if let Some(h) = self.held_up.take() {
-                    self.replacing[h] = Some(Replacement {
-                        attempt: None,
-                        foothold_dx: -self.params.max_foot_dx_m - 0.5 * self.params.stride_m,
-                        started_s: now_s,
-                        step_down_s: None,
-                    });
+                    let farthest_back = -self.params.max_foot_dx_m - 0.5 * self.params.stride_m;
+                    self.replace_at(h, now_s, None, farthest_back);
                 }
             }
             _ => {}
@@ -312,14 +313,11 @@ impl Walker {
 
     /// True if supporting foot `i` is lower, in the level frame, than every other supporting
     /// foot by more than the slip depth (at least two others are needed to tell).
-    fn sank_below_support(&self, i: usize, supporting: &[usize], legs: &[LegObservation; LEG_COUNT]) -> bool {
-        let others: Vec<f32> = supporting
-            .iter()
-            .filter(|&&j| j != i)
-            .map(|&j| legs[j].foot_z_level)
-            .collect();
-        let lowest_other = others.iter().copied().fold(f32::INFINITY, f32::min);
-        others.len() >= 2 && legs[i].foot_z_level < lowest_other - self.params.support_slip_m
+    fn sank_below_support(&self, i: usize, supporting: &[bool; LEG_COUNT], legs: &[LegObservation; LEG_COUNT]) -> bool {
+        let (others, lowest_other) = (0..LEG_COUNT)
+            .filter(|&j| j != i && supporting[j])
+            .fold((0, f32::INFINITY), |(n, low), j| (n + 1, low.min(legs[j].foot_z_level)));
+        others >= 2 && legs[i].foot_z_level < lowest_other - self.params.support_slip_m
     }
 
     /// One tick at simulation time `now_s`: the command for every leg.
@@ -353,15 +351,13 @@ impl Walker {
             self.state,
             WalkState::Walking | WalkState::Paused | WalkState::BackingOff
         ) {
-            let supporting: Vec<usize> = (0..LEG_COUNT)
-                .filter(|&i| {
-                    legs[i].alive
-                        && self.replacing[i].is_none()
-                        && self.held_up != Some(i)
-                        && self.prev_phase[i] == StepPhase::Stance
-                })
-                .collect();
-            for &i in &supporting {
+            let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| {
+                legs[i].alive
+                    && self.replacing[i].is_none()
+                    && self.held_up != Some(i)
+                    && self.prev_phase[i] == StepPhase::Stance
+            });
+            for i in (0..LEG_COUNT).filter(|&i| supporting[i]) {
                 if self.sank_below_support(i, &supporting, legs) {
                     tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "supporting foot slipped off an edge");
                     self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
