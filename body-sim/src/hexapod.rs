@@ -219,15 +219,22 @@ impl Hexapod {
 
     /// One physics step (1 ms) with each joint driven as given.
     pub fn step(&mut self, drives: &[[JointDrive; 3]; LEG_COUNT]) {
+        self.bodies[self.body].reset_torques(false);
+        for leg in &self.legs {
+            for link in leg.links {
+                self.bodies[link].reset_torques(false);
+            }
+        }
         for (leg, drive) in self.legs.iter().zip(drives) {
-            for ((motor, joint_drive), handle) in self.motors.iter().zip(drive).zip(leg.joints) {
-                let m = motor.rapier_motor(*joint_drive);
-                if let Some(joint) = self.impulse_joints.get_mut(handle, false) {
-                    joint
-                        .data
-                        .set_motor_velocity(JointAxis::AngX, m.target_velocity, m.damping);
-                    joint.data.set_motor_max_force(JointAxis::AngX, m.max_torque);
+            for (j, (motor, joint_drive)) in self.motors.iter().zip(drive).enumerate() {
+                let a = motor.actuation(*joint_drive);
+                if let Some(joint) = self.impulse_joints.get_mut(leg.joints[j], false) {
+                    joint.data.set_motor_velocity(JointAxis::AngX, 0.0, a.damping);
+                    joint.data.set_motor_max_force(JointAxis::AngX, a.max_damping_torque);
                 }
+                let torque = (*self.bodies[leg.parents[j]].rotation() * leg.axes[j]) * a.drive_torque;
+                self.bodies[leg.links[j]].add_torque(torque, false);
+                self.bodies[leg.parents[j]].add_torque(-torque, false);
             }
         }
         self.pipeline.step(

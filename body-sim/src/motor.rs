@@ -1,9 +1,11 @@
-//! A geared DC motor at a joint, expressed as the implicit joint motor rapier solves.
+//! A geared DC motor at a joint.
 //!
-//! Torque at the joint: τ = τ_stall·duty − (τ_stall/ω₀)·ω − b·ω, saturated at ±τ_stall, where ω₀
-//! is the no-load speed (back-EMF) and b the gearbox drag. That is a velocity motor with target
-//! τ_stall·duty/D and damping D = τ_stall/ω₀ + b, which rapier integrates implicitly (stable at
-//! any gain). Without drive only the gearbox drags; a sheared shaft transmits nothing.
+//! Torque at the joint: τ = τ_stall·duty − (τ_stall/ω₀)·ω − b·ω, where ω₀ is the no-load speed
+//! (back-EMF) and b the gearbox drag. The drive term τ_stall·duty is applied as a torque between
+//! the two links; the speed terms are a damper that rapier integrates implicitly (stable at any
+//! gain, and it brakes a joint that is pushed). Rapier's own velocity motor is not used for the
+//! drive term: in a leg closed through the ground it does not deliver its nominal torque. Without
+//! drive only the gearbox drags; a sheared shaft transmits nothing.
 
 use robot_model::config::MotorParams;
 
@@ -18,12 +20,15 @@ pub enum JointDrive {
     Sheared,
 }
 
-/// The motor rapier applies: target velocity, damping and torque limit.
+/// What the physics applies at a joint: a drive torque between the links, and an implicit damper
+/// (a velocity motor with target zero) with its torque limit.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RapierMotor {
-    pub target_velocity: f32,
+pub struct JointActuation {
+    /// N·m, positive turns the joint's angle up.
+    pub drive_torque: f32,
+    /// N·m·s/rad.
     pub damping: f32,
-    pub max_torque: f32,
+    pub max_damping_torque: f32,
 }
 
 /// The DC motor of one joint.
@@ -43,34 +48,33 @@ impl DcMotor {
         }
     }
 
-    pub fn rapier_motor(&self, drive: JointDrive) -> RapierMotor {
+    pub fn actuation(&self, drive: JointDrive) -> JointActuation {
         match drive {
             JointDrive::Duty(duty) => {
                 let duty = if duty.is_finite() { duty.clamp(-1.0, 1.0) } else { 0.0 };
-                let damping = self.stall_torque / self.no_load_speed + self.gearbox_drag;
-                RapierMotor {
-                    target_velocity: self.stall_torque * duty / damping,
-                    damping,
-                    max_torque: self.stall_torque,
+                JointActuation {
+                    drive_torque: self.stall_torque * duty,
+                    damping: self.stall_torque / self.no_load_speed + self.gearbox_drag,
+                    max_damping_torque: 2.0 * self.stall_torque,
                 }
             }
-            JointDrive::Unpowered => RapierMotor {
-                target_velocity: 0.0,
+            JointDrive::Unpowered => JointActuation {
+                drive_torque: 0.0,
                 damping: self.gearbox_drag,
-                max_torque: self.stall_torque,
+                max_damping_torque: 2.0 * self.stall_torque,
             },
-            JointDrive::Sheared => RapierMotor {
-                target_velocity: 0.0,
+            JointDrive::Sheared => JointActuation {
+                drive_torque: 0.0,
                 damping: 0.0,
-                max_torque: 0.0,
+                max_damping_torque: 0.0,
             },
         }
     }
 
     /// The torque this motor gives at joint speed `omega` (the same law, explicit; for tests).
     pub fn torque(&self, drive: JointDrive, omega: f32) -> f32 {
-        let m = self.rapier_motor(drive);
-        (m.damping * (m.target_velocity - omega)).clamp(-m.max_torque, m.max_torque)
+        let a = self.actuation(drive);
+        a.drive_torque - (a.damping * omega).clamp(-a.max_damping_torque, a.max_damping_torque)
     }
 }
 

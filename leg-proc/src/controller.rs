@@ -33,7 +33,8 @@ pub struct LegController {
     ground_contact: GroundContactSensor,
     working: ContactSensorsWorking,
     last_contact: bool,
-    last_target: Option<([f32; 3], f64)>,
+    /// The last frame's joint targets and foot target, and its time.
+    last_target: Option<([f32; 3], Vec3, f64)>,
 }
 
 impl LegController {
@@ -43,7 +44,7 @@ impl LegController {
         LegController {
             kinematics,
             decoder: Decoder::new(&config.sensors, kinematics),
-            servo: JointServo::new(config.servo.clone()),
+            servo: JointServo::new(config.servo.clone(), &config.motor),
             trajectory: FootTrajectory::new(config.gait.clone(), neutral),
             ground_contact: GroundContactSensor::new(config.contact.clone()),
             working: ContactSensorsWorking::ALL,
@@ -60,8 +61,8 @@ impl LegController {
     /// One frame: raw counts at simulation time `now_s`, under gait command `cmd`.
     pub fn step(&mut self, counts: &[u8; CHANNELS_PER_LEG], now_s: f64, cmd: &LegCommand) -> LegOutput {
         let sensed = self.decoder.decode(counts);
-        let foot_target = self.trajectory.update(cmd, now_s, self.last_contact, sensed.foot[2]);
-        let previous = self.last_target.map(|(q, _)| q).unwrap_or(sensed.joint_angle);
+        let foot_target = self.trajectory.update(cmd, now_s, self.last_contact, sensed.foot);
+        let previous = self.last_target.map(|(q, _, _)| q).unwrap_or(sensed.joint_angle);
         let target = self.kinematics.inverse(foot_target).unwrap_or(previous);
         let lowest_foot = [foot_target[0], foot_target[1], self.trajectory.lowest_z()];
         let lowest_shoulder = self.kinematics.inverse(lowest_foot).map(|q| q[1]).unwrap_or(target[1]);
@@ -74,14 +75,22 @@ impl LegController {
         let contact = self.ground_contact.update(&sensed, &ctx, self.working);
         let hole = step_in_hole(&ctx, &contact, self.working);
         self.last_contact = contact.contact;
-        let target_velocity = match self.last_target {
-            Some((q, t)) if now_s > t => std::array::from_fn(|j| (target[j] - q[j]) / (now_s - t) as f32),
-            _ => [0.0; 3],
+        let rate = |now: f32, before: f32, dt: f64| (now - before) / dt as f32;
+        let (target_velocity, foot_target_velocity) = match self.last_target {
+            Some((q, x, t)) if now_s > t => (
+                std::array::from_fn(|j| rate(target[j], q[j], now_s - t)),
+                std::array::from_fn(|i| rate(foot_target[i], x[i], now_s - t)),
+            ),
+            _ => ([0.0; 3], [0.0; 3]),
         };
-        self.last_target = Some((target, now_s));
-        let duty = self
-            .servo
-            .duty(target, target_velocity, sensed.joint_angle, sensed.joint_velocity);
+        self.last_target = Some((target, foot_target, now_s));
+        let duty = if self.trajectory.phase() == StepPhase::Stance {
+            self.servo
+                .stance_duty(&self.kinematics, foot_target, foot_target_velocity, &sensed)
+        } else {
+            self.servo
+                .duty(target, target_velocity, sensed.joint_angle, sensed.joint_velocity)
+        };
         LegOutput {
             duty,
             phase: self.trajectory.phase(),

@@ -1,38 +1,106 @@
-//! The joint servo: a PD law on the *sensed* angles and velocities, so that a failed
-//! potentiometer really breaks the servo (paper §7.5).
+//! The leg servo, closed on *sensed* angles and velocities, so that a failed potentiometer really
+//! breaks it (paper §7.5).
+//!
+//! - A moving foot is servoed joint by joint: a PD law on each joint's angle.
+//! - A supporting foot is servoed in Cartesian space: a spring and damper pull the foot towards
+//!   its target, and the transposed Jacobian turns that force into joint torques. A joint PD that
+//!   presses a foot into the ground also pushes it sideways (the leg is stiffer about some joints
+//!   than others), and opposite stance legs then squeeze the body between them, near the limit
+//!   of friction.
 
-use robot_model::config::ServoGains;
+use robot_model::config::{MotorParams, ServoGains};
+use robot_model::kinematics::{LegKinematics, Vec3};
 
-/// PD servo of a leg's three joints, output in duty cycles.
+use crate::sensing::SensedLeg;
+
+/// The servo of a leg's three joints, output in duty cycles.
 #[derive(Debug, Clone)]
 pub struct JointServo {
     gains: ServoGains,
+    /// Stall torque per joint (N·m): the torque of a full duty cycle at rest.
+    stall_torque: [f32; 3],
+}
+
+fn to_duty(d: f32) -> f32 {
+    if d.is_finite() { d.clamp(-1.0, 1.0) } else { 0.0 }
 }
 
 impl JointServo {
-    pub fn new(gains: ServoGains) -> Self {
-        JointServo { gains }
+    pub fn new(gains: ServoGains, motor: &MotorParams) -> Self {
+        JointServo {
+            gains,
+            stall_torque: motor.stall_torque_nm,
+        }
     }
 
-    /// duty = kp·(θ* − θ) + kd·(ω* − ω), clamped to [-1, 1].
+    /// Joint space: duty = kp·(θ* − θ) + kd·(ω* − ω), clamped to [-1, 1].
     pub fn duty(&self, target: [f32; 3], target_velocity: [f32; 3], angle: [f32; 3], velocity: [f32; 3]) -> [f32; 3] {
         std::array::from_fn(|j| {
-            let d = self.gains.kp[j] * (target[j] - angle[j]) + self.gains.kd[j] * (target_velocity[j] - velocity[j]);
-            if d.is_finite() { d.clamp(-1.0, 1.0) } else { 0.0 }
+            to_duty(self.gains.kp[j] * (target[j] - angle[j]) + self.gains.kd[j] * (target_velocity[j] - velocity[j]))
         })
+    }
+
+    /// Cartesian space, for a supporting foot: F = K·(x* − x) + D·(ẋ* − ẋ) at the foot, and
+    /// duty = Jᵀ·F / stall torque, clamped to [-1, 1].
+    pub fn stance_duty(
+        &self,
+        kinematics: &LegKinematics,
+        foot_target: Vec3,
+        foot_target_velocity: Vec3,
+        sensed: &SensedLeg,
+    ) -> [f32; 3] {
+        let (k, d) = (self.gains.stance_stiffness_n_m, self.gains.stance_damping_n_s_m);
+        let force = std::array::from_fn(|i| {
+            k[i] * (foot_target[i] - sensed.foot[i]) + d[i] * (foot_target_velocity[i] - sensed.foot_velocity[i])
+        });
+        let torque = kinematics.joint_torques(sensed.joint_angle, force);
+        std::array::from_fn(|j| to_duty(torque[j] / self.stall_torque[j]))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ipc_types::Leg;
+    use robot_model::StackConfig;
+
+    fn servo() -> JointServo {
+        let c = StackConfig::default();
+        JointServo::new(c.servo, &c.motor)
+    }
 
     #[test]
     fn the_servo_drives_toward_the_target_and_saturates() {
-        let s = JointServo::new(ServoGains::default());
+        let s = servo();
         let d = s.duty([0.1, 0.0, 2.0], [0.0; 3], [0.0, 0.0, 0.0], [0.0; 3]);
         assert!(d[0] > 0.0 && d[1] == 0.0 && d[2] == 1.0);
         let d = s.duty([0.0; 3], [0.0; 3], [0.0; 3], [f32::NAN, 0.0, 0.0]);
         assert_eq!(d[0], 0.0, "a NaN never reaches a motor");
+    }
+
+    #[test]
+    fn a_stance_foot_pressed_down_pushes_straight_down_not_sideways() {
+        let c = StackConfig::default();
+        let s = servo();
+        let k = LegKinematics::new(Leg::R2, &c.body);
+        let foot = k.neutral_foot(&c.gait);
+        let q = k.inverse(foot).unwrap();
+        let sensed = SensedLeg {
+            joint_angle: q,
+            foot,
+            ..Default::default()
+        };
+        let pressed = [foot[0], foot[1], foot[2] - 0.002];
+        let duty = s.stance_duty(&k, pressed, [0.0; 3], &sensed);
+        let torque: [f32; 3] = std::array::from_fn(|j| duty[j] * c.motor.stall_torque_nm[j]);
+        // The torques the leg applies are those of a purely downward force of k_z · 2 mm.
+        let expected = k.joint_torques(q, [0.0, 0.0, -c.servo.stance_stiffness_n_m[2] * 0.002]);
+        for j in 0..3 {
+            assert!(
+                (torque[j] - expected[j]).abs() < 1e-4,
+                "joint {j}: {torque:?} vs {expected:?}"
+            );
+        }
+        assert!(torque[0].abs() < 1e-4, "no fore-aft push from the hip");
     }
 }

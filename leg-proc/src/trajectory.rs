@@ -6,7 +6,8 @@
 //!   in (a foot that swings while still below the ground's level catches on the hole's wall);
 //! - step-down: down at a constant speed until the ground-contact virtual sensor says contact
 //!   (then the command holds, pressing), or until the probe depth (a hole);
-//! - stance: the planted foot moves back at the stride rate, which propels the body.
+//! - stance: the planted foot, held where it landed, moves back at the stride rate, which
+//!   propels the body.
 
 use ipc_types::StepPhase;
 use ipc_types::msg::LegCommand;
@@ -90,13 +91,29 @@ impl FootTrajectory {
     }
 
     /// Advances to `now_s` under command `cmd`; `ground_contact` is the leg's current
-    /// ground-contact decision and `foot_z` the sensed foot height (body frame). Returns the new
+    /// ground-contact decision and `foot` the sensed foot position (body frame). Returns the new
     /// foot target.
-    pub fn update(&mut self, cmd: &LegCommand, now_s: f64, ground_contact: bool, foot_z: f32) -> Vec3 {
+    pub fn update(&mut self, cmd: &LegCommand, now_s: f64, ground_contact: bool, foot: Vec3) -> Vec3 {
         let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
+        // A stance progress that drops is a new stance that began without a phase change (the
+        // gait restarted from a standstill): it starts from where the foot is held now.
+        let stance_restarts =
+            phase == StepPhase::Stance && self.phase == StepPhase::Stance && cmd.progress < self.stance_last_progress;
+        if stance_restarts {
+            self.phase_start = self.target;
+            self.stance_start_progress = cmd.progress;
+            self.stance_last_progress = cmd.progress;
+        }
         if phase != self.phase {
             self.phase = phase;
             self.phase_start = self.target;
+            if phase == StepPhase::Stance {
+                // A planted foot is held where it stands: pulling it to where it was meant to
+                // land would push the supporting feet against each other.
+                self.phase_start[0] = foot[0];
+                self.phase_start[1] = foot[1];
+                self.target = self.phase_start;
+            }
             self.phase_start_s = now_s;
             self.stance_start_progress = cmd.progress;
             self.stance_last_progress = cmd.progress;
@@ -115,7 +132,7 @@ impl FootTrajectory {
             StepPhase::Swing => {
                 // A foot that cannot get clear (the body tilted into the hole with it) swings
                 // anyway once the rise of the swing is over.
-                if self.cleared_at.is_none() && (foot_z >= p.stance_z_m || cmd.progress >= CLIMB_OUT_BY) {
+                if self.cleared_at.is_none() && (foot[2] >= p.stance_z_m || cmd.progress >= CLIMB_OUT_BY) {
                     self.cleared_at = Some(cmd.progress.min(0.9));
                 }
                 let s = match self.cleared_at {
@@ -145,7 +162,7 @@ impl FootTrajectory {
             }
             StepPhase::Stance => {
                 let step = cmd.stride * (cmd.progress - self.stance_last_progress).max(0.0);
-                self.stance_last_progress = self.stance_last_progress.max(cmd.progress);
+                self.stance_last_progress = cmd.progress;
                 let x =
                     (self.target[0] - step).clamp(self.neutral[0] - p.max_foot_dx_m, self.neutral[0] + p.max_foot_dx_m);
                 let settle = smoothstep((cmd.progress - self.stance_start_progress) / 0.3);
@@ -162,6 +179,11 @@ impl FootTrajectory {
 mod tests {
     use super::*;
 
+    /// A sensed foot at height `z`, at no particular place.
+    fn z(z: f32) -> Vec3 {
+        [0.0, 0.0, z]
+    }
+
     fn cmd(phase: StepPhase, progress: f32) -> LegCommand {
         LegCommand {
             phase: phase as u8,
@@ -176,22 +198,23 @@ mod tests {
         let params = GaitParams::default();
         let neutral = [0.13, 0.18, params.stance_z_m];
         let mut t = FootTrajectory::new(params.clone(), neutral);
-        let lifted = t.update(&cmd(StepPhase::Lift, 1.0), 0.1, false, 0.0);
+        let lifted = t.update(&cmd(StepPhase::Lift, 1.0), 0.1, false, z(0.0));
         assert!((lifted[2] - (params.stance_z_m + params.lift_height_m)).abs() < 1e-6);
-        t.update(&cmd(StepPhase::Swing, 0.0), 0.1, false, 0.0);
-        let swung = t.update(&cmd(StepPhase::Swing, 1.0), 0.35, false, 0.0);
+        t.update(&cmd(StepPhase::Swing, 0.0), 0.1, false, z(0.0));
+        let swung = t.update(&cmd(StepPhase::Swing, 1.0), 0.35, false, z(0.0));
         assert!((swung[0] - (neutral[0] + 0.025)).abs() < 1e-6);
-        t.update(&cmd(StepPhase::StepDown, 0.0), 0.35, false, 0.0);
-        let down = t.update(&cmd(StepPhase::StepDown, 0.5), 0.40, false, 0.0);
+        t.update(&cmd(StepPhase::StepDown, 0.0), 0.35, false, z(0.0));
+        let down = t.update(&cmd(StepPhase::StepDown, 0.5), 0.40, false, z(0.0));
         assert!(down[2] < swung[2]);
         // Contact: the command stops descending and presses the preload below the contact height.
         let touch = t.target()[2];
-        let held = t.update(&cmd(StepPhase::StepDown, 0.6), 0.42, true, 0.0);
-        let still = t.update(&cmd(StepPhase::StepDown, 0.9), 0.48, false, 0.0);
+        let held = t.update(&cmd(StepPhase::StepDown, 0.6), 0.42, true, z(0.0));
+        let still = t.update(&cmd(StepPhase::StepDown, 0.9), 0.48, false, z(0.0));
         assert!((held[2] - (touch - params.stance_preload_m)).abs() < 1e-6);
         assert_eq!(held[2], still[2]);
-        t.update(&cmd(StepPhase::Stance, 0.0), 0.5, true, 0.0);
-        let end = t.update(&cmd(StepPhase::Stance, 1.0), 1.0, true, 0.0);
+        let landed = t.target();
+        t.update(&cmd(StepPhase::Stance, 0.0), 0.5, true, landed);
+        let end = t.update(&cmd(StepPhase::Stance, 1.0), 1.0, true, z(0.0));
         assert!((end[0] - (neutral[0] - 0.025)).abs() < 1e-5, "{end:?}");
     }
 
@@ -199,15 +222,16 @@ mod tests {
     fn a_change_of_stride_in_stance_changes_the_sweeps_speed_not_the_foots_place() {
         let params = GaitParams::default();
         let mut t = FootTrajectory::new(params.clone(), [0.13, 0.18, params.stance_z_m]);
-        t.update(&cmd(StepPhase::Stance, 0.0), 0.0, true, 0.0);
-        let half = t.update(&cmd(StepPhase::Stance, 0.5), 0.25, true, 0.0);
+        let standing = t.target();
+        t.update(&cmd(StepPhase::Stance, 0.0), 0.0, true, standing);
+        let half = t.update(&cmd(StepPhase::Stance, 0.5), 0.25, true, z(0.0));
         let back = LegCommand {
             stride: -0.05,
             ..cmd(StepPhase::Stance, 0.5)
         };
-        let same = t.update(&back, 0.26, true, 0.0);
+        let same = t.update(&back, 0.26, true, z(0.0));
         assert!((same[0] - half[0]).abs() < 1e-6, "no jump: {half:?} {same:?}");
-        let later = t.update(&LegCommand { progress: 0.7, ..back }, 0.35, true, 0.0);
+        let later = t.update(&LegCommand { progress: 0.7, ..back }, 0.35, true, z(0.0));
         assert!(later[0] > same[0], "now the foot sweeps forwards");
     }
 
@@ -217,15 +241,15 @@ mod tests {
         let neutral = [0.13, 0.18, params.stance_z_m];
         let mut t = FootTrajectory::new(params.clone(), neutral);
         let in_hole = params.stance_z_m - 0.02;
-        t.update(&cmd(StepPhase::Lift, 1.0), 0.1, false, in_hole);
+        t.update(&cmd(StepPhase::Lift, 1.0), 0.1, false, z(in_hole));
         let start_x = t.target()[0];
-        let held = t.update(&cmd(StepPhase::Swing, 0.5), 0.2, false, in_hole);
+        let held = t.update(&cmd(StepPhase::Swing, 0.5), 0.2, false, z(in_hole));
         assert_eq!(
             held[0], start_x,
             "no horizontal travel while the foot is below the ground's level"
         );
-        t.update(&cmd(StepPhase::Swing, 0.6), 0.25, false, params.stance_z_m + 0.01);
-        let end = t.update(&cmd(StepPhase::Swing, 1.0), 0.35, false, params.stance_z_m + 0.03);
+        t.update(&cmd(StepPhase::Swing, 0.6), 0.25, false, z(params.stance_z_m + 0.01));
+        let end = t.update(&cmd(StepPhase::Swing, 1.0), 0.35, false, z(params.stance_z_m + 0.03));
         assert!(
             (end[0] - (neutral[0] + 0.025)).abs() < 1e-6,
             "then it swings all the way: {end:?}"
@@ -233,11 +257,41 @@ mod tests {
     }
 
     #[test]
+    fn a_stance_that_restarts_from_a_standstill_neither_jumps_nor_stalls() {
+        let params = GaitParams::default();
+        let neutral = [0.13, 0.18, params.stance_z_m];
+        let mut t = FootTrajectory::new(params.clone(), neutral);
+        t.update(&cmd(StepPhase::Stance, 0.0), 0.0, true, neutral);
+        let held = t.update(&cmd(StepPhase::Stance, 0.6), 1.0, true, neutral);
+        let again = t.update(&cmd(StepPhase::Stance, 0.0), 1.1, true, neutral);
+        assert!((0..3).all(|i| (again[i] - held[i]).abs() < 1e-6), "{held:?} {again:?}");
+        let swept = t.update(&cmd(StepPhase::Stance, 0.5), 1.35, true, neutral);
+        assert!(
+            (swept[0] - (held[0] - 0.025)).abs() < 1e-5,
+            "the sweep goes on: {swept:?}"
+        );
+    }
+
+    #[test]
+    fn a_stance_holds_the_foot_where_it_landed() {
+        let params = GaitParams::default();
+        let neutral = [0.13, 0.18, params.stance_z_m];
+        let mut t = FootTrajectory::new(params.clone(), neutral);
+        t.update(&cmd(StepPhase::StepDown, 0.0), 0.0, true, neutral);
+        let landed = [0.157, 0.184, params.stance_z_m];
+        let held = t.update(&cmd(StepPhase::Stance, 0.0), 0.1, true, landed);
+        assert!(
+            (held[0] - landed[0]).abs() < 1e-6 && (held[1] - landed[1]).abs() < 1e-6,
+            "{held:?}"
+        );
+    }
+
+    #[test]
     fn without_contact_the_step_down_stops_at_the_probe_depth() {
         let params = GaitParams::default();
         let mut t = FootTrajectory::new(params.clone(), [0.0, 0.18, params.stance_z_m]);
-        t.update(&cmd(StepPhase::StepDown, 0.0), 0.0, false, 0.0);
-        let bottom = t.update(&cmd(StepPhase::StepDown, 1.0), 1.0, false, 0.0);
+        t.update(&cmd(StepPhase::StepDown, 0.0), 0.0, false, z(0.0));
+        let bottom = t.update(&cmd(StepPhase::StepDown, 1.0), 1.0, false, z(0.0));
         assert!((bottom[2] - t.lowest_z()).abs() < 1e-6);
         assert!(t.probe_at_bottom());
     }

@@ -130,6 +130,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
                 step_in_hole: s.step_in_hole != 0,
                 foot_dx: s.foot_position[0] - neutral_x[i],
                 foot_z_level: level_height(s.foot_position, roll.to_radians(), pitch.to_radians()),
+                foot: s.foot_position,
             },
             _ => LegObservation::default(),
         });

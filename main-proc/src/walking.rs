@@ -9,14 +9,17 @@
 //! finding no foothold at all, means a cliff: that front foot is held up, the other five put
 //! their feet down and, without stepping, sweep them forward together, which moves the body and
 //! its weight back from the edge (a front foot cannot reach back far enough to find ground before
-//! the body has moved); then the held foot is put down as far back as it reaches, and the walk
-//! stops.
+//! the body has moved); then the held foot is put down as far back as it reaches, the robot walks
+//! backwards a few step cycles, and the walk stops.
 
 use ipc_types::msg::LegCommand;
 use ipc_types::{LEG_COUNT, Leg, StepPhase, WalkState};
 use robot_model::config::GaitParams;
 
 use crate::gait::Gait;
+
+/// Touch-downs a leg makes on open ground before its usual touch-down height is trusted.
+const TOUCH_DOWNS_LEARNT: u32 = 3;
 
 /// Time the robot stands still at the start, settling on its legs (s).
 const SETTLE_S: f64 = 0.5;
@@ -33,6 +36,37 @@ pub struct LegObservation {
     /// Sensed foot height in a level frame at the body (the leg's kinematics turned by the
     /// inclinometer's roll and pitch) (m).
     pub foot_z_level: f32,
+    /// Sensed foot position in the body frame (m).
+    pub foot: [f32; 3],
+}
+
+/// The height of `point` above the plane fitted (least squares) through `feet`, all in the body
+/// frame; `None` with fewer than three feet or feet in a line.
+fn height_above_plane(point: [f32; 3], feet: &[[f32; 3]]) -> Option<f32> {
+    if feet.len() < 3 {
+        return None;
+    }
+    let n = feet.len() as f64;
+    let mean = |k: usize| feet.iter().map(|f| f[k] as f64).sum::<f64>() / n;
+    let (mx, my, mz) = (mean(0), mean(1), mean(2));
+    // z − mz = b (x − mx) + c (y − my): the normal equations of the centred fit.
+    let (mut sxx, mut sxy, mut syy, mut sxz, mut syz) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for f in feet {
+        let (x, y, z) = (f[0] as f64 - mx, f[1] as f64 - my, f[2] as f64 - mz);
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+        sxz += x * z;
+        syz += y * z;
+    }
+    let det = sxx * syy - sxy * sxy;
+    if det.abs() < 1e-10 {
+        return None;
+    }
+    let b = (sxz * syy - syz * sxy) / det;
+    let c = (syz * sxx - sxz * sxy) / det;
+    let ground = mz + b * (point[0] as f64 - mx) + c * (point[1] as f64 - my);
+    Some((point[2] as f64 - ground) as f32)
 }
 
 /// A foot being re-placed after a hole.
@@ -53,6 +87,8 @@ struct WeightShift {
     started_s: f64,
     /// Each leg's stance progress when the shift began.
     from_progress: [f32; LEG_COUNT],
+    /// The shift is over and the held foot is being put down.
+    done: bool,
 }
 
 /// The walking behaviour's state.
@@ -76,11 +112,20 @@ pub struct Walker {
     /// foot is down.
     held_up: Option<usize>,
     shift: Option<WeightShift>,
+    /// Walking backwards from a cliff until the step-cycle clock reaches this value.
+    retreat_until: Option<f64>,
     /// The stance progress last commanded to each leg (a weight shift continues from it).
     last_progress: [f32; LEG_COUNT],
     /// Per leg: when it last stepped in a hole, and the foothold attempt that followed.
     last_attempt: [Option<(f64, usize)>; LEG_COUNT],
     prev_phase: [StepPhase; LEG_COUNT],
+    /// Per leg: its usual touch-down height above the plane of the supporting feet (m), and how
+    /// many touch-downs that has learnt from. Calibration errors and the legs' places in the gait
+    /// make it differ by some millimetres from leg to leg.
+    touch_down_height: [(f32, u32); LEG_COUNT],
+    /// The catch after a supporting foot slipped: the feet that were in the air step straight
+    /// down (`Some(false)`) and then stand (`Some(true)`) until the walk goes on.
+    catching: [Option<bool>; LEG_COUNT],
     /// When each leg began waiting at the end of its step-down for ground contact.
     waiting_since: [Option<f64>; LEG_COUNT],
     pub pauses: u64,
@@ -104,9 +149,12 @@ impl Walker {
             front_hole_s: None,
             held_up: None,
             shift: None,
+            retreat_until: None,
             last_progress: [0.0; LEG_COUNT],
             last_attempt: [None; LEG_COUNT],
             prev_phase: [StepPhase::Stance; LEG_COUNT],
+            touch_down_height: [(0.0, 0); LEG_COUNT],
+            catching: [None; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
             pauses: 0,
             step_cycles: 0,
@@ -148,6 +196,19 @@ impl Walker {
             swing_s * self.params.swing_fraction as f64,
             swing_s * self.params.step_down_fraction as f64,
         )
+    }
+
+    /// The first clock value at or after `clock` at which a leg touches down (ends its swing), so
+    /// that the clock can stop there with every foot on the ground or just about to lift.
+    fn next_touch_down(&self, clock: f64) -> f64 {
+        let s = self.gait.swing_fraction() as f64;
+        (0..LEG_COUNT)
+            .filter(|&i| self.gait.usable[i])
+            .map(|i| {
+                let base = self.gait.phase_offset[i] as f64 + s;
+                base + (clock - base).ceil()
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 
     fn replacement_command(&self, r: &Replacement, now_s: f64) -> LegCommand {
@@ -246,24 +307,39 @@ impl Walker {
         }
     }
 
-    /// Backing off: starts the weight shift once every foot but the held one is down, and puts the
-    /// held foot down, as far back as it reaches, once the shift is done.
+    /// Backing off: starts the weight shift once every foot but the held one is down; once the
+    /// shift is done, puts the held foot down, as far back as it reaches, and starts the retreat.
     fn back_off(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
+        if self.retreat_until.is_some() {
+            return;
+        }
         let down = |i: usize| Some(i) == self.held_up || !legs[i].alive || legs[i].ground_contact;
         match self.shift {
             None if self.replacing.iter().all(Option::is_none) && (0..LEG_COUNT).all(down) => {
                 self.shift = Some(WeightShift {
                     started_s: now_s,
                     from_progress: self.last_progress,
+                    done: false,
                 });
             }
-            Some(s) if now_s - s.started_s >= self.params.cliff_shift_s as f64 => {
-                tracing::warn!(sim_s = now_s, "backed off from the cliff: the walk stops");
-                self.state = WalkState::StoppedAtCliff;
+            Some(s) if !s.done && now_s - s.started_s >= self.params.cliff_shift_s as f64 => {
+                tracing::warn!(
+                    sim_s = now_s,
+                    "weight moved back from the cliff: the held foot goes down"
+                );
+                self.shift = Some(WeightShift { done: true, ..s });
                 if let Some(h) = self.held_up.take() {
                     let farthest_back = -self.params.max_foot_dx_m - 0.5 * self.params.stride_m;
                     self.replace_at(h, now_s, None, farthest_back);
                 }
+            }
+            Some(s) if s.done && self.replacing.iter().all(Option::is_none) => {
+                tracing::warn!(sim_s = now_s, "every foot down: stepping back from the cliff");
+                self.shift = None;
+                // The gait restarts from a touch-down, where one tripod has just landed and the
+                // other is about to lift.
+                self.clock = self.next_touch_down(self.clock);
+                self.retreat_until = Some(self.next_touch_down(self.clock + self.params.cliff_retreat_cycles as f64));
             }
             _ => {}
         }
@@ -285,7 +361,7 @@ impl Walker {
         if let Some(a) = next {
             self.last_attempt[i] = Some((now_s, a));
         }
-        if leg.is_front() {
+        if leg.is_front() && self.retreat_until.is_none() {
             // Repeated holes at the front, on either side, mean the ground ahead is gone.
             let previous = self.front_hole_s.replace(now_s);
             if previous.is_some_and(|t| now_s - t <= window) {
@@ -296,7 +372,7 @@ impl Walker {
         // tried every foothold starts again from the first.
         let offsets = self.params.replace_offsets_m.len();
         let next = match next {
-            Some(a) if a >= offsets && !leg.is_front() => Some(a % offsets),
+            Some(a) if a >= offsets && (!leg.is_front() || self.retreat_until.is_some()) => Some(a % offsets),
             other => other,
         };
         match next {
@@ -309,6 +385,39 @@ impl Walker {
             // Stepping back from a cliff found a hole too: keep trying the same safe spot.
             None => self.start_replacement(i, now_s, None),
         }
+    }
+
+    /// True if leg `i` stands on the ground and carries the body.
+    fn supports(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        legs[i].alive
+            && legs[i].ground_contact
+            && self.replacing[i].is_none()
+            && self.held_up != Some(i)
+            && self.prev_phase[i] == StepPhase::Stance
+    }
+
+    /// True if foot `i`, just put down, found the ground lower than the plane under the supporting
+    /// feet by more than the perch depth: it rests on the rim of a hole or an edge, and would
+    /// slide off once it carries the body.
+    fn perched(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        let mut feet = [[0.0f32; 3]; LEG_COUNT];
+        let mut n = 0;
+        for j in (0..LEG_COUNT).filter(|&j| j != i && self.supports(j, legs)) {
+            feet[n] = legs[j].foot;
+            n += 1;
+        }
+        let Some(height) = height_above_plane(legs[i].foot, &feet[..n]) else {
+            return false;
+        };
+        let (usual, learnt) = self.touch_down_height[i];
+        let below = usual - height;
+        tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "touch-down");
+        if learnt >= TOUCH_DOWNS_LEARNT && below > self.params.perch_depth_m {
+            return true;
+        }
+        let weight = 1.0 / (learnt + 1).min(TOUCH_DOWNS_LEARNT * 2) as f32;
+        self.touch_down_height[i] = (usual + weight * (height - usual), learnt + 1);
+        false
     }
 
     /// True if supporting foot `i` is lower, in the level frame, than every other supporting
@@ -339,7 +448,10 @@ impl Walker {
                 continue;
             };
             let caught = now_s - step_down_s > self.params.step_down_timeout_s as f64;
-            if contact(i) {
+            if contact(i) && self.perched(i, legs) {
+                tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "re-placed foot is perched on an edge");
+                self.on_hole(i, now_s);
+            } else if contact(i) {
                 self.replacing[i] = None;
             } else if legs[i].step_in_hole || caught {
                 self.on_hole(i, now_s);
@@ -361,6 +473,31 @@ impl Walker {
                 if self.sank_below_support(i, &supporting, legs) {
                     tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "supporting foot slipped off an edge");
                     self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
+                    // The body is about to tip over the lost foot: every foot in the air comes
+                    // straight down to catch it.
+                    for j in (0..LEG_COUNT).filter(|&j| j != i && !supporting[j] && legs[j].alive) {
+                        if self.replacing[j].is_none() && self.held_up != Some(j) && self.catching[j].is_none() {
+                            self.catching[j] = Some(false);
+                        }
+                    }
+                    self.on_hole(i, now_s);
+                }
+            }
+        }
+        if self.state == WalkState::BackingOff && self.shift.is_none() && self.retreat_until.is_none() {
+            // Before the weight shift every foot is put down; one stepping down over the edge too
+            // finds a hole, and is re-placed behind it.
+            for i in 0..LEG_COUNT {
+                let stepping_down = self.replacing[i].is_none()
+                    && self.held_up != Some(i)
+                    && self.prev_phase[i] == StepPhase::StepDown
+                    && !contact(i);
+                if !stepping_down {
+                    continue;
+                }
+                let since = *self.waiting_since[i].get_or_insert(now_s);
+                if legs[i].step_in_hole || now_s - since > self.params.step_down_timeout_s as f64 {
+                    self.waiting_since[i] = None;
                     self.on_hole(i, now_s);
                 }
             }
@@ -368,13 +505,25 @@ impl Walker {
         if self.state == WalkState::BackingOff {
             self.back_off(now_s, legs);
         }
-        let replacing = self.replacing.iter().any(Option::is_some);
+        for i in 0..LEG_COUNT {
+            if self.catching[i] == Some(false) && contact(i) {
+                self.catching[i] = Some(true);
+            }
+        }
+        let caught = self.catching.iter().all(|c| *c != Some(false));
+        if caught && self.replacing.iter().all(Option::is_none) {
+            self.catching = [None; LEG_COUNT];
+        }
+        let replacing = self.replacing.iter().any(Option::is_some) || self.catching.iter().any(Option::is_some);
 
-        if matches!(self.state, WalkState::Walking | WalkState::Paused) && !replacing {
+        let retreating = self.state == WalkState::BackingOff && self.retreat_until.is_some();
+        if (matches!(self.state, WalkState::Walking | WalkState::Paused) || retreating) && !replacing {
             let waiting = self.pause_until_s.is_some_and(|until| now_s < until);
             if !waiting {
                 self.pause_until_s = None;
-                self.state = WalkState::Walking;
+                if !retreating {
+                    self.state = WalkState::Walking;
+                }
                 let dc = dt / self.params.cycle_s as f64;
                 let s = self.gait.swing_fraction();
                 let mut blocked = None;
@@ -392,6 +541,11 @@ impl Walker {
                             self.waiting_since[i] = None;
                             self.on_hole(i, now_s);
                         }
+                    } else if touching_down && self.perched(i, legs) {
+                        tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "foot is perched on an edge");
+                        blocked = Some(i);
+                        self.waiting_since[i] = None;
+                        self.on_hole(i, now_s);
                     } else {
                         self.waiting_since[i] = None;
                     }
@@ -407,6 +561,12 @@ impl Walker {
                     None => {
                         let before = self.clock.floor();
                         self.clock += dc;
+                        if let Some(end) = self.retreat_until.filter(|end| self.clock >= *end) {
+                            self.clock = end;
+                            self.retreat_until = None;
+                            self.state = WalkState::StoppedAtCliff;
+                            tracing::warn!(sim_s = now_s, "stepped back from the cliff: the walk stops");
+                        }
                         if self.clock.floor() > before {
                             self.step_cycles += 1;
                         }
@@ -419,7 +579,27 @@ impl Walker {
             if let Some(r) = &self.replacing[i] {
                 return self.replacement_command(r, now_s);
             }
+            match self.catching[i] {
+                // Straight down from where the foot is.
+                Some(false) => {
+                    return LegCommand {
+                        phase: StepPhase::StepDown as u8,
+                        foothold_dx: legs[i].foot_dx - 0.5 * self.params.stride_m,
+                        stride: self.params.stride_m,
+                        ..Default::default()
+                    };
+                }
+                Some(true) => {
+                    return LegCommand {
+                        phase: StepPhase::Stance as u8,
+                        ..Default::default()
+                    };
+                }
+                None => {}
+            }
+            let mut stride = self.params.stride_m;
             match self.state {
+                WalkState::BackingOff if self.retreat_until.is_some() => stride = -stride,
                 WalkState::BackingOff => return self.backing_off_command(i, now_s, legs),
                 WalkState::StoppedAtCliff if self.held_up == Some(i) => {
                     return self.backing_off_command(i, now_s, legs);
@@ -436,7 +616,7 @@ impl Walker {
             LegCommand {
                 phase: phase as u8,
                 progress,
-                stride: self.params.stride_m,
+                stride,
                 ..Default::default()
             }
         });
@@ -554,17 +734,110 @@ mod tests {
         assert!(w.step_cycles >= 1);
     }
 
+    /// Observations of six feet standing on flat ground, at their neutral places in the body frame.
+    fn standing_on_flat_ground() -> [LegObservation; LEG_COUNT] {
+        let body = robot_model::config::BodyGeometry::default();
+        let gait = GaitParams::default();
+        std::array::from_fn(|i| {
+            let foot = robot_model::kinematics::LegKinematics::new(Leg::ALL[i], &body).neutral_foot(&gait);
+            LegObservation {
+                alive: true,
+                ground_contact: true,
+                foot,
+                foot_z_level: foot[2],
+                ..Default::default()
+            }
+        })
+    }
+
     #[test]
-    fn both_front_legs_in_holes_mean_a_cliff_the_body_shifts_back_and_the_walk_stops() {
+    fn the_support_plane_gives_a_foots_height_above_the_ground_under_the_others() {
+        // Feet on a plane tilted 0.1 rad about y: z = -0.09 - 0.1 x.
+        let on_plane = |x: f32, y: f32| [x, y, -0.09 - 0.1 * x];
+        let feet = [on_plane(0.2, 0.2), on_plane(-0.1, 0.18), on_plane(0.05, -0.2)];
+        let mut low = on_plane(0.15, -0.19);
+        low[2] -= 0.005;
+        assert!((height_above_plane(low, &feet).unwrap() + 0.005).abs() < 1e-5);
+        assert_eq!(height_above_plane(low, &feet[..2]), None, "two feet make no plane");
+        let in_a_line = [[0.1, 0.0, -0.09], [0.2, 0.0, -0.09], [0.3, 0.0, -0.09]];
+        assert_eq!(height_above_plane(low, &in_a_line), None);
+    }
+
+    #[test]
+    fn a_foot_put_down_lower_than_usual_is_perched_on_an_edge_and_re_placed() {
+        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut obs = standing_on_flat_ground();
+        let l1 = Leg::L1.index();
+        let mut t = 0.0;
+        // Several steps on flat ground teach each leg its usual touch-down height; then L1's foot
+        // comes down 6 mm lower than the others, on the rim of a hole.
+        while t < 6.0 {
+            let cmds = w.tick(t, &obs);
+            let rim = t > 4.0 && phase(&cmds[l1]) == StepPhase::StepDown;
+            obs[l1].foot[2] = standing_on_flat_ground()[l1].foot[2] - if rim { 0.006 } else { 0.0 };
+            if w.hole_replacements > 0 {
+                break;
+            }
+            t += DT;
+        }
+        assert_eq!(w.hole_replacements, 1, "the perched foot is re-placed");
+        assert!(t > 4.0, "no false alarm on flat ground");
+    }
+
+    #[test]
+    fn a_supporting_foot_that_slips_makes_the_feet_in_the_air_come_down_at_once() {
+        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut obs = standing_on_flat_ground();
+        let mut t = 0.0;
+        let mut caught = false;
+        while t < 4.0 {
+            let cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            let in_air: Vec<usize> = (0..LEG_COUNT)
+                .filter(|&i| phase(&cmds[i]) == StepPhase::Swing)
+                .collect();
+            if t > 2.0 && !in_air.is_empty() && !caught {
+                // Mid-swing of one tripod, a foot of the other slips 3 cm down into a hole.
+                let slipped = (0..LEG_COUNT).find(|i| phase(&cmds[*i]) == StepPhase::Stance).unwrap();
+                obs[slipped].foot_z_level -= 0.03;
+                obs[slipped].foot[2] -= 0.03;
+                let next = w.tick(t + DT, &obs);
+                for i in in_air {
+                    assert_eq!(phase(&next[i]), StepPhase::StepDown, "{} comes down", Leg::ALL[i]);
+                }
+                assert_ne!(
+                    phase(&next[slipped]),
+                    StepPhase::Stance,
+                    "the slipped foot is re-placed"
+                );
+                caught = true;
+                obs[slipped].foot_z_level += 0.03;
+                obs[slipped].foot[2] += 0.03;
+            }
+            t += DT;
+        }
+        assert!(caught);
+        assert!(w.step_cycles >= 2, "and then the walk goes on: {}", w.step_cycles);
+    }
+
+    #[test]
+    fn both_front_legs_in_holes_mean_a_cliff_the_body_shifts_back_steps_back_and_the_walk_stops() {
         let params = GaitParams::default();
         let mut w = Walker::new(params.clone(), [true; LEG_COUNT]);
         let mut t = 0.0;
         let mut obs = all(true);
         let mut shifted = false;
+        let mut stepped_back = false;
         let mut held = None;
         while t < 10.0 {
             let cmds = w.tick(t, &obs);
-            if w.state() == WalkState::BackingOff {
+            if w.state() == WalkState::BackingOff && cmds.iter().any(|c| phase(c) == StepPhase::Swing && c.stride < 0.0)
+            {
+                stepped_back = true;
+            }
+            if w.state() == WalkState::BackingOff && !stepped_back {
                 // One front foot is held up; the others, once down, sweep forward together.
                 held = held.or_else(|| {
                     [Leg::L1, Leg::R1]
@@ -597,6 +870,7 @@ mod tests {
             shifted,
             "the body shifts back over the planted feet before the walk stops"
         );
+        assert!(stepped_back, "then the robot walks backwards before it stops");
         assert_eq!(w.state(), WalkState::StoppedAtCliff);
         let cycles = w.step_cycles;
         for _ in 0..400 {

@@ -276,6 +276,12 @@ pub struct ServoGains {
     pub kp: [f32; 3],
     /// Derivative gain per joint (duty per rad/s).
     pub kd: [f32; 3],
+    /// A supporting foot is servoed in Cartesian space instead, as a spring and damper between
+    /// the foot and its target, body frame x, y, z: stiffness (N/m) and damping (N·s/m). A
+    /// joint-space servo pressing a foot down also pushes it sideways (its stiffness is not the
+    /// same about every joint), so opposite stance legs would squeeze the body between them.
+    pub stance_stiffness_n_m: [f32; 3],
+    pub stance_damping_n_s_m: [f32; 3],
 }
 
 impl Default for ServoGains {
@@ -283,6 +289,8 @@ impl Default for ServoGains {
         ServoGains {
             kp: [8.0, 10.0, 8.0],
             kd: [0.04, 0.04, 0.04],
+            stance_stiffness_n_m: [3000.0, 1500.0, 4000.0],
+            stance_damping_n_s_m: [15.0, 15.0, 15.0],
         }
     }
 }
@@ -329,18 +337,24 @@ pub struct GaitParams {
     /// how long (s).
     pub cliff_shift_m: f32,
     pub cliff_shift_s: f32,
+    /// Then the robot walks backwards this many step cycles before it stops, so that its front
+    /// feet stand well behind the edge (a front foot finds the edge only once it is over it).
+    pub cliff_retreat_cycles: f32,
     /// Farthest a foot may be from its neutral place, fore-aft (m).
     pub max_foot_dx_m: f32,
     /// A supporting foot this far below the other supporting feet, in a level frame (from the
     /// inclinometer), has slipped off an edge into a hole (m).
     pub support_slip_m: f32,
+    /// A foot put down this far below the plane through the supporting feet stands on a rim (of
+    /// a hole or an edge) and is re-placed before it takes the body's weight (m).
+    pub perch_depth_m: f32,
 }
 
 impl Default for GaitParams {
     fn default() -> Self {
         GaitParams {
             cycle_s: 1.0,
-            tripod_duty_factor: 0.5,
+            tripod_duty_factor: 0.65,
             lift_fraction: 0.2,
             swing_fraction: 0.5,
             step_down_fraction: 0.3,
@@ -358,8 +372,10 @@ impl Default for GaitParams {
             cliff_window_cycles: 3.0,
             cliff_shift_m: 0.05,
             cliff_shift_s: 1.0,
+            cliff_retreat_cycles: 2.0,
             max_foot_dx_m: 0.075,
-            support_slip_m: 0.02,
+            support_slip_m: 0.01,
+            perch_depth_m: 0.004,
         }
     }
 }

@@ -140,6 +140,14 @@ impl LegKinematics {
         [hip_torque, force[2], knee_torque]
     }
 
+    /// The joint torques (N·m, about the joint axes) with which the leg pushes on whatever holds
+    /// its foot with `force` (body frame, N): the transposed Jacobian, τ = Jᵀ·F.
+    pub fn joint_torques(&self, q: [f32; 3], force: Vec3) -> [f32; 3] {
+        let p = self.pose(q);
+        let joints = [p.hip, p.shoulder, p.knee];
+        std::array::from_fn(|j| dot(p.axes[j], cross(sub(p.foot, joints[j]), force)))
+    }
+
     /// The foot's neutral place: `foot_reach_m` outwards from the hip, shifted fore or aft by
     /// the leg row's `neutral_dx_m`, at the stance height.
     pub fn neutral_foot(&self, gait: &GaitParams) -> Vec3 {
@@ -235,6 +243,26 @@ mod tests {
         );
         assert!(loads[2].abs() > 0.05);
     }
+    #[test]
+    fn joint_torques_do_the_work_of_the_foot_force() {
+        // Virtual work: τ·δq = F·δx for any small joint motion.
+        let body = BodyGeometry::default();
+        let k = LegKinematics::new(Leg::L2, &body);
+        let q = k.inverse(k.neutral_foot(&GaitParams::default())).unwrap();
+        let force = [1.5, -2.0, 9.0];
+        let tau = k.joint_torques(q, force);
+        for j in 0..3 {
+            let mut q2 = q;
+            q2[j] += 1e-3;
+            let work = dot(force, sub(k.forward(q2), k.forward(q)));
+            assert!(
+                (tau[j] * 1e-3 - work).abs() < 1e-5,
+                "joint {j}: {} vs {work}",
+                tau[j] * 1e-3
+            );
+        }
+    }
+
     #[test]
     fn a_target_beyond_reach_is_refused() {
         let k = LegKinematics::new(Leg::L3, &BodyGeometry::default());

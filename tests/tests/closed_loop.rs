@@ -53,6 +53,7 @@ fn walk(world: &World, seconds: f64, seed: u64) -> Outcome {
                 step_in_hole: out.step_in_hole,
                 foot_dx: out.sensed.foot[0] - neutral_x[i],
                 foot_z_level: level_height(out.sensed.foot, roll.to_radians(), pitch.to_radians()),
+                foot: out.sensed.foot,
             };
         }
         commands = walker.tick(t, &obs);
