@@ -5,6 +5,7 @@
 //! folder beside each process's log. `hannibal ps` lists a running set. `hannibal bench` measures
 //! the latency of the stack's paths beside the raw iceoryx2 floor and a socket-based peer, lockstep
 //! speed, the per-process cost of a paced run, and how it all scales with the number of leg-procs.
+//! `hannibal sweep` walks a world once per sensor-noise seed and tabulates how each run ended.
 
 mod bench;
 mod figures;
@@ -12,6 +13,7 @@ mod floor;
 mod procfs;
 mod stack;
 mod summary;
+mod sweep;
 mod view;
 
 use std::io::{IsTerminal, Write};
@@ -67,6 +69,9 @@ enum Cmd {
         #[arg(long, default_value_os_t = bench::default_json())]
         json: PathBuf,
     },
+    /// Walk a world once per sensor-noise seed (lockstep, one run after another) and print how
+    /// each run ended: fell or not, where it stopped, holes, pauses.
+    Sweep(sweep::SweepArgs),
     /// The floor alone: one hop and the round trip between two processes over each transport.
     #[command(hide = true)]
     Floor {
@@ -147,6 +152,9 @@ fn main() -> ExitCode {
         Cmd::Run(args) => run(args),
         Cmd::Ps { namespace } => ps(&namespace),
         Cmd::Bench { quick, json } => bench::run(quick, &json),
+        Cmd::Sweep(args) => stop_flag()
+            .and_then(|stop| sweep::run(args, stop))
+            .map(|_| ExitCode::SUCCESS),
         Cmd::Floor { samples, json } => bench::floor_only(samples, &json),
         Cmd::FloorPeer(args) => floor::peer(args),
     };
@@ -174,13 +182,7 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
     StackConfig::load_or_default(args.config.as_deref()).map_err(|e| BadInput(e.to_string()))?;
     let run_dir = match &args.run_dir {
         Some(d) => d.clone(),
-        None => {
-            let t = SystemTime::now()
-                .duration_since(UNIX_EPOCH)
-                .map(|d| d.as_secs())
-                .unwrap_or(0);
-            PathBuf::from("runs").join(format!("{t}-{}", args.namespace))
-        }
+        None => PathBuf::from("runs").join(format!("{}-{}", now_s(), args.namespace)),
     };
     let absolute = |p: &PathBuf| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
     Ok(StackOptions {
@@ -198,6 +200,14 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
     })
 }
 
+/// Seconds since the Unix epoch (names of run folders).
+fn now_s() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0)
+}
+
 /// Ctrl-C and SIGTERM set this flag.
 fn stop_flag() -> Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
@@ -206,9 +216,18 @@ fn stop_flag() -> Result<Arc<AtomicBool>> {
     Ok(stop)
 }
 
-fn run(args: RunArgs) -> Result<ExitCode> {
-    let options = options(&args)?;
-    let stop = stop_flag()?;
+/// How a run ended.
+struct Finished {
+    summary: Summary,
+    run_dir: PathBuf,
+    /// body-sim died.
+    lost_body: bool,
+}
+
+/// Starts the set, runs it until its duration, a stop signal or the loss of body-sim (live view
+/// unless headless), stops it and writes `summary.json`.
+fn run_stack(args: &RunArgs, stop: &AtomicBool) -> Result<Finished> {
+    let options = options(args)?;
     let run_dir = options.run_dir.clone();
     let mut stack = Stack::start(options)?;
     let mut next_view = Instant::now() + VIEW_PERIOD;
@@ -236,6 +255,23 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     stack.stop();
     let summary = Summary::of(&stack);
     summary.write(&run_dir)?;
+    if lost_body {
+        eprintln!("hannibal: body-sim died; see {}", run_dir.join("body.log").display());
+    }
+    Ok(Finished {
+        summary,
+        run_dir,
+        lost_body,
+    })
+}
+
+fn run(args: RunArgs) -> Result<ExitCode> {
+    let stop = stop_flag()?;
+    let Finished {
+        summary,
+        run_dir,
+        lost_body,
+    } = run_stack(&args, &stop)?;
     println!(
         "stopped after {:.1} simulated s ({:.1} wall s): walked {:.2} m, {} step cycles, {} pauses, {}; summary in {}",
         summary.sim_seconds,
@@ -246,12 +282,11 @@ fn run(args: RunArgs) -> Result<ExitCode> {
         if summary.fell { "FELL" } else { "did not fall" },
         run_dir.join("summary.json").display()
     );
-    if lost_body {
-        let log = run_dir.join("body.log");
-        eprintln!("hannibal: body-sim died; see {}", log.display());
-        return Ok(ExitCode::FAILURE);
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(if lost_body {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn ps(ns: &Namespace) -> Result<ExitCode> {

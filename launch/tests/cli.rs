@@ -1,5 +1,5 @@
 //! The launcher's command line: bad input is named, exits with status 2, and starts nothing; the
-//! floor measurement writes every figure.
+//! floor measurement writes every figure; a sweep runs the stack once per seed.
 
 use std::process::Command;
 
@@ -83,4 +83,65 @@ fn bad_floor_and_bench_input_exits_2() {
     let out = hannibal(&["run", "--transport", "tcp", "--ns", "cli-launch-tcp"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("tcp"));
+}
+
+#[test]
+fn a_sweep_runs_the_stack_once_per_seed_and_tabulates_each_run() {
+    let dir = std::env::temp_dir().join(format!("hannibal-sweep-test-{}", std::process::id()));
+    let json = dir.join("sweep.json");
+    let (dir_s, json_s) = (dir.display().to_string(), json.display().to_string());
+    let world = concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/flat.toml");
+    let out = hannibal(&[
+        "sweep",
+        "--world",
+        world,
+        "--duration",
+        "2",
+        "--seeds",
+        "1,2",
+        "--ns",
+        "cli-sweep",
+        "--run-dir",
+        &dir_s,
+        "--json",
+        &json_s,
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("| seed | body x (m) |"), "{table}");
+    assert!(table.contains("2 of 2 runs did not fall"), "{table}");
+    let runs: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let runs = runs.as_array().unwrap();
+    assert_eq!(
+        runs.iter().map(|r| r["seed"].as_u64().unwrap()).collect::<Vec<_>>(),
+        [1, 2]
+    );
+    for r in runs {
+        assert!(r["sim_seconds"].as_f64().unwrap() >= 1.99, "{r}");
+        assert_eq!(r["lockstep"], serde_json::Value::Bool(true));
+        let seed = r["seed"].as_u64().unwrap();
+        assert!(dir.join(format!("seed-{seed}/summary.json")).exists());
+        let prefix = format!("hannibal_cli-sweep-s{seed}_");
+        let left: Vec<String> = std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().to_string())
+            .filter(|n| n.contains(&prefix))
+            .collect();
+        assert!(left.is_empty(), "{left:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_sweep_input_is_named_and_exits_2() {
+    let out = hannibal(&["sweep", "--seeds", "3-1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("backwards"));
+    let out = hannibal(&["sweep", "--duration=-1", "--ns", "cli-sweep-bad"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--duration"));
+    let out = hannibal(&["sweep", "--world", "/nonexistent/world.toml", "--ns", "cli-sweep-bad"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("world.toml"));
 }

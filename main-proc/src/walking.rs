@@ -3,14 +3,20 @@
 //! A step-cycle clock runs through the gait: each leg's place in its own cycle gives its step
 //! phase (lift, swing, step-down, then stance) and the progress through it. The clock only moves
 //! a leg from step-down into stance once that leg has ground contact: otherwise the whole robot
-//! waits an additional interval (a *pause*, paper Fig 8) and checks again. A leg whose
-//! step-in-hole virtual sensor fires is re-placed: lifted and put down at the next foothold
-//! offset, while the others wait. Both front legs finding holes close together, or a front leg
-//! finding no foothold at all, means a cliff: that front foot is held up, the other five put
-//! their feet down and, without stepping, sweep them forward together, which moves the body and
-//! its weight back from the edge (a front foot cannot reach back far enough to find ground before
-//! the body has moved); then the held foot is put down as far back as it reaches, the robot walks
-//! backwards a few step cycles, and the walk stops.
+//! waits an additional interval (a *pause*, paper Fig 8) and checks again.
+//!
+//! - A leg whose step-in-hole virtual sensor fires is re-placed: lifted and put down at the next
+//!   foothold offset, while the others wait.
+//! - So is a foot put down lower than usual against the plane of the supporting feet: it stands
+//!   on the rim of a hole, and would slide in once loaded.
+//! - A supporting foot that sinks below the others has slipped into a hole: every foot in the air
+//!   comes straight down to catch the body, then the slipped one is re-placed.
+//! - Both front legs finding holes close together, or a front leg finding no foothold at all,
+//!   means a cliff: that front foot is held up, the other five put their feet down and, without
+//!   stepping, sweep them forward together, which moves the body and its weight back from the
+//!   edge (a front foot cannot reach back far enough to find ground before the body has moved);
+//!   then the held foot is put down as far back as it reaches, the robot walks backwards a few
+//!   step cycles, and the walk stops.
 
 use ipc_types::msg::LegCommand;
 use ipc_types::{LEG_COUNT, Leg, StepPhase, WalkState};
@@ -119,6 +125,10 @@ pub struct Walker {
     /// Per leg: when it last stepped in a hole, and the foothold attempt that followed.
     last_attempt: [Option<(f64, usize)>; LEG_COUNT],
     prev_phase: [StepPhase; LEG_COUNT],
+    /// Per leg: the foot was found perched at its last foothold.
+    perched_before: [bool; LEG_COUNT],
+    /// Per leg: its foot is down where a re-placement put it, and is not checked again.
+    touch_down_accepted: [bool; LEG_COUNT],
     /// Per leg: its usual touch-down height above the plane of the supporting feet (m), and how
     /// many touch-downs that has learnt from. Calibration errors and the legs' places in the gait
     /// make it differ by some millimetres from leg to leg.
@@ -154,6 +164,8 @@ impl Walker {
             last_attempt: [None; LEG_COUNT],
             prev_phase: [StepPhase::Stance; LEG_COUNT],
             touch_down_height: [(0.0, 0); LEG_COUNT],
+            perched_before: [false; LEG_COUNT],
+            touch_down_accepted: [false; LEG_COUNT],
             catching: [None; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
             pauses: 0,
@@ -225,8 +237,18 @@ impl Walker {
             phase: phase as u8,
             progress: progress.min(1.0e3) as f32,
             foothold_dx: r.foothold_dx,
-            stride: self.params.stride_m,
+            stride: self.walking_stride(),
             ..Default::default()
+        }
+    }
+
+    /// The stride of the walk: backwards while stepping back from a cliff. Footholds are offsets
+    /// from half a stride ahead of a foot's neutral place in the walking direction.
+    fn walking_stride(&self) -> f32 {
+        if self.retreat_until.is_some() {
+            -self.params.stride_m
+        } else {
+            self.params.stride_m
         }
     }
 
@@ -412,7 +434,12 @@ impl Walker {
         let (usual, learnt) = self.touch_down_height[i];
         let below = usual - height;
         tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "touch-down");
-        if learnt >= TOUCH_DOWNS_LEARNT && below > self.params.perch_depth_m {
+        // After a perch the next foothold is taken as it is: if it looks no better, the
+        // difference may be the leg's, not the ground's (and it is learnt). If it slips, the slip
+        // check catches it.
+        let retry = std::mem::take(&mut self.perched_before[i]);
+        if !retry && learnt >= TOUCH_DOWNS_LEARNT && below > self.params.perch_depth_m {
+            self.perched_before[i] = true;
             return true;
         }
         let weight = 1.0 / (learnt + 1).min(TOUCH_DOWNS_LEARNT * 2) as f32;
@@ -453,6 +480,7 @@ impl Walker {
                 self.on_hole(i, now_s);
             } else if contact(i) {
                 self.replacing[i] = None;
+                self.touch_down_accepted[i] = true;
             } else if legs[i].step_in_hole || caught {
                 self.on_hole(i, now_s);
             }
@@ -541,7 +569,7 @@ impl Walker {
                             self.waiting_since[i] = None;
                             self.on_hole(i, now_s);
                         }
-                    } else if touching_down && self.perched(i, legs) {
+                    } else if touching_down && !self.touch_down_accepted[i] && self.perched(i, legs) {
                         tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "foot is perched on an edge");
                         blocked = Some(i);
                         self.waiting_since[i] = None;
@@ -584,8 +612,8 @@ impl Walker {
                 Some(false) => {
                     return LegCommand {
                         phase: StepPhase::StepDown as u8,
-                        foothold_dx: legs[i].foot_dx - 0.5 * self.params.stride_m,
-                        stride: self.params.stride_m,
+                        foothold_dx: legs[i].foot_dx - 0.5 * self.walking_stride(),
+                        stride: self.walking_stride(),
                         ..Default::default()
                     };
                 }
@@ -597,9 +625,8 @@ impl Walker {
                 }
                 None => {}
             }
-            let mut stride = self.params.stride_m;
             match self.state {
-                WalkState::BackingOff if self.retreat_until.is_some() => stride = -stride,
+                WalkState::BackingOff if self.retreat_until.is_some() => {}
                 WalkState::BackingOff => return self.backing_off_command(i, now_s, legs),
                 WalkState::StoppedAtCliff if self.held_up == Some(i) => {
                     return self.backing_off_command(i, now_s, legs);
@@ -616,12 +643,15 @@ impl Walker {
             LegCommand {
                 phase: phase as u8,
                 progress,
-                stride,
+                stride: self.walking_stride(),
                 ..Default::default()
             }
         });
         for (i, cmd) in commands.iter().enumerate() {
             let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
+            if phase == StepPhase::Lift {
+                self.touch_down_accepted[i] = false;
+            }
             if phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance && self.state == WalkState::Walking {
                 // The foot held here; by the time it is down again the body has moved a stride on.
                 self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
@@ -782,6 +812,32 @@ mod tests {
         }
         assert_eq!(w.hole_replacements, 1, "the perched foot is re-placed");
         assert!(t > 4.0, "no false alarm on flat ground");
+    }
+
+    #[test]
+    fn a_leg_that_reads_low_at_every_foothold_learns_it_and_walks_on() {
+        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut obs = standing_on_flat_ground();
+        let l2 = Leg::L2.index();
+        let mut t = 0.0;
+        // After a few steps L2's sensed foot reads 6 mm low for good (a calibration drift, not
+        // the ground): each re-placed foot stands, the leg learns its new usual height, and the
+        // re-placements stop.
+        let mut replaced_by_8_s = 0;
+        while t < 12.0 {
+            w.tick(t, &obs);
+            if t > 4.0 {
+                obs[l2].foot[2] = standing_on_flat_ground()[l2].foot[2] - 0.006;
+            }
+            if t < 8.0 {
+                replaced_by_8_s = w.hole_replacements;
+            }
+            t += DT;
+        }
+        assert!(replaced_by_8_s > 0, "the low foot is re-placed at first");
+        assert_eq!(w.hole_replacements, replaced_by_8_s, "then no more re-placements");
+        assert!(w.step_cycles >= 6, "{}", w.step_cycles);
+        assert_eq!(w.state(), WalkState::Walking);
     }
 
     #[test]
