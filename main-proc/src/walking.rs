@@ -841,6 +841,48 @@ mod tests {
     }
 
     #[test]
+    fn a_front_foot_stepping_down_over_the_edge_while_backing_off_is_re_placed_not_waited_for() {
+        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut obs = standing_on_flat_ground();
+        let (l1, r1) = (Leg::L1.index(), Leg::R1.index());
+        let mut t = 0.0;
+        let mut cliff_with_r1_in_the_air = false;
+        while t < 12.0 {
+            let cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+                obs[i].step_in_hole = false;
+            }
+            // L1 finds a hole once; soon after, while R1 is in the air, the ground under L1
+            // gives way: the second front hole, so a cliff, with R1 still to come down.
+            if (2.5..2.9).contains(&t) && phase(&cmds[l1]) == StepPhase::StepDown && w.hole_replacements == 0 {
+                obs[l1].ground_contact = false;
+                obs[l1].step_in_hole = true;
+            }
+            let slip = w.hole_replacements == 1 && t > 3.0 && phase(&cmds[r1]) == StepPhase::Swing;
+            if slip && w.state() == WalkState::Walking {
+                obs[l1].foot_z_level = standing_on_flat_ground()[l1].foot_z_level - 0.03;
+            } else {
+                obs[l1].foot_z_level = standing_on_flat_ground()[l1].foot_z_level;
+            }
+            if w.state() == WalkState::BackingOff
+                && phase(&cmds[r1]) == StepPhase::StepDown
+                && cmds[r1].foothold_dx > -0.03
+                && cmds[r1].stride > 0.0
+            {
+                // R1 comes down over the edge (anywhere but well behind its neutral place, before
+                // the robot steps back): no ground.
+                cliff_with_r1_in_the_air = true;
+                obs[r1].ground_contact = false;
+                obs[r1].step_in_hole = true;
+            }
+            t += DT;
+        }
+        assert!(cliff_with_r1_in_the_air, "the scenario happened");
+        assert_eq!(w.state(), WalkState::StoppedAtCliff, "the back-off went on to the end");
+    }
+
+    #[test]
     fn a_supporting_foot_that_slips_makes_the_feet_in_the_air_come_down_at_once() {
         let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
         let mut obs = standing_on_flat_ground();
