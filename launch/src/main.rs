@@ -226,8 +226,7 @@ struct Finished {
 
 /// Starts the set, runs it until its duration, a stop signal or the loss of body-sim (live view
 /// unless headless), stops it and writes `summary.json`.
-fn run_stack(args: &RunArgs, stop: &AtomicBool) -> Result<Finished> {
-    let options = options(args)?;
+fn run_stack(options: StackOptions, headless: bool, stop: &AtomicBool) -> Result<Finished> {
     let run_dir = options.run_dir.clone();
     let mut stack = Stack::start(options)?;
     let mut next_view = Instant::now() + VIEW_PERIOD;
@@ -242,7 +241,7 @@ fn run_stack(args: &RunArgs, stop: &AtomicBool) -> Result<Finished> {
             lost_body = true;
             break;
         }
-        if !args.headless && Instant::now() >= next_view {
+        if !headless && Instant::now() >= next_view {
             next_view += VIEW_PERIOD;
             // On a terminal the view refreshes in place; into a file it appends one block a second.
             let clear = if stdout.is_terminal() { "\x1b[H\x1b[2J" } else { "" };
@@ -271,7 +270,7 @@ fn run(args: RunArgs) -> Result<ExitCode> {
         summary,
         run_dir,
         lost_body,
-    } = run_stack(&args, &stop)?;
+    } = run_stack(options(&args)?, args.headless, &stop)?;
     println!(
         "stopped after {:.1} simulated s ({:.1} wall s): walked {:.2} m, {} step cycles, {} pauses, {}; summary in {}",
         summary.sim_seconds,

@@ -13,6 +13,7 @@ use std::sync::atomic::AtomicBool;
 use anyhow::{Context, Result};
 use ipc_types::{Leg, Namespace, Transport};
 
+use crate::stack::StackOptions;
 use crate::summary::Summary;
 use crate::{BadInput, RunArgs};
 
@@ -140,22 +141,19 @@ pub fn run(args: SweepArgs, stop: Arc<AtomicBool>) -> Result<Vec<Summary>> {
         None => PathBuf::from("runs").join(format!("sweep-{}", crate::now_s())),
     };
     // Every run's inputs are checked before the first one starts.
-    let runs: Vec<RunArgs> = args
+    let runs: Vec<StackOptions> = args
         .seeds
         .0
         .iter()
-        .map(|seed| run_args(&args, *seed, &dir))
+        .map(|seed| crate::options(&run_args(&args, *seed, &dir)?))
         .collect::<Result<_>>()?;
-    for r in &runs {
-        crate::options(r)?;
-    }
     let mut summaries = Vec::new();
-    for r in runs {
+    for options in runs {
         if stop.load(std::sync::atomic::Ordering::SeqCst) {
             break;
         }
-        let seed = r.seed;
-        let summary = crate::run_stack(&r, &stop)
+        let seed = options.seed;
+        let summary = crate::run_stack(options, true, &stop)
             .with_context(|| format!("the run with seed {seed}"))?
             .summary;
         eprintln!(

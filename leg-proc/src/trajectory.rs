@@ -99,21 +99,16 @@ impl FootTrajectory {
         // gait restarted from a standstill): it starts from where the foot is held now.
         let stance_restarts =
             phase == StepPhase::Stance && self.phase == StepPhase::Stance && cmd.progress < self.stance_last_progress;
-        if stance_restarts {
+        if phase != self.phase || stance_restarts {
             self.phase_start = self.target;
-            self.stance_start_progress = cmd.progress;
-            self.stance_last_progress = cmd.progress;
-        }
-        if phase != self.phase {
-            self.phase = phase;
-            self.phase_start = self.target;
-            if phase == StepPhase::Stance {
+            if phase != self.phase && phase == StepPhase::Stance {
                 // A planted foot is held where it stands: pulling it to where it was meant to
                 // land would push the supporting feet against each other.
                 self.phase_start[0] = foot[0];
                 self.phase_start[1] = foot[1];
                 self.target = self.phase_start;
             }
+            self.phase = phase;
             self.phase_start_s = now_s;
             self.stance_start_progress = cmd.progress;
             self.stance_last_progress = cmd.progress;

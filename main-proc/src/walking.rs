@@ -409,13 +409,28 @@ impl Walker {
         }
     }
 
-    /// True if leg `i` stands on the ground and carries the body.
-    fn supports(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+    /// True if leg `i` is in stance in the walk: alive, not being re-placed, not held up.
+    fn in_stance(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
         legs[i].alive
-            && legs[i].ground_contact
             && self.replacing[i].is_none()
             && self.held_up != Some(i)
             && self.prev_phase[i] == StepPhase::Stance
+    }
+
+    /// True if leg `i` stands on the ground and carries the body.
+    fn supports(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        self.in_stance(i, legs) && legs[i].ground_contact
+    }
+
+    /// Leg `i` is stepping down without ground contact: true (and its wait is over) once its
+    /// step-in-hole sensor fires or it has waited the step-down timeout.
+    fn found_no_ground(&mut self, i: usize, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        let since = *self.waiting_since[i].get_or_insert(now_s);
+        let found_none = legs[i].step_in_hole || now_s - since > self.params.step_down_timeout_s as f64;
+        if found_none {
+            self.waiting_since[i] = None;
+        }
+        found_none
     }
 
     /// True if foot `i`, just put down, found the ground lower than the plane under the supporting
@@ -491,12 +506,7 @@ impl Walker {
             self.state,
             WalkState::Walking | WalkState::Paused | WalkState::BackingOff
         ) {
-            let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| {
-                legs[i].alive
-                    && self.replacing[i].is_none()
-                    && self.held_up != Some(i)
-                    && self.prev_phase[i] == StepPhase::Stance
-            });
+            let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| self.in_stance(i, legs));
             for i in (0..LEG_COUNT).filter(|&i| supporting[i]) {
                 if self.sank_below_support(i, &supporting, legs) {
                     tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "supporting foot slipped off an edge");
@@ -520,12 +530,7 @@ impl Walker {
                     && self.held_up != Some(i)
                     && self.prev_phase[i] == StepPhase::StepDown
                     && !contact(i);
-                if !stepping_down {
-                    continue;
-                }
-                let since = *self.waiting_since[i].get_or_insert(now_s);
-                if legs[i].step_in_hole || now_s - since > self.params.step_down_timeout_s as f64 {
-                    self.waiting_since[i] = None;
+                if stepping_down && self.found_no_ground(i, now_s, legs) {
                     self.on_hole(i, now_s);
                 }
             }
@@ -538,8 +543,8 @@ impl Walker {
                 self.catching[i] = Some(true);
             }
         }
-        let caught = self.catching.iter().all(|c| *c != Some(false));
-        if caught && self.replacing.iter().all(Option::is_none) {
+        let caught_feet_down = self.catching.iter().all(|c| *c != Some(false));
+        if caught_feet_down && self.replacing.iter().all(Option::is_none) {
             self.catching = [None; LEG_COUNT];
         }
         let replacing = self.replacing.iter().any(Option::is_some) || self.catching.iter().any(Option::is_some);
@@ -563,10 +568,7 @@ impl Walker {
                     let touching_down = u < s && (u as f64 + dc) >= s as f64;
                     if touching_down && !contact(i) {
                         blocked = Some(i);
-                        let since = *self.waiting_since[i].get_or_insert(now_s);
-                        let caught = now_s - since > self.params.step_down_timeout_s as f64;
-                        if legs[i].step_in_hole || caught {
-                            self.waiting_since[i] = None;
+                        if self.found_no_ground(i, now_s, legs) {
                             self.on_hole(i, now_s);
                         }
                     } else if touching_down && !self.touch_down_accepted[i] && self.perched(i, legs) {

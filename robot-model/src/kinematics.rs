@@ -134,9 +134,7 @@ impl LegKinematics {
     /// (body frame, N): `[torque about the hip axis (N·m), vertical load (N), torque about the
     /// knee axis (N·m)]`.
     pub fn gauge_loads(&self, q: [f32; 3], force: Vec3) -> [f32; 3] {
-        let p = self.pose(q);
-        let hip_torque = dot(p.axes[0], cross(sub(p.foot, p.hip), force));
-        let knee_torque = dot(p.axes[2], cross(sub(p.foot, p.knee), force));
+        let [hip_torque, _, knee_torque] = self.joint_torques(q, force);
         [hip_torque, force[2], knee_torque]
     }
 
