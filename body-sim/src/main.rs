@@ -1,6 +1,8 @@
 //! `body-sim`: the robot's body and the clock. One event loop: step the physics at 1 kHz with the
 //! duty cycles the leg-procs last sent, publish each leg's sensor frame, the body frame and the
-//! ground truth at 200 Hz, and collect the answers.
+//! ground truth at 200 Hz, and collect the answers. Each walk finding main-proc reports (a hole,
+//! a perch, a slip, a cliff) is judged against ground truth here, with the true foot position, and
+//! the verdict published for the evaluators.
 //!
 //! Paced (default): each physics step waits for its wall-clock deadline, blocked on the wake-up
 //! event so that every answer is taken in as it arrives; a leg whose servo commands stop for
@@ -20,13 +22,15 @@ use anyhow::{Context, Result};
 use body_sim::hexapod::Hexapod;
 use body_sim::motor::JointDrive;
 use body_sim::sensors::SensorPipeline;
-use body_sim::truth::TruthTracker;
+use body_sim::truth::{TruthTracker, finding_distance_m, judge_finding};
 use clap::Parser;
 use ipc_types::bus::{Bus, Inbox, Outbox, Wake, Waker, Woken};
 use ipc_types::latency::LatencyLog;
-use ipc_types::msg::{BodyFrame, GaitCommand, GroundTruth, SensorFrame, ServoCommand, Stamp};
+use ipc_types::msg::{
+    BodyFrame, GaitCommand, GroundTruth, JudgedFinding, SensorFrame, ServoCommand, Stamp, WalkFinding,
+};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
-use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
+use ipc_types::{Finding, LEG_COUNT, Leg, Topic, monotonic_ns};
 use robot_model::{StackConfig, World};
 use tracing::{info, warn};
 
@@ -60,6 +64,9 @@ const STARTUP_TIMEOUT: Duration = Duration::from_secs(20);
 const STARTUP_RESEND: Duration = Duration::from_millis(50);
 /// A paced run that falls this far behind its wall-clock schedule starts a new schedule.
 const MAX_PACED_LAG: Duration = Duration::from_millis(100);
+/// The distance of a judged finding whose ground the world does not have (a cliff in a world
+/// without one): the sentinel of [`JudgedFinding::distance_m`], like ground truth's `cliff_x`.
+const NO_SUCH_GROUND_M: f32 = 1.0e9;
 
 fn main() -> ExitCode {
     let args = Args::parse();
@@ -132,6 +139,9 @@ struct Body {
     /// The frames last published (re-sent unchanged at start-up, so the noise stream, and with
     /// it a lockstep run, does not depend on how fast the other processes start).
     last_frames: Option<([SensorFrame; LEG_COUNT], BodyFrame)>,
+    /// Walk findings judged, and how many of them truth disagreed with.
+    findings: u64,
+    false_findings: u64,
 }
 
 struct Ports {
@@ -140,6 +150,8 @@ struct Ports {
     truth_out: Outbox<GroundTruth>,
     servo_in: Inbox<ServoCommand>,
     gait_in: Inbox<GaitCommand>,
+    finding_in: Inbox<WalkFinding>,
+    verdict_out: Outbox<JudgedFinding>,
 }
 
 impl Body {
@@ -268,6 +280,45 @@ impl Body {
                 info!("main-proc answers again");
             }
         }
+        while let Some(finding) = ports.finding_in.receive()? {
+            match finding.validate() {
+                Ok((kind, leg)) => self.judge(ports, &finding, kind, leg)?,
+                Err(e) => self.rejected.reject(&e),
+            }
+        }
+        Ok(())
+    }
+
+    /// Judges a walk finding against ground truth with the foot where it truly is now (in
+    /// lockstep the physics is still at the frame the finding was made on), and publishes the
+    /// verdict for the evaluators.
+    fn judge(&mut self, ports: &Ports, finding: &WalkFinding, kind: Finding, leg: Leg) -> Result<()> {
+        let foot = self.hexapod.foot_world(leg);
+        let real = judge_finding(&self.world, kind, foot, self.config.body.foot_radius_m);
+        let distance = finding_distance_m(&self.world, kind, foot);
+        let sim_s = finding.stamp.sim_seconds();
+        self.findings += 1;
+        if real {
+            info!(leg = %leg, sim_s, ?foot, distance_m = distance, "{kind}: truth agrees");
+        } else {
+            self.false_findings += 1;
+            warn!(
+                leg = %leg,
+                sim_s,
+                ?foot,
+                distance_m = distance,
+                "{kind}: false alarm, truth has no such ground under the foot"
+            );
+        }
+        ports.verdict_out.send(JudgedFinding {
+            stamp: finding.stamp,
+            kind: kind as u8,
+            leg: leg as u8,
+            false_alarm: (!real) as u8,
+            foot_world: foot,
+            distance_m: distance.unwrap_or(NO_SUCH_GROUND_M),
+            ..Default::default()
+        })?;
         Ok(())
     }
 
@@ -316,6 +367,8 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
         truth_out: bus.outbox(Topic::Truth)?,
         servo_in: bus.inbox(Topic::Servo)?,
         gait_in: bus.inbox(Topic::Gait)?,
+        finding_in: bus.inbox(Topic::Finding)?,
+        verdict_out: bus.outbox(Topic::FindingVerdict)?,
     };
     let waker = bus.waker(Wake::BodySim)?;
     let lockstep = args.common.lockstep;
@@ -332,7 +385,7 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
     let expected_samples = LatencyLog::expected_samples(args.duration, config.rates.sensor_hz, started.len());
     let mut body = Body {
         hexapod: Hexapod::new(&world, &config),
-        sensors: SensorPipeline::new(&config.sensors, args.seed),
+        sensors: SensorPipeline::new(&config.sensors, &config.rates, args.seed),
         truth: TruthTracker::default(),
         world,
         seq: 1,
@@ -344,6 +397,8 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
         rejected: RejectLog::default(),
         servo_latency: LatencyLog::new(args.latency_log.clone(), expected_samples),
         last_frames: None,
+        findings: 0,
+        false_findings: 0,
         config,
     };
     let result = simulate(args, &bus, &ports, &waker, &mut body);
@@ -431,6 +486,7 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
             }
             let drives = body.drives();
             body.hexapod.step(&drives);
+            body.sensors.sense_analog(&body.hexapod);
             body.step += 1;
         }
         body.seq += 1;
@@ -446,6 +502,8 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
         sim_s = body.now_s(),
         frames = body.seq,
         rejected = body.rejected.count(),
+        findings = body.findings,
+        false_findings = body.false_findings,
         servo_latency_samples = body.servo_latency.samples().len(),
         "stop requested; body-sim exits"
     );

@@ -1,13 +1,23 @@
-//! The one sensor pipeline every reading goes through (DESIGN §5): a channel's physical value →
-//! its own gain and offset (each real channel deviates a little from the nominal calibration) →
-//! Gaussian noise → the 8-bit A/D converter. Faults act on this pipeline.
+//! The one sensor pipeline every reading goes through (DESIGN §5), a real robot's and not an
+//! ideal one:
+//!
+//! physical value → the channel's own gain and offset (each real channel deviates a little from
+//! the nominal calibration) → its slow natural offset wander → Gaussian noise → the 8-bit A/D
+//! converter, where a rare glitch replaces the sample with a random count.
+//!
+//! The joint velocity channels measure no true rate: they are the potentiometer signal, with its
+//! analog noise, differentiated in analog and band-limited by a first-order low-pass
+//! ([`AnalogDifferentiator`], stepped with the physics), so they lag and carry noise. Faults act
+//! on this pipeline.
 
-use ipc_types::{CHANNELS_PER_LEG, Channel, LEG_COUNT};
+use ipc_types::{CHANNELS_PER_LEG, Channel, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use robot_model::calibration::{ChannelCalibration, InclinometerCalibration, quantise};
-use robot_model::config::SensorParams;
+use robot_model::calibration::{ChannelCalibration, FULL_SCALE_COUNTS, InclinometerCalibration, quantise};
+use robot_model::config::{Rates, SensorParams};
+
+use crate::hexapod::Hexapod;
 
 /// One physical channel: its true calibration.
 #[derive(Debug, Clone, Copy)]
@@ -15,51 +25,160 @@ pub struct ChannelModel {
     pub calibration: ChannelCalibration,
 }
 
+/// A potentiometer signal differentiated in analog: `τ·ẏ + y = du/dt`, stepped at the physics
+/// rate on the potentiometer's analog signal `u` (rad).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AnalogDifferentiator {
+    last_input: Option<f32>,
+    /// The output (rad/s).
+    pub rate: f32,
+}
+
+impl AnalogDifferentiator {
+    /// One step of `dt` seconds to input `u`, with time constant `tau` (s).
+    pub fn step(&mut self, u: f32, dt: f32, tau: f32) {
+        if let Some(last) = self.last_input {
+            let derivative = (u - last) / dt;
+            self.rate += (derivative - self.rate) * (dt / tau.max(dt));
+        }
+        self.last_input = Some(u);
+    }
+}
+
+/// A channel's slow natural offset wander (counts): an Ornstein-Uhlenbeck drift about zero.
+#[derive(Debug, Clone, Copy, Default)]
+struct Wander {
+    counts: f32,
+}
+
+impl Wander {
+    /// Advances by `dt` seconds: relaxes toward zero with time constant `time_s`, and is driven
+    /// so that its standard deviation stays `sigma`.
+    fn step(&mut self, dt: f32, sigma: f32, time_s: f32, unit_normal: f32) {
+        if time_s <= 0.0 || sigma <= 0.0 {
+            return;
+        }
+        let a = dt / time_s;
+        self.counts += -self.counts * a + sigma * (2.0 * a).sqrt() * unit_normal;
+    }
+}
+
 /// Every channel of every leg, plus the inclinometer, with a seeded noise source.
 pub struct SensorPipeline {
+    params: SensorParams,
     channels: [[ChannelModel; CHANNELS_PER_LEG]; LEG_COUNT],
+    wander: [[Wander; CHANNELS_PER_LEG]; LEG_COUNT],
+    inclinometer_wander: [Wander; 2],
+    differentiators: [[AnalogDifferentiator; JOINTS_PER_LEG]; LEG_COUNT],
     rng: ChaCha8Rng,
-    noise: Normal<f32>,
+    unit: Normal<f32>,
     inclinometer: InclinometerCalibration,
+    physics_dt: f32,
+    frame_dt: f32,
 }
 
 impl SensorPipeline {
     /// Draws each channel's true gain and offset around nominal from `seed`.
-    pub fn new(params: &SensorParams, seed: u64) -> Self {
+    pub fn new(params: &SensorParams, rates: &Rates, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let spread = Normal::new(0.0f32, 1.0).expect("unit normal");
+        let unit = Normal::new(0.0f32, 1.0).expect("unit normal");
         let channels = std::array::from_fn(|_| {
             std::array::from_fn(|c| {
                 let nominal = ChannelCalibration::nominal(params, Channel::ALL[c]);
-                let gain = nominal.gain * (1.0 + params.gain_spread * spread.sample(&mut rng));
-                let offset = nominal.offset + params.offset_spread_counts * spread.sample(&mut rng);
+                let gain = nominal.gain * (1.0 + params.gain_spread * unit.sample(&mut rng));
+                let offset = nominal.offset + params.offset_spread_counts * unit.sample(&mut rng);
                 ChannelModel {
                     calibration: ChannelCalibration { gain, offset },
                 }
             })
         });
+        // Each channel's wander starts somewhere in its range, not at zero.
+        let wander = std::array::from_fn(|_| {
+            std::array::from_fn(|_| Wander {
+                counts: params.wander_counts * unit.sample(&mut rng),
+            })
+        });
+        let inclinometer_wander = std::array::from_fn(|_| Wander {
+            counts: params.wander_counts * unit.sample(&mut rng),
+        });
         SensorPipeline {
+            params: params.clone(),
             channels,
-            noise: Normal::new(0.0, params.noise_counts.max(0.0)).expect("noise sigma is finite"),
+            wander,
+            inclinometer_wander,
+            differentiators: [[AnalogDifferentiator::default(); JOINTS_PER_LEG]; LEG_COUNT],
+            unit,
             rng,
             inclinometer: InclinometerCalibration::new(params),
+            physics_dt: rates.physics_dt() as f32,
+            frame_dt: rates.frame_dt() as f32,
         }
     }
 
-    /// Reads one leg's ten physical values (in [`Channel`] order) as raw counts.
+    /// The analog stage, once per physics step: every potentiometer's signal, with its analog
+    /// noise, goes through its leg's analog differentiators.
+    pub fn sense_analog(&mut self, hexapod: &Hexapod) {
+        let tau = self.params.velocity_filter_s;
+        for (i, leg) in Leg::ALL.iter().enumerate() {
+            let (angles, _) = hexapod.joint_state(*leg);
+            for (j, joint) in Joint::ALL.iter().enumerate() {
+                let pot = self.channels[i][Channel::position_of(*joint).index()].calibration;
+                let noise_rad =
+                    self.params.potentiometer_analog_noise_counts * self.unit.sample(&mut self.rng) / pot.gain;
+                self.differentiators[i][j].step(angles[j] + noise_rad, self.physics_dt, tau);
+            }
+        }
+    }
+
+    /// The analog differentiator outputs of a leg (rad/s), in joint order.
+    pub fn differentiated(&self, leg: usize) -> [f32; JOINTS_PER_LEG] {
+        self.differentiators[leg].map(|d| d.rate)
+    }
+
+    /// One A/D conversion: noise, then the converter, where a rare glitch replaces the sample.
+    fn convert(&mut self, counts: f32) -> u8 {
+        let p = self.params.glitch_probability;
+        if p > 0.0 && self.rng.random::<f32>() < p {
+            return self.rng.random_range(0..=FULL_SCALE_COUNTS as u8);
+        }
+        quantise(counts + self.params.noise_counts * self.unit.sample(&mut self.rng))
+    }
+
+    /// Reads one leg's ten channels as raw counts, once per sensor frame. `values` are the
+    /// physical values in [`Channel`] order; the velocity channels read the analog
+    /// differentiators instead of the true rates given there.
     pub fn read_leg(&mut self, leg: usize, values: &[f32; CHANNELS_PER_LEG]) -> [u8; CHANNELS_PER_LEG] {
+        let mut physical = *values;
+        for (j, joint) in Joint::ALL.iter().enumerate() {
+            physical[Channel::velocity_of(*joint).index()] = self.differentiators[leg][j].rate;
+        }
         std::array::from_fn(|c| {
-            let counts = self.channels[leg][c].calibration.to_counts(values[c]) + self.noise.sample(&mut self.rng);
-            quantise(counts)
+            let unit = self.unit.sample(&mut self.rng);
+            let (sigma, time_s) = (self.params.wander_counts, self.params.wander_time_s);
+            self.wander[leg][c].step(self.frame_dt, sigma, time_s, unit);
+            let counts = self.channels[leg][c].calibration.to_counts(physical[c]) + self.wander[leg][c].counts;
+            self.convert(counts)
         })
     }
 
-    /// The inclinometer: roll over ±range and pitch over a full turn, as counts.
+    /// The inclinometer: roll over ±range and pitch over a full turn, as counts, through the same
+    /// wander, noise and converter as every channel.
     pub fn read_inclinometer(&mut self, roll_deg: f32, pitch_deg: f32) -> (u8, u8) {
         let (roll, pitch) = self.inclinometer.to_counts(roll_deg, pitch_deg);
-        let roll = roll + self.noise.sample(&mut self.rng);
-        let pitch = pitch + self.noise.sample(&mut self.rng);
-        (quantise(roll), quantise(pitch))
+        let mut read = |k: usize, counts: f32| {
+            let unit = self.unit.sample(&mut self.rng);
+            let (sigma, time_s) = (self.params.wander_counts, self.params.wander_time_s);
+            self.inclinometer_wander[k].step(self.frame_dt, sigma, time_s, unit);
+            let counts = counts + self.inclinometer_wander[k].counts;
+            self.convert(counts)
+        };
+        let roll = read(0, roll);
+        (roll, read(1, pitch))
+    }
+
+    /// The current natural offset wander of one channel (counts).
+    pub fn wander_counts(&self, leg: usize, channel: Channel) -> f32 {
+        self.wander[leg][channel.index()].counts
     }
 
     /// A uniform random number in [0, 1) from the pipeline's seeded source.
@@ -72,30 +191,97 @@ impl SensorPipeline {
 mod tests {
     use super::*;
 
+    const VALUES: [f32; CHANNELS_PER_LEG] = [0.1, 0.2, 1.4, 0.0, 0.0, 0.0, 0.1, 9.0, -0.2, 0.003];
+
+    fn pipeline(params: &SensorParams, seed: u64) -> SensorPipeline {
+        SensorPipeline::new(params, &Rates::default(), seed)
+    }
+
     #[test]
     fn the_same_seed_reads_the_same_counts() {
         let p = SensorParams::default();
-        let values = [0.1, 0.2, 1.4, 0.0, 0.5, -0.5, 0.1, 9.0, -0.2, 0.003];
-        let mut a = SensorPipeline::new(&p, 7);
-        let mut b = SensorPipeline::new(&p, 7);
+        let mut a = pipeline(&p, 7);
+        let mut b = pipeline(&p, 7);
         for _ in 0..10 {
-            assert_eq!(a.read_leg(3, &values), b.read_leg(3, &values));
+            assert_eq!(a.read_leg(3, &VALUES), b.read_leg(3, &VALUES));
         }
     }
 
     #[test]
-    fn counts_stay_within_a_few_counts_of_the_nominal_calibration() {
+    fn counts_scatter_about_the_calibration_by_the_noise_and_wander_of_the_model() {
         let p = SensorParams::default();
-        let mut s = SensorPipeline::new(&p, 1);
-        let values = [0.1, 0.2, 1.4, 0.0, 0.5, -0.5, 0.1, 9.0, -0.2, 0.003];
-        let counts = s.read_leg(0, &values);
-        for (c, ch) in Channel::ALL.iter().enumerate() {
-            let nominal = ChannelCalibration::nominal(&p, *ch).to_counts(values[c]);
-            assert!(
-                (counts[c] as f32 - nominal).abs() < 5.0,
-                "{ch}: {} vs {nominal}",
-                counts[c]
-            );
+        let mut s = pipeline(&p, 1);
+        let ch = Channel::ShoulderForce;
+        let nominal = ChannelCalibration::nominal(&p, ch).to_counts(VALUES[ch.index()]);
+        let n = 2000;
+        let reads: Vec<f32> = (0..n).map(|_| s.read_leg(0, &VALUES)[ch.index()] as f32).collect();
+        let mean = reads.iter().sum::<f32>() / n as f32;
+        let sd = (reads.iter().map(|r| (r - mean).powi(2)).sum::<f32>() / n as f32).sqrt();
+        // Over 10 s the wander hardly moves: the spread is the noise (and quantisation).
+        assert!((sd - p.noise_counts).abs() < 0.25, "noise s.d. {sd}");
+        assert!((mean - nominal).abs() < 6.0, "mean {mean} vs nominal {nominal}");
+    }
+
+    #[test]
+    fn glitches_are_rare_random_counts() {
+        let p = SensorParams {
+            glitch_probability: 0.01,
+            ..SensorParams::default()
+        };
+        let mut s = pipeline(&p, 3);
+        let ch = Channel::Ankle.index();
+        let typical = s.read_leg(1, &VALUES)[ch] as i32;
+        let n = 20_000;
+        let far = (0..n)
+            .filter(|_| (s.read_leg(1, &VALUES)[ch] as i32 - typical).abs() > 10)
+            .count();
+        let rate = far as f32 / n as f32;
+        // A random count lands more than 10 counts away about 92 % of the time.
+        assert!((0.006..0.013).contains(&rate), "glitch rate {rate}");
+    }
+
+    #[test]
+    fn the_offset_wander_is_slow_and_stays_within_its_spread() {
+        let p = SensorParams::default();
+        let mut s = pipeline(&p, 5);
+        let ch = Channel::HipPos;
+        let start = s.wander_counts(2, ch);
+        let mut seen = Vec::new();
+        // 10 minutes of frames.
+        for k in 0..120_000 {
+            s.read_leg(2, &VALUES);
+            if k == 200 {
+                // One second on: it has hardly moved.
+                let moved = (s.wander_counts(2, ch) - start).abs();
+                assert!(moved < 0.5, "moved {moved} counts in 1 s");
+            }
+            seen.push(s.wander_counts(2, ch));
         }
+        let sd = (seen.iter().map(|w| w * w).sum::<f32>() / seen.len() as f32).sqrt();
+        assert!(
+            sd > 0.3 * p.wander_counts && sd < 2.5 * p.wander_counts,
+            "wander s.d. {sd}"
+        );
+    }
+
+    #[test]
+    fn the_analog_differentiator_lags_the_rate_of_a_ramp_by_its_time_constant() {
+        let tau = 0.01;
+        let dt = 0.001;
+        let mut d = AnalogDifferentiator::default();
+        let rate = 2.0;
+        let mut t = 0.0;
+        let mut at_tau = None;
+        while t < 0.1 {
+            d.step(rate * t, dt, tau);
+            t += dt;
+            if at_tau.is_none() && t >= tau {
+                at_tau = Some(d.rate);
+            }
+        }
+        assert!((d.rate - rate).abs() < 1e-3, "settles on the rate: {}", d.rate);
+        // A first-order lag: about 1 − 1/e of the step after one time constant.
+        let early = at_tau.unwrap() / rate;
+        assert!((0.55..0.72).contains(&early), "{early}");
     }
 }

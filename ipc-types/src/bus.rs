@@ -16,8 +16,8 @@
 //! reads its topic's queue, and the waker is `ppoll(2)` on the socket, woken by the same topics
 //! that notify the process over iceoryx2. Every process still has its iceoryx2 node (liveness,
 //! `hannibal ps`, signal handling), and the topics the launcher and tests observe
-//! ([`Topic::observed`]: ground truth, gait, leg status) are also published on iceoryx2, without a
-//! wake-up event, after the datagrams have gone out.
+//! ([`Topic::observed`]: ground truth, judged findings, gait, leg status) are also published on
+//! iceoryx2, without a wake-up event, after the datagrams have gone out.
 
 use std::cell::{Cell, RefCell};
 use std::fmt::Debug;
@@ -104,7 +104,8 @@ impl Topic {
             Topic::Sensor(leg) => Some(Wake::Leg(leg)),
             Topic::Servo | Topic::Gait | Topic::Fault => Some(Wake::BodySim),
             Topic::LegStatus | Topic::Body => Some(Wake::MainProc),
-            Topic::Injury | Topic::Truth => None,
+            // Findings wait in body-sim's queue for the gait command that follows them.
+            Topic::Injury | Topic::Truth | Topic::Finding | Topic::FindingVerdict => None,
         }
     }
 
@@ -114,21 +115,24 @@ impl Topic {
     pub fn socket_receivers(self) -> Vec<Wake> {
         match self {
             Topic::Sensor(leg) => vec![Wake::Leg(leg)],
-            Topic::Servo | Topic::Fault => vec![Wake::BodySim],
+            Topic::Servo | Topic::Fault | Topic::Finding => vec![Wake::BodySim],
             Topic::LegStatus | Topic::Injury | Topic::Body => vec![Wake::MainProc],
             Topic::Gait => Leg::ALL
                 .iter()
                 .map(|l| Wake::Leg(*l))
                 .chain(std::iter::once(Wake::BodySim))
                 .collect(),
-            Topic::Truth => Vec::new(),
+            Topic::Truth | Topic::FindingVerdict => Vec::new(),
         }
     }
 
     /// True for the topics that the launcher and the tests observe: they stay on iceoryx2 (without
     /// a wake-up event) whatever the transport.
     pub fn observed(self) -> bool {
-        matches!(self, Topic::Truth | Topic::Gait | Topic::LegStatus)
+        matches!(
+            self,
+            Topic::Truth | Topic::FindingVerdict | Topic::Gait | Topic::LegStatus
+        )
     }
 }
 

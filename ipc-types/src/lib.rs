@@ -15,7 +15,9 @@ pub mod service;
 pub mod transport;
 pub mod wire;
 
-pub use names::{CHANNELS_PER_LEG, Channel, FaultMode, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg, StepPhase, WalkState};
+pub use names::{
+    CHANNELS_PER_LEG, Channel, FaultMode, Finding, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg, StepPhase, WalkState,
+};
 pub use service::{Namespace, Topic};
 pub use transport::Transport;
 

@@ -8,7 +8,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::names::{CHANNELS_PER_LEG, JOINTS_PER_LEG, LEG_COUNT, Leg, StepPhase, WalkState};
+use crate::names::{CHANNELS_PER_LEG, Finding, JOINTS_PER_LEG, LEG_COUNT, Leg, StepPhase, WalkState};
 
 /// Why a received message was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -351,6 +351,95 @@ pub struct FaultCommand {
     pub reserved2: [u8; 4],
 }
 
+fn check_finding(message: &'static str, code: u8) -> Result<Finding, InvalidMessage> {
+    Finding::from_index(code as usize).ok_or(InvalidMessage::BadCode {
+        message,
+        field: "kind",
+        code,
+    })
+}
+
+/// Something the walking behaviour found about the ground under one foot (a hole, a perch, a
+/// slip, a cliff; DESIGN §9.3), main-proc → body-sim, which judges it against ground truth. Sent
+/// on the frame the walk found it, before that frame's gait command; a few per second at most.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.WalkFinding")]
+pub struct WalkFinding {
+    /// `seq` and `sim_time_ns` of the body frame the finding was made on.
+    pub stamp: Stamp,
+    /// [`Finding`] code.
+    pub kind: u8,
+    /// Index of the leg whose foot found it.
+    pub leg: u8,
+    /// Fills the struct to its 8-byte alignment (no implicit padding).
+    pub reserved: [u8; 6],
+}
+
+impl WalkFinding {
+    /// A finding of `leg` on the frame of `stamp`.
+    pub fn new(stamp: Stamp, kind: Finding, leg: Leg) -> Self {
+        WalkFinding {
+            stamp,
+            kind: kind as u8,
+            leg: leg as u8,
+            ..Default::default()
+        }
+    }
+
+    pub fn validate(&self) -> Result<(Finding, Leg), InvalidMessage> {
+        const M: &str = "walk finding";
+        let leg = check_leg(M, self.leg)?;
+        Ok((check_finding(M, self.kind)?, leg))
+    }
+}
+
+/// A walk finding judged against ground truth, body-sim → evaluators only (the launcher, tests).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.JudgedFinding")]
+pub struct JudgedFinding {
+    /// The finding's own stamp (the frame it was made on).
+    pub stamp: Stamp,
+    /// [`Finding`] code.
+    pub kind: u8,
+    pub leg: u8,
+    /// 1 if ground truth disagrees: there was no such ground under the foot.
+    pub false_alarm: u8,
+    pub reserved: [u8; 1],
+    /// The foot centre in the world frame when body-sim took the finding in (m).
+    pub foot_world: [f32; 3],
+    /// Horizontal distance (m) from the foot centre to what the finding is judged against: the
+    /// nearest drop (a hole, the ground's edge) for a hole, perch or slip, the cliff edge for a
+    /// cliff; 0 over it or beyond it; the sentinel 1e9 if the world has no such thing.
+    pub distance_m: f32,
+    /// Fills the struct to its 8-byte alignment (no implicit padding).
+    pub reserved2: [u8; 4],
+}
+
+impl JudgedFinding {
+    pub fn validate(&self) -> Result<(Finding, Leg), InvalidMessage> {
+        const M: &str = "judged finding";
+        let leg = check_leg(M, self.leg)?;
+        let kind = check_finding(M, self.kind)?;
+        if self.false_alarm > 1 {
+            return Err(InvalidMessage::BadCode {
+                message: M,
+                field: "false_alarm",
+                code: self.false_alarm,
+            });
+        }
+        check_finite(M, "foot_world", &self.foot_world)?;
+        check_range(M, "distance_m", &[self.distance_m], 0.0, 1.0e9)?;
+        Ok((kind, leg))
+    }
+
+    /// True if ground truth disagrees with the finding.
+    pub fn is_false_alarm(&self) -> bool {
+        self.false_alarm != 0
+    }
+}
+
 // Every payload travels as raw bytes over the socket transports: each is declared plain here,
 // which checks at compile time that it has no padding and only fields whose every bit pattern is
 // valid (see `crate::wire::Plain`).
@@ -452,6 +541,23 @@ crate::plain!(FaultCommand {
     reserved2: [u8; 4],
 });
 
+crate::plain!(WalkFinding {
+    stamp: Stamp,
+    kind: u8,
+    leg: u8,
+    reserved: [u8; 6]
+});
+crate::plain!(JudgedFinding {
+    stamp: Stamp,
+    kind: u8,
+    leg: u8,
+    false_alarm: u8,
+    reserved: [u8; 1],
+    foot_world: [f32; 3],
+    distance_m: f32,
+    reserved2: [u8; 4],
+});
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -470,6 +576,8 @@ mod tests {
         assert_eq!(size_of::<BodyFrame>(), 32);
         assert_eq!(size_of::<GroundTruth>(), 248);
         assert_eq!(size_of::<FaultCommand>(), 40);
+        assert_eq!(size_of::<WalkFinding>(), 32);
+        assert_eq!(size_of::<JudgedFinding>(), 48);
         assert_eq!(align_of::<GroundTruth>(), 8);
     }
 
@@ -512,5 +620,50 @@ mod tests {
         };
         assert!(gait.validate().unwrap_err().to_string().contains("walk_state"));
         assert!(GaitCommand::default().validate().is_ok());
+    }
+
+    #[test]
+    fn a_finding_of_a_bad_leg_or_an_undefined_kind_is_rejected_by_name() {
+        let stamp = Stamp::default();
+        let good = WalkFinding::new(stamp, Finding::Perch, Leg::R2);
+        assert_eq!(good.validate(), Ok((Finding::Perch, Leg::R2)));
+        let bad_leg = WalkFinding { leg: 7, ..good };
+        assert!(matches!(
+            bad_leg.validate(),
+            Err(InvalidMessage::BadLeg { index: 7, .. })
+        ));
+        let bad_kind = WalkFinding { kind: 9, ..good };
+        let err = bad_kind.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("walk finding") && err.contains("kind") && err.contains('9'),
+            "{err}"
+        );
+
+        let judged = JudgedFinding {
+            kind: Finding::Cliff as u8,
+            leg: Leg::L1 as u8,
+            false_alarm: 1,
+            foot_world: [2.2, 0.1, -0.01],
+            ..Default::default()
+        };
+        assert_eq!(judged.validate(), Ok((Finding::Cliff, Leg::L1)));
+        assert!(judged.is_false_alarm());
+        let err = JudgedFinding {
+            false_alarm: 2,
+            ..judged
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("false_alarm"), "{err}");
+        let err = JudgedFinding {
+            foot_world: [f32::NAN, 0.0, 0.0],
+            ..judged
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("foot_world"), "{err}");
+        assert!(JudgedFinding { kind: 4, ..judged }.validate().is_err());
     }
 }

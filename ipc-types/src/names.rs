@@ -168,6 +168,17 @@ named_enum!(
     }
 );
 
+named_enum!(
+    /// What the walking behaviour found about the ground under a foot (DESIGN §9.3): each is an
+    /// event, judged against ground truth (a finding where truth disagrees is a false alarm).
+    Finding, "walk finding", {
+        Hole => "hole-found",
+        Perch => "perch-found",
+        Slip => "slip-found",
+        Cliff => "cliff-found",
+    }
+);
+
 #[cfg(test)]
 mod tests {
     use super::*;

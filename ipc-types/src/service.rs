@@ -9,7 +9,7 @@ use crate::NameError;
 use crate::names::Leg;
 
 /// Bumped whenever a payload's layout changes (see the size test in `msg`).
-pub const LAYOUT_VERSION: u32 = 1;
+pub const LAYOUT_VERSION: u32 = 2;
 
 /// The namespace used when none is given.
 pub const DEFAULT_NAMESPACE: &str = "default";
@@ -97,6 +97,11 @@ pub enum Topic {
     Truth,
     /// [`crate::msg::FaultCommand`]: commands → body-sim.
     Fault,
+    /// [`crate::msg::WalkFinding`]: main-proc → body-sim, which judges it against ground truth.
+    Finding,
+    /// [`crate::msg::JudgedFinding`]: body-sim → evaluators (a walk finding and whether truth
+    /// agrees with it).
+    FindingVerdict,
 }
 
 impl Topic {
@@ -110,6 +115,8 @@ impl Topic {
             Topic::Body => "body".into(),
             Topic::Truth => "truth".into(),
             Topic::Fault => "fault".into(),
+            Topic::Finding => "walk-finding".into(),
+            Topic::FindingVerdict => "truth/finding".into(),
         }
     }
 
@@ -146,9 +153,29 @@ impl Topic {
                 buffer: 32,
                 history: 0,
             },
+            // Findings are rare (a few per second at most), but none may be lost: the buffer
+            // holds far more than arrive between two drains of body-sim, or between two polls of
+            // the launcher in a lockstep run at many times real time.
+            Topic::Finding => Qos {
+                publishers: 4,
+                subscribers: 4,
+                buffer: FINDING_BUFFER,
+                history: 0,
+            },
+            Topic::FindingVerdict => Qos {
+                publishers: 2,
+                subscribers: 8,
+                buffer: FINDING_BUFFER,
+                history: 0,
+            },
         }
     }
 }
+
+/// Samples of walk findings (and of their verdicts) a receiver buffers: a launcher polling every
+/// 20 ms of a lockstep run at 10x real time sees 0.2 simulated seconds per poll, in which the walk
+/// makes a few findings at most.
+pub const FINDING_BUFFER: usize = 64;
 
 /// QoS limits of one service. Explicit, because iceoryx2's defaults are too small for a stack of
 /// eight processes that restarts some of them.
@@ -191,9 +218,11 @@ mod tests {
         let ns = Namespace::new("t-42").unwrap();
         assert_eq!(
             ns.service_name(Topic::Sensor(Leg::R2)),
-            "hannibal/v1/t-42/leg/R2/sensor"
+            "hannibal/v2/t-42/leg/R2/sensor"
         );
-        assert_eq!(ns.event_name(Topic::Servo), "hannibal/v1/t-42/servo/event");
+        assert_eq!(ns.event_name(Topic::Servo), "hannibal/v2/t-42/servo/event");
+        assert_eq!(ns.service_name(Topic::FindingVerdict), "hannibal/v2/t-42/truth/finding");
+        assert_eq!(ns.service_name(Topic::Finding), "hannibal/v2/t-42/walk-finding");
         assert_eq!(ns.file_prefix(), "hannibal_t-42_");
         assert_eq!(ns.node_name("leg-L1"), "hannibal/t-42/leg-L1");
     }
@@ -212,5 +241,12 @@ mod tests {
             assert!(topic.qos().publishers >= 12);
         }
         assert!(Topic::Gait.qos().subscribers >= 8);
+    }
+
+    #[test]
+    fn findings_are_buffered_so_a_slow_evaluator_loses_none() {
+        for topic in [Topic::Finding, Topic::FindingVerdict] {
+            assert!(topic.qos().buffer >= 64, "{topic:?}");
+        }
     }
 }

@@ -92,7 +92,7 @@ pub const MAX_DATAGRAM: usize = HEADER_LEN + MAX_PAYLOAD;
 const _: () = assert!(LAYOUT_VERSION <= u16::MAX as u32, "the layout version travels as a u16");
 
 /// Number of topic tags (sensor frames of each leg, then the other topics).
-pub const TOPIC_TAGS: usize = LEG_COUNT + 7;
+pub const TOPIC_TAGS: usize = LEG_COUNT + 9;
 
 impl Topic {
     /// The topic's tag in a datagram header.
@@ -106,6 +106,8 @@ impl Topic {
             Topic::Body => LEG_COUNT as u16 + 4,
             Topic::Truth => LEG_COUNT as u16 + 5,
             Topic::Fault => LEG_COUNT as u16 + 6,
+            Topic::Finding => LEG_COUNT as u16 + 7,
+            Topic::FindingVerdict => LEG_COUNT as u16 + 8,
         }
     }
 
@@ -123,6 +125,8 @@ impl Topic {
             4 => Topic::Body,
             5 => Topic::Truth,
             6 => Topic::Fault,
+            7 => Topic::Finding,
+            8 => Topic::FindingVerdict,
             _ => return None,
         })
     }
@@ -324,6 +328,8 @@ mod tests {
             Topic::Body,
             Topic::Truth,
             Topic::Fault,
+            Topic::Finding,
+            Topic::FindingVerdict,
         ]);
         assert_eq!(topics.len(), TOPIC_TAGS);
         for (i, t) in topics.iter().enumerate() {

@@ -3,8 +3,9 @@
 //! The launcher spawns body-sim, six leg-procs and main-proc in their own process groups (so a
 //! terminal's Ctrl-C reaches the launcher, which then stops the set in order), writes each
 //! child's output to its log in the run folder, watches for deaths (and restarts with
-//! `--respawn`), reads ground truth, the gait and the leg statuses for the live view, and on stop
-//! sends SIGTERM, waits, SIGKILLs what is left, and removes what the namespace left behind.
+//! `--respawn`), reads ground truth, the gait and the leg statuses for the live view, takes each
+//! judged walk finding as an event, and on stop sends SIGTERM, waits, SIGKILLs what is left, and
+//! removes what the namespace left behind.
 
 use std::fs::File;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
@@ -14,8 +15,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use ipc_types::bus::{Bus, Inbox, Signals, list_nodes, remove_namespace_leftovers};
-use ipc_types::msg::{GaitCommand, GroundTruth, LegStatus};
-use ipc_types::{LEG_COUNT, Leg, Namespace, Topic, Transport};
+use ipc_types::msg::{GaitCommand, GroundTruth, JudgedFinding, LegStatus};
+use ipc_types::process::RejectLog;
+use ipc_types::{Finding, LEG_COUNT, Leg, Namespace, Topic, Transport};
 use serde::Serialize;
 
 /// How long stopping waits for the processes to exit after SIGTERM.
@@ -129,13 +131,63 @@ impl ChildProcess {
     }
 }
 
-/// Something that happened during the run, with its simulation time.
+/// Something that happened during the run, with its simulation time (an entry of
+/// `summary.json`'s `events`, DESIGN §9.3).
 #[derive(Debug, Clone, Serialize)]
 pub struct Event {
     pub sim_time_s: f64,
+    /// `process-died`, `fell`, `hole-found`, ... (DESIGN §9.3).
     pub kind: String,
+    /// The process it happened to, or that reported it.
     pub process: String,
+    /// The leg it is about, where one is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub leg: Option<String>,
+    /// For a walk finding: true where ground truth disagrees with it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub false_alarm: Option<bool>,
     pub detail: String,
+}
+
+impl Event {
+    /// An event of a process, about no leg.
+    pub fn of_process(sim_time_s: f64, kind: &str, process: &str, detail: String) -> Self {
+        Event {
+            sim_time_s,
+            kind: kind.into(),
+            process: process.into(),
+            leg: None,
+            false_alarm: None,
+            detail,
+        }
+    }
+
+    /// The event of a walk finding (main-proc's) as body-sim judged it against ground truth.
+    pub fn of_finding(kind: Finding, leg: Leg, verdict: &JudgedFinding) -> Self {
+        let [x, y, z] = verdict.foot_world;
+        let from = match kind {
+            Finding::Cliff => "the cliff edge",
+            Finding::Hole | Finding::Perch | Finding::Slip => "the nearest drop",
+        };
+        let distance = if verdict.distance_m < 1.0e8 {
+            format!("{:.3} m from {from}", verdict.distance_m)
+        } else {
+            "the world has no cliff".into()
+        };
+        Event {
+            sim_time_s: verdict.stamp.sim_seconds(),
+            kind: kind.name().into(),
+            process: "main".into(),
+            leg: Some(leg.to_string()),
+            false_alarm: Some(verdict.is_false_alarm()),
+            detail: format!("foot at ({x:.3}, {y:.3}, {z:.3}) m, {distance}"),
+        }
+    }
+
+    /// True for the events of walk findings.
+    pub fn is_finding(&self) -> bool {
+        self.kind.parse::<Finding>().is_ok()
+    }
 }
 
 /// A running process set.
@@ -146,6 +198,9 @@ pub struct Stack {
     truth_in: Option<Inbox<GroundTruth>>,
     gait_in: Option<Inbox<GaitCommand>>,
     status_in: Option<Inbox<LegStatus>>,
+    verdict_in: Option<Inbox<JudgedFinding>>,
+    /// Judged findings that failed validation.
+    rejected: RejectLog,
     pub truth: Option<GroundTruth>,
     pub gait: Option<GaitCommand>,
     pub status: [Option<LegStatus>; LEG_COUNT],
@@ -220,12 +275,15 @@ impl Stack {
         let truth_in = bus.inbox(Topic::Truth)?;
         let gait_in = bus.inbox(Topic::Gait)?;
         let status_in = bus.inbox(Topic::LegStatus)?;
+        let verdict_in = bus.inbox(Topic::FindingVerdict)?;
         let mut stack = Stack {
             children: Vec::new(),
             bus: Some(bus),
             truth_in: Some(truth_in),
             gait_in: Some(gait_in),
             status_in: Some(status_in),
+            verdict_in: Some(verdict_in),
+            rejected: RejectLog::default(),
             truth: None,
             gait: None,
             status: [None; LEG_COUNT],
@@ -262,15 +320,15 @@ impl Stack {
     pub fn poll(&mut self) -> Result<()> {
         if let Some(t) = self.truth_in.as_ref().map(|i| i.latest()).transpose()?.flatten() {
             if t.fell != 0 && self.truth.is_none_or(|old| old.fell == 0) {
-                self.events.push(Event {
-                    sim_time_s: t.stamp.sim_seconds(),
-                    kind: "fell".into(),
-                    process: "body".into(),
-                    detail: format!(
+                self.events.push(Event::of_process(
+                    t.stamp.sim_seconds(),
+                    "fell",
+                    "body",
+                    format!(
                         "body at {:?}, roll {:.1}°, pitch {:.1}°",
                         t.body_position, t.roll_deg, t.pitch_deg
                     ),
-                });
+                ));
             }
             self.truth = Some(t);
         }
@@ -284,6 +342,14 @@ impl Stack {
                 }
             }
         }
+        if let Some(inbox) = &self.verdict_in {
+            while let Some(v) = inbox.receive()? {
+                match v.validate() {
+                    Ok((kind, leg)) => self.events.push(Event::of_finding(kind, leg, &v)),
+                    Err(e) => self.rejected.reject(&e),
+                }
+            }
+        }
         let now = self.sim_time_s();
         for i in 0..self.children.len() {
             let Some(exit) = self.children[i].reap(true).cloned() else {
@@ -291,22 +357,18 @@ impl Stack {
             };
             let name = self.children[i].name.clone();
             tracing::warn!(process = %name, "process died: {}", exit.describe());
-            self.events.push(Event {
-                sim_time_s: now,
-                kind: "process-died".into(),
-                process: name.clone(),
-                detail: exit.describe(),
-            });
+            self.events
+                .push(Event::of_process(now, "process-died", &name, exit.describe()));
             if self.options.respawn {
                 let child = &mut self.children[i];
                 child.restarts += 1;
                 child.spawn()?;
-                self.events.push(Event {
-                    sim_time_s: now,
-                    kind: "process-restarted".into(),
-                    process: name,
-                    detail: format!("restart {}", child.restarts),
-                });
+                self.events.push(Event::of_process(
+                    now,
+                    "process-restarted",
+                    &name,
+                    format!("restart {}", child.restarts),
+                ));
             }
         }
         Ok(())
@@ -358,6 +420,7 @@ impl Stack {
         self.truth_in = None;
         self.gait_in = None;
         self.status_in = None;
+        self.verdict_in = None;
         if let Some(bus) = self.bus.take() {
             bus.cleanup_dead_nodes();
         }

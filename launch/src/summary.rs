@@ -1,15 +1,16 @@
 //! `summary.json` (DESIGN §9.1): what a run did, from ground truth and the gait, with every
 //! event and every process's fate.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use ipc_types::WalkState;
+use ipc_types::{Finding, WalkState};
 use serde::Serialize;
 
 use crate::stack::{Event, ExitInfo, Stack};
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Default, Serialize)]
 pub struct ProcessSummary {
     pub name: String,
     pub pid: i32,
@@ -20,7 +21,7 @@ pub struct ProcessSummary {
     pub exit_status: Option<i32>,
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Default, Serialize)]
 pub struct Summary {
     pub namespace: String,
     pub world: String,
@@ -47,6 +48,10 @@ pub struct Summary {
     pub cliff_x: Option<f64>,
     /// Longest time a foot stayed inside a hole (s).
     pub max_foot_in_hole_s: f64,
+    /// How many walk findings of each kind were made (`hole-found`, ... every kind, 0 if none).
+    pub findings: BTreeMap<String, u32>,
+    /// How many walk findings ground truth disagreed with (their events have `false_alarm`).
+    pub false_findings: u32,
     pub processes: Vec<ProcessSummary>,
     pub events: Vec<Event>,
 }
@@ -58,6 +63,7 @@ impl Summary {
         let sim = truth.stamp.sim_seconds();
         let wall = stack.started.elapsed().as_secs_f64();
         let state = gait.walk_state();
+        let (findings, false_findings) = finding_counts(&stack.events);
         Summary {
             namespace: stack.options.namespace.to_string(),
             world: stack
@@ -84,6 +90,8 @@ impl Summary {
             final_body_position: truth.body_position.map(f64::from),
             cliff_x: (truth.cliff_x < 1.0e8).then_some(truth.cliff_x as f64),
             max_foot_in_hole_s: truth.max_foot_in_hole_s as f64,
+            findings,
+            false_findings,
             processes: stack
                 .children
                 .iter()
@@ -103,5 +111,64 @@ impl Summary {
         let path = run_dir.join("summary.json");
         let text = serde_json::to_string_pretty(self)?;
         std::fs::write(&path, text + "\n").with_context(|| format!("cannot write {}", path.display()))
+    }
+}
+
+/// How many walk findings of each kind the events hold (every kind listed), and how many of them
+/// ground truth disagreed with.
+pub fn finding_counts(events: &[Event]) -> (BTreeMap<String, u32>, u32) {
+    let mut counts: BTreeMap<String, u32> = Finding::ALL.iter().map(|f| (f.name().to_string(), 0)).collect();
+    let mut false_findings = 0;
+    for e in events.iter().filter(|e| e.is_finding()) {
+        *counts.entry(e.kind.clone()).or_default() += 1;
+        if e.false_alarm == Some(true) {
+            false_findings += 1;
+        }
+    }
+    (counts, false_findings)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::Leg;
+    use ipc_types::msg::JudgedFinding;
+
+    fn verdict(false_alarm: bool) -> JudgedFinding {
+        JudgedFinding {
+            false_alarm: false_alarm as u8,
+            foot_world: [0.65, 0.18, -0.02],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn findings_are_counted_per_kind_and_false_ones_apart() {
+        let events = vec![
+            Event::of_finding(Finding::Hole, Leg::L1, &verdict(false)),
+            Event::of_process(3.0, "process-died", "leg-L2", "killed (SIGKILL)".into()),
+            Event::of_finding(Finding::Hole, Leg::L2, &verdict(true)),
+            Event::of_finding(Finding::Cliff, Leg::R1, &verdict(false)),
+        ];
+        let (counts, false_findings) = finding_counts(&events);
+        assert_eq!(counts["hole-found"], 2);
+        assert_eq!(counts["cliff-found"], 1);
+        assert_eq!(counts["perch-found"], 0);
+        assert_eq!(counts["slip-found"], 0);
+        assert_eq!(counts.len(), Finding::ALL.len());
+        assert_eq!(false_findings, 1);
+    }
+
+    #[test]
+    fn a_finding_event_carries_its_leg_and_verdict_and_others_do_not() {
+        let finding = serde_json::to_value(Event::of_finding(Finding::Perch, Leg::R3, &verdict(true))).unwrap();
+        assert_eq!(finding["kind"], "perch-found");
+        assert_eq!(finding["leg"], "R3");
+        assert_eq!(finding["false_alarm"], true);
+        assert_eq!(finding["process"], "main");
+        let died =
+            serde_json::to_value(Event::of_process(1.0, "process-died", "body", "exit status 1".into())).unwrap();
+        assert_eq!(died["process"], "body");
+        assert!(died.get("leg").is_none() && died.get("false_alarm").is_none(), "{died}");
     }
 }

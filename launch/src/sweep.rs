@@ -96,20 +96,21 @@ pub fn report(runs: &[Summary]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "| seed | body x (m) | before the edge (m) | walk ended | fell | holes | longest in a hole (s) | step cycles | pauses | sim/real |"
+        "| seed | body x (m) | before the edge (m) | walk ended | fell | holes | longest in a hole (s) | false findings | step cycles | pauses | sim/real |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
     for s in runs {
         let x = s.final_body_position[0];
         let edge = s.cliff_x.map(|c| format!("{:.2}", c - x)).unwrap_or_else(|| "-".into());
         let _ = writeln!(
             out,
-            "| {} | {x:.2} | {edge} | {} | {} | {} | {:.2} | {} | {} | {:.1} |",
+            "| {} | {x:.2} | {edge} | {} | {} | {} | {:.2} | {} | {} | {} | {:.1} |",
             s.seed,
             s.walk_state,
             if s.fell { "FELL" } else { "no" },
             s.hole_replacements,
             s.max_foot_in_hole_s,
+            s.false_findings,
             s.step_cycles,
             s.pauses,
             s.real_time_factor
@@ -117,9 +118,16 @@ pub fn report(runs: &[Summary]) -> String {
     }
     let upright = runs.iter().filter(|s| !s.fell).count();
     let at_cliff = runs.iter().filter(|s| s.stopped_at_cliff).count();
+    let false_findings: u32 = runs.iter().map(|s| s.false_findings).sum();
+    let mean = if runs.is_empty() {
+        0.0
+    } else {
+        false_findings as f64 / runs.len() as f64
+    };
     let _ = writeln!(
         out,
-        "\n{upright} of {} runs did not fall; {at_cliff} stopped at a cliff.",
+        "\n{upright} of {} runs did not fall; {at_cliff} stopped at a cliff; {false_findings} false findings \
+         ({mean:.1} per run).",
         runs.len()
     );
     out
@@ -183,5 +191,26 @@ mod tests {
         assert_eq!(parse_seeds("1-2, 9").unwrap().0, vec![1, 2, 9]);
         assert!(parse_seeds("4-1").unwrap_err().contains("backwards"));
         assert!(parse_seeds("1,x").unwrap_err().contains("`x`"));
+    }
+
+    #[test]
+    fn the_report_counts_false_findings_per_run_and_in_total() {
+        let run = |seed: u64, false_findings: u32| Summary {
+            seed,
+            false_findings,
+            walk_state: "stopped-at-cliff".into(),
+            stopped_at_cliff: true,
+            ..Default::default()
+        };
+        let table = report(&[run(1, 0), run(2, 3)]);
+        let header = table.lines().next().unwrap();
+        let column = header.split('|').position(|c| c.trim() == "false findings").unwrap();
+        let cell = |line: &str| line.split('|').nth(column).unwrap().trim().to_string();
+        let rows: Vec<&str> = table
+            .lines()
+            .filter(|l| l.starts_with("| 1 ") || l.starts_with("| 2 "))
+            .collect();
+        assert_eq!(rows.iter().map(|r| cell(r)).collect::<Vec<_>>(), ["0", "3"]);
+        assert!(table.contains("3 false findings (1.5 per run)"), "{table}");
     }
 }

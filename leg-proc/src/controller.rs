@@ -7,7 +7,7 @@ use robot_model::StackConfig;
 use robot_model::kinematics::{LegKinematics, Vec3};
 
 use crate::sensing::{Decoder, SensedLeg};
-use crate::servo::JointServo;
+use crate::servo::{JointServo, PlantedFootFilter};
 use crate::trajectory::FootTrajectory;
 use crate::virtual_sensors::{ContactDecision, ContactSensorsWorking, GroundContactSensor, LegContext, step_in_hole};
 
@@ -33,6 +33,9 @@ pub struct LegController {
     ground_contact: GroundContactSensor,
     working: ContactSensorsWorking,
     last_contact: bool,
+    planted_foot: PlantedFootFilter,
+    frame_dt: f32,
+    stance_filter_s: f32,
     /// The last frame's joint targets and foot target, and its time.
     last_target: Option<([f32; 3], Vec3, f64)>,
 }
@@ -43,12 +46,15 @@ impl LegController {
         let neutral = kinematics.neutral_foot(&config.gait);
         LegController {
             kinematics,
-            decoder: Decoder::new(&config.sensors, kinematics),
+            decoder: Decoder::new(config, kinematics),
             servo: JointServo::new(config.servo.clone(), &config.motor),
             trajectory: FootTrajectory::new(config.gait.clone(), neutral),
             ground_contact: GroundContactSensor::new(config.contact.clone()),
             working: ContactSensorsWorking::ALL,
             last_contact: false,
+            planted_foot: PlantedFootFilter::default(),
+            frame_dt: config.rates.frame_dt() as f32,
+            stance_filter_s: config.servo.stance_filter_s,
             last_target: None,
         }
     }
@@ -85,9 +91,13 @@ impl LegController {
         };
         self.last_target = Some((target, foot_target, now_s));
         let duty = if self.trajectory.phase() == StepPhase::Stance {
+            let foot = self
+                .planted_foot
+                .update(sensed.foot, foot_target_velocity, self.frame_dt, self.stance_filter_s);
             self.servo
-                .stance_duty(&self.kinematics, foot_target, foot_target_velocity, &sensed)
+                .stance_duty(&self.kinematics, foot_target, foot_target_velocity, foot, &sensed)
         } else {
+            self.planted_foot.reset();
             self.servo
                 .duty(target, target_velocity, sensed.joint_angle, sensed.joint_velocity)
         };

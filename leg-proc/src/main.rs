@@ -57,6 +57,7 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
     let mut gait = (0u64, standing);
     let mut next_injury_s = 0.0;
     let mut rejected = RejectLog::default();
+    let mut last_answer = None;
 
     while !bus.stop_requested() {
         if waker.wait(idle) == Woken::Interrupted {
@@ -82,7 +83,14 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
             }
         }
         let now_s = frame.stamp.sim_seconds();
-        let out = controller.step(&frame.counts, now_s, &gait.1);
+        // A frame body-sim sends again (at start-up, until every process answers) is answered
+        // again, but not run through the controller twice: its filters would take the same
+        // sample twice, and a lockstep run would depend on how fast the processes started.
+        let out = match last_answer {
+            Some((seq, out)) if seq == frame.stamp.seq => out,
+            _ => controller.step(&frame.counts, now_s, &gait.1),
+        };
+        last_answer = Some((frame.stamp.seq, out));
         let answer = Stamp {
             seq: frame.stamp.seq,
             sim_time_ns: frame.stamp.sim_time_ns,

@@ -1,9 +1,15 @@
 //! Decoding a sensor frame: raw 8-bit counts → the leg's sensed joint angles, velocities, loads
 //! and foot position, with the nominal calibration (minus any recalibrated DC offsets).
+//!
+//! A potentiometer's single-sample glitch (a random count now and then) would jerk the servo and
+//! throw the sensed foot centimetres off for a frame: each potentiometer passes a
+//! [`GlitchFilter`] first, which holds the prediction from the last sample and the joint's
+//! velocity sensor instead of a sample that lands implausibly far from it. The load sensors need
+//! no such filter: the ground-contact decision already asks for agreement over sensors and time.
 
 use ipc_types::{CHANNELS_PER_LEG, Channel, Joint};
+use robot_model::StackConfig;
 use robot_model::calibration::ChannelCalibration;
-use robot_model::config::SensorParams;
 use robot_model::kinematics::{LegKinematics, Vec3};
 
 /// What the leg's sensors say, in physical units.
@@ -23,6 +29,46 @@ pub struct SensedLeg {
     pub foot_velocity: Vec3,
 }
 
+/// Drops a single-sample glitch of a potentiometer: a sample farther than `limit_counts` from the
+/// prediction (the last accepted sample moved on by the velocity sensor's rate) is replaced by the
+/// prediction. Only one sample in a row is replaced: a second one as far off is a real change
+/// (a broken wire, a shaft that slipped), which the fault monitors must see.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GlitchFilter {
+    last: Option<f32>,
+    replaced_last: bool,
+    /// Samples replaced so far.
+    pub replaced: u64,
+}
+
+impl GlitchFilter {
+    /// Filters one sample (counts); `predicted_change` is the change since the last sample the
+    /// velocity sensor expects (counts).
+    pub fn filter(&mut self, sample: f32, predicted_change: f32, limit_counts: f32) -> f32 {
+        let out = match self.last {
+            Some(last) => {
+                let predicted = last
+                    + if predicted_change.is_finite() {
+                        predicted_change
+                    } else {
+                        0.0
+                    };
+                if (sample - predicted).abs() > limit_counts && !self.replaced_last {
+                    self.replaced_last = true;
+                    self.replaced += 1;
+                    predicted
+                } else {
+                    self.replaced_last = false;
+                    sample
+                }
+            }
+            None => sample,
+        };
+        self.last = Some(out);
+        out
+    }
+}
+
 /// Turns counts into a [`SensedLeg`].
 #[derive(Debug, Clone)]
 pub struct Decoder {
@@ -30,27 +76,50 @@ pub struct Decoder {
     /// Per-channel DC offset correction (counts), set by recalibration.
     pub offset_correction: [f32; CHANNELS_PER_LEG],
     kinematics: LegKinematics,
+    glitch_filters: [GlitchFilter; 3],
+    glitch_limit_counts: f32,
+    frame_dt: f32,
 }
 
 impl Decoder {
-    pub fn new(sensors: &SensorParams, kinematics: LegKinematics) -> Self {
+    pub fn new(config: &StackConfig, kinematics: LegKinematics) -> Self {
+        let sensors = &config.sensors;
         Decoder {
             calibration: std::array::from_fn(|i| ChannelCalibration::nominal(sensors, Channel::ALL[i])),
             offset_correction: [0.0; CHANNELS_PER_LEG],
             kinematics,
+            glitch_filters: [GlitchFilter::default(); 3],
+            glitch_limit_counts: config.sensing.potentiometer_glitch_counts,
+            frame_dt: config.rates.frame_dt() as f32,
         }
     }
 
     /// The physical value of one channel's count.
     pub fn value(&self, channel: Channel, counts: &[u8; CHANNELS_PER_LEG]) -> f32 {
-        let i = channel.index();
-        self.calibration[i].to_value(counts[i] as f32 - self.offset_correction[i])
+        self.value_of(channel, counts[channel.index()] as f32)
     }
 
-    pub fn decode(&self, counts: &[u8; CHANNELS_PER_LEG]) -> SensedLeg {
+    fn value_of(&self, channel: Channel, counts: f32) -> f32 {
+        let i = channel.index();
+        self.calibration[i].to_value(counts - self.offset_correction[i])
+    }
+
+    /// Potentiometer samples replaced as glitches so far, per joint.
+    pub fn glitches_replaced(&self) -> [u64; 3] {
+        self.glitch_filters.map(|f| f.replaced)
+    }
+
+    pub fn decode(&mut self, counts: &[u8; CHANNELS_PER_LEG]) -> SensedLeg {
         let joints = Joint::ALL;
-        let joint_angle = std::array::from_fn(|j| self.value(Channel::position_of(joints[j]), counts));
-        let joint_velocity = std::array::from_fn(|j| self.value(Channel::velocity_of(joints[j]), counts));
+        let joint_velocity: [f32; 3] = std::array::from_fn(|j| self.value(Channel::velocity_of(joints[j]), counts));
+        let joint_angle = std::array::from_fn(|j| {
+            let pot = Channel::position_of(joints[j]);
+            let gain = self.calibration[pot.index()].gain;
+            let raw = counts[pot.index()] as f32;
+            let filtered =
+                self.glitch_filters[j].filter(raw, joint_velocity[j] * self.frame_dt * gain, self.glitch_limit_counts);
+            self.value_of(pot, filtered)
+        });
         let gauge = std::array::from_fn(|j| self.value(Channel::force_of(joints[j]), counts));
         let ankle = self.value(Channel::Ankle, counts);
         let pose = self.kinematics.pose(joint_angle);
@@ -92,9 +161,10 @@ mod tests {
 
     #[test]
     fn decoding_the_counts_of_a_pose_gives_back_that_pose_within_one_count() {
-        let sensors = SensorParams::default();
+        let config = StackConfig::default();
+        let sensors = config.sensors.clone();
         let kin = LegKinematics::new(Leg::L2, &BodyGeometry::default());
-        let decoder = Decoder::new(&sensors, kin);
+        let mut decoder = Decoder::new(&config, kin);
         let q = [0.2, 0.1, 1.4];
         let mut counts = [0u8; CHANNELS_PER_LEG];
         for (j, joint) in Joint::ALL.iter().enumerate() {
@@ -110,5 +180,24 @@ mod tests {
         assert!((sensed.gauge[1] - 9.0).abs() < 0.12);
         let foot = kin.forward(q);
         assert!((sensed.foot[2] - foot[2]).abs() < 0.003);
+    }
+
+    #[test]
+    fn a_single_glitch_is_replaced_by_the_prediction_but_a_lasting_change_is_believed() {
+        let mut f = GlitchFilter::default();
+        let mut x = 100.0;
+        for _ in 0..5 {
+            x += 2.0;
+            assert_eq!(f.filter(x, 2.0, 8.0), x, "a moving joint is followed");
+        }
+        assert_eq!(
+            f.filter(250.0, 2.0, 8.0),
+            x + 2.0,
+            "a glitch is replaced by the prediction"
+        );
+        assert_eq!(f.filter(x + 4.0, 2.0, 8.0), x + 4.0, "and the next sample is taken");
+        assert_eq!(f.filter(0.0, 0.0, 8.0), x + 4.0);
+        assert_eq!(f.filter(0.0, 0.0, 8.0), 0.0, "a wire that stays at the rail is seen");
+        assert_eq!(f.replaced, 2);
     }
 }

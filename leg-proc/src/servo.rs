@@ -13,6 +13,42 @@ use robot_model::kinematics::{LegKinematics, Vec3};
 
 use crate::sensing::SensedLeg;
 
+/// The planted foot's place for the stance servo: the sensed foot, followed through a first-order
+/// filter whose prediction is the foot target's own motion (so it does not lag a foot that moves
+/// with its target). A planted foot moves only as the body does, slowly; one frame of an 8-bit
+/// potentiometer's noise is a millimetre or two at the foot, and the stance spring would turn it
+/// into a newton-sized push each frame, enough to make a lightly loaded foot slip and a standing
+/// robot creep. Only the horizontal place is filtered: the vertical spring carries the body.
+#[derive(Debug, Clone, Default)]
+pub struct PlantedFootFilter {
+    estimate: Option<Vec3>,
+}
+
+impl PlantedFootFilter {
+    /// Forgets the estimate (the foot left the ground).
+    pub fn reset(&mut self) {
+        self.estimate = None;
+    }
+
+    /// One frame of `dt` seconds: the sensed foot, and the target's velocity (body frame, m/s).
+    pub fn update(&mut self, sensed: Vec3, target_velocity: Vec3, dt: f32, time_constant_s: f32) -> Vec3 {
+        let a = (dt / time_constant_s.max(dt)).clamp(0.0, 1.0);
+        let estimate = match self.estimate {
+            Some(e) => std::array::from_fn(|k| {
+                if k == 2 {
+                    sensed[2]
+                } else {
+                    let predicted = e[k] + target_velocity[k] * dt;
+                    predicted + a * (sensed[k] - predicted)
+                }
+            }),
+            None => sensed,
+        };
+        self.estimate = Some(estimate);
+        estimate
+    }
+}
+
 /// The servo of a leg's three joints, output in duty cycles.
 #[derive(Debug, Clone)]
 pub struct JointServo {
@@ -40,18 +76,19 @@ impl JointServo {
         })
     }
 
-    /// Cartesian space, for a supporting foot: F = K·(x* − x) + D·(ẋ* − ẋ) at the foot, and
-    /// duty = Jᵀ·F / stall torque, clamped to [-1, 1].
+    /// Cartesian space, for a supporting foot at `foot` (its filtered place): F = K·(x* − x) +
+    /// D·(ẋ* − ẋ) at the foot, and duty = Jᵀ·F / stall torque, clamped to [-1, 1].
     pub fn stance_duty(
         &self,
         kinematics: &LegKinematics,
         foot_target: Vec3,
         foot_target_velocity: Vec3,
+        foot: Vec3,
         sensed: &SensedLeg,
     ) -> [f32; 3] {
         let (k, d) = (self.gains.stance_stiffness_n_m, self.gains.stance_damping_n_s_m);
         let force = std::array::from_fn(|i| {
-            k[i] * (foot_target[i] - sensed.foot[i]) + d[i] * (foot_target_velocity[i] - sensed.foot_velocity[i])
+            k[i] * (foot_target[i] - foot[i]) + d[i] * (foot_target_velocity[i] - sensed.foot_velocity[i])
         });
         let torque = kinematics.joint_torques(sensed.joint_angle, force);
         std::array::from_fn(|j| to_duty(torque[j] / self.stall_torque[j]))
@@ -79,6 +116,25 @@ mod tests {
     }
 
     #[test]
+    fn the_planted_foot_filter_follows_a_foot_that_moves_with_its_target_and_drops_noise() {
+        let mut f = PlantedFootFilter::default();
+        let (dt, v) = (0.005, [-0.08, 0.0, 0.0]);
+        let mut x = 0.2f32;
+        let mut worst = 0.0f32;
+        for k in 0..200 {
+            x += v[0] * dt;
+            // Two millimetres of alternating noise on the sensed foot.
+            let noise = if k % 2 == 0 { 0.002 } else { -0.002 };
+            let e = f.update([x + noise, 0.18, -0.09 + noise], v, dt, 0.03);
+            assert_eq!(e[2], -0.09 + noise, "the vertical place is not filtered");
+            if k > 20 {
+                worst = worst.max((e[0] - x).abs());
+            }
+        }
+        assert!(worst < 0.0006, "no lag and a fraction of the noise: {worst}");
+    }
+
+    #[test]
     fn a_stance_foot_pressed_down_pushes_straight_down_not_sideways() {
         let c = StackConfig::default();
         let s = servo();
@@ -91,7 +147,7 @@ mod tests {
             ..Default::default()
         };
         let pressed = [foot[0], foot[1], foot[2] - 0.002];
-        let duty = s.stance_duty(&k, pressed, [0.0; 3], &sensed);
+        let duty = s.stance_duty(&k, pressed, [0.0; 3], foot, &sensed);
         let torque: [f32; 3] = std::array::from_fn(|j| duty[j] * c.motor.stall_torque_nm[j]);
         // The torques the leg applies are those of a purely downward force of k_z · 2 mm.
         let expected = k.joint_torques(q, [0.0, 0.0, -c.servo.stance_stiffness_n_m[2] * 0.002]);

@@ -6,5 +6,12 @@
 //!   cycle starts only when every stepping leg has ground contact (pauses), re-placing a foot
 //!   that stepped in a hole, and stopping at a cliff.
 
+//! - [`odometry`]: leg odometry, the body's heading and travel from its planted feet, which the
+//!   walk uses to hold its heading;
+//! - [`observer`]: each leg's sensed foot in the body frame and in a level frame, from the
+//!   filtered inclinometer.
+
 pub mod gait;
+pub mod observer;
+pub mod odometry;
 pub mod walking;

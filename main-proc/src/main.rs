@@ -12,13 +12,12 @@ use anyhow::Result;
 use clap::Parser;
 use ipc_types::bus::Wake;
 use ipc_types::latency::LatencyLog;
-use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegStatus, Stamp};
+use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegStatus, Stamp, WalkFinding};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
+use main_proc::observer::{LegReport, Observer};
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::StackConfig;
-use robot_model::calibration::InclinometerCalibration;
-use robot_model::kinematics::{LegKinematics, level_height};
 use tracing::{info, warn};
 
 /// The main processor: gait, step-cycle coordination, holes and cliffs.
@@ -62,6 +61,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
     let status_in = bus.inbox::<LegStatus>(Topic::LegStatus)?;
     let injury_in = bus.inbox::<InjuryMessage>(Topic::Injury)?;
     let gait_out = bus.outbox::<GaitCommand>(Topic::Gait)?;
+    let finding_out = bus.outbox::<WalkFinding>(Topic::Finding)?;
     let waker = bus.waker(Wake::MainProc)?;
     let idle = Duration::from_millis(config.timing.idle_wake_ms);
     let status_timeout = Duration::from_millis(if args.common.lockstep {
@@ -69,9 +69,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
     } else {
         config.timing.paced_status_timeout_ms
     });
-    let neutral_x: [f32; LEG_COUNT] =
-        std::array::from_fn(|i| LegKinematics::new(Leg::ALL[i], &config.body).neutral_foot(&config.gait)[0]);
-    let inclinometer = InclinometerCalibration::new(&config.sensors);
+    let mut observer = Observer::new(&config);
     info!(transport = %bus.transport(), "main processor up");
 
     let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);
@@ -79,6 +77,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
     let mut alive: [bool; LEG_COUNT] = std::array::from_fn(|i| started.contains(&Leg::ALL[i]));
     let mut pending: Option<(BodyFrame, Instant)> = None;
     let mut rejected = RejectLog::default();
+    let mut last_gait: Option<GaitCommand> = None;
 
     while !bus.stop_requested() {
         let wait = match &pending {
@@ -122,20 +121,35 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
             }
             *a = now_alive;
         }
-        let (roll, pitch) = inclinometer.to_degrees(frame.roll_counts, frame.pitch_counts);
-        let observations: [LegObservation; LEG_COUNT] = std::array::from_fn(|i| match &status[i] {
-            Some(s) if alive[i] => LegObservation {
-                alive: true,
+        // A body frame sent again (at start-up) is answered again with the same gait, not run
+        // through the walk twice.
+        if let Some(mut again) = last_gait.filter(|g: &GaitCommand| g.stamp.seq == seq) {
+            again.stamp.mono_ns = monotonic_ns();
+            gait_out.send(again)?;
+            pending = None;
+            continue;
+        }
+        observer.body_frame(frame.roll_counts, frame.pitch_counts, frame.stamp.sim_seconds());
+        let observations: [LegObservation; LEG_COUNT] = std::array::from_fn(|i| {
+            let report = status[i].filter(|_| alive[i]).map(|s| LegReport {
                 ground_contact: s.ground_contact != 0,
                 step_in_hole: s.step_in_hole != 0,
-                foot_dx: s.foot_position[0] - neutral_x[i],
-                foot_z_level: level_height(s.foot_position, roll.to_radians(), pitch.to_radians()),
                 foot: s.foot_position,
-            },
-            _ => LegObservation::default(),
+            });
+            observer.observe(i, report)
         });
         let legs = walker.tick(frame.stamp.sim_seconds(), &observations);
-        gait_out.send(GaitCommand {
+        // What the walk found on this frame, for body-sim to judge; before the gait command, which
+        // body-sim waits for in lockstep, so that it judges them at this frame's physics.
+        for &(kind, leg) in walker.findings() {
+            let stamp = Stamp {
+                seq,
+                sim_time_ns: frame.stamp.sim_time_ns,
+                mono_ns: monotonic_ns(),
+            };
+            finding_out.send(WalkFinding::new(stamp, kind, leg))?;
+        }
+        let gait = GaitCommand {
             stamp: Stamp {
                 seq,
                 sim_time_ns: frame.stamp.sim_time_ns,
@@ -147,7 +161,9 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
             hole_replacements: walker.hole_replacements,
             walk_state: walker.state() as u8,
             ..Default::default()
-        })?;
+        };
+        gait_out.send(gait)?;
+        last_gait = Some(gait);
         pending = None;
     }
     info!(

@@ -19,10 +19,11 @@
 //!   step cycles, and the walk stops.
 
 use ipc_types::msg::LegCommand;
-use ipc_types::{LEG_COUNT, Leg, StepPhase, WalkState};
+use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
 use robot_model::config::GaitParams;
 
 use crate::gait::Gait;
+use crate::odometry::{LegOdometry, Pose};
 
 /// Touch-downs a leg makes on open ground before its usual touch-down height is trusted.
 const TOUCH_DOWNS_LEARNT: u32 = 3;
@@ -85,6 +86,8 @@ struct Replacement {
     step_down_s: Option<f64>,
     foothold_dx: f32,
     started_s: f64,
+    /// It began with a supporting foot that slipped.
+    slipped: bool,
 }
 
 /// The body moving back over planted feet, away from a cliff.
@@ -138,6 +141,15 @@ pub struct Walker {
     catching: [Option<bool>; LEG_COUNT],
     /// When each leg began waiting at the end of its step-down for ground contact.
     waiting_since: [Option<f64>; LEG_COUNT],
+    /// The body's heading and travel from its supporting feet.
+    odometry: LegOdometry,
+    /// Per leg: frames in a row its supporting foot has been seen sunk below the others.
+    sunk_frames: [u32; LEG_COUNT],
+    /// Per leg: the highest its supporting foot has stood in this stance, above the plane of the
+    /// other supporting feet and against their mean in the level frame (m).
+    stance_height: [[Option<f32>; 2]; LEG_COUNT],
+    /// What this tick found about the ground (holes, perches, slips, a cliff), per leg.
+    findings: Vec<(Finding, Leg)>,
     pub pauses: u64,
     pub step_cycles: u64,
     pub hole_replacements: u32,
@@ -168,6 +180,10 @@ impl Walker {
             touch_down_accepted: [false; LEG_COUNT],
             catching: [None; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
+            odometry: LegOdometry::default(),
+            sunk_frames: [0; LEG_COUNT],
+            stance_height: [[None; 2]; LEG_COUNT],
+            findings: Vec::with_capacity(LEG_COUNT),
             pauses: 0,
             step_cycles: 0,
             hole_replacements: 0,
@@ -180,6 +196,12 @@ impl Walker {
 
     pub fn gait(&self) -> &Gait {
         &self.gait
+    }
+
+    /// What the last tick found about the ground: each hole, perch, slip and cliff, with the leg
+    /// that found it (DESIGN §9.3 events; the evaluator judges them against ground truth).
+    pub fn findings(&self) -> &[(Finding, Leg)] {
+        &self.findings
     }
 
     /// The step phase and progress of leg `i` at the current clock.
@@ -223,7 +245,7 @@ impl Walker {
             .fold(f64::INFINITY, f64::min)
     }
 
-    fn replacement_command(&self, r: &Replacement, now_s: f64) -> LegCommand {
+    fn replacement_command(&self, i: usize, r: &Replacement, now_s: f64) -> LegCommand {
         let (lift, swing, down) = self.swing_times();
         let t = now_s - r.started_s;
         let (phase, progress) = if t < lift {
@@ -237,7 +259,7 @@ impl Walker {
             phase: phase as u8,
             progress: progress.min(1.0e3) as f32,
             foothold_dx: r.foothold_dx,
-            stride: self.walking_stride(),
+            stride: self.leg_stride(i),
             ..Default::default()
         }
     }
@@ -250,6 +272,23 @@ impl Walker {
         } else {
             self.params.stride_m
         }
+    }
+
+    /// Leg `i`'s stride: the walk's, lengthened on one side and shortened on the other so that
+    /// the body turns back to the heading it started with (leg odometry tells how far it has
+    /// turned). Walking backwards, the same correction turns the other way, so it is applied
+    /// to the stride's length, not its sign.
+    fn leg_stride(&self, i: usize) -> f32 {
+        let stride = self.walking_stride();
+        let side = if Leg::ALL[i].is_left() { 1.0 } else { -1.0 };
+        let max = self.params.heading_max_correction;
+        let correction = (self.params.heading_gain * self.odometry.pose().heading as f32).clamp(-max, max);
+        stride + side * correction * stride.abs()
+    }
+
+    /// The body's pose from leg odometry since walking began.
+    pub fn odometry(&self) -> Pose {
+        self.odometry.pose()
     }
 
     fn start_replacement(&mut self, i: usize, now_s: f64, attempt: Option<usize>) {
@@ -271,6 +310,7 @@ impl Walker {
             foothold_dx,
             started_s: now_s,
             step_down_s: None,
+            slipped: false,
         });
     }
 
@@ -289,6 +329,7 @@ impl Walker {
             }
             _ => {
                 tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "cliff ahead: backing off from the edge");
+                self.findings.push((Finding::Cliff, Leg::ALL[i]));
                 self.state = WalkState::BackingOff;
                 self.held_up = Some(i);
             }
@@ -368,14 +409,17 @@ impl Walker {
     }
 
     /// A leg stepped in a hole at `now_s`.
-    fn on_hole(&mut self, i: usize, now_s: f64) {
+    fn on_hole(&mut self, i: usize, now_s: f64, finding: Finding) {
         let leg = Leg::ALL[i];
+        self.findings.push((finding, leg));
         // A foot that finds a hole again soon after being re-placed goes on to the next foothold.
         let window = self.params.cliff_window_cycles as f64 * self.params.cycle_s as f64;
         let recent = self.last_attempt[i]
             .filter(|(t, _)| now_s - t <= window)
             .map(|(_, a)| a);
         let next = match self.replacing[i] {
+            // Backing off from a cliff, a foot goes only backwards: to ground it has stood on.
+            _ if self.state == WalkState::BackingOff => None,
             Some(Replacement { attempt: Some(a), .. }) => Some(a + 1),
             Some(Replacement { attempt: None, .. }) => None,
             None => Some(recent.map_or(0, |a| a + 1)),
@@ -462,13 +506,33 @@ impl Walker {
         false
     }
 
-    /// True if supporting foot `i` is lower, in the level frame, than every other supporting
-    /// foot by more than the slip depth (at least two others are needed to tell).
-    fn sank_below_support(&self, i: usize, supporting: &[bool; LEG_COUNT], legs: &[LegObservation; LEG_COUNT]) -> bool {
-        let (others, lowest_other) = (0..LEG_COUNT)
-            .filter(|&j| j != i && supporting[j])
-            .fold((0, f32::INFINITY), |(n, low), j| (n + 1, low.min(legs[j].foot_z_level)));
-        others >= 2 && legs[i].foot_z_level < lowest_other - self.params.support_slip_m
+    /// True if supporting foot `i` has sunk by more than the slip depth below where it stood
+    /// earlier in this stance, against the other supporting feet. With three or more others, its
+    /// height is taken above the plane through them, in the body frame (which needs no
+    /// inclinometer: the body's tilt does not change it); with two, in the level frame against
+    /// their mean. Each foot is compared with itself: a leg whose sensors read it a few
+    /// millimetres low is not slipping.
+    fn sank_below_support(
+        &mut self,
+        i: usize,
+        supporting: &[bool; LEG_COUNT],
+        legs: &[LegObservation; LEG_COUNT],
+    ) -> bool {
+        let mut feet = [[0.0f32; 3]; LEG_COUNT];
+        let (mut others, mut level_sum) = (0, 0.0);
+        for j in (0..LEG_COUNT).filter(|&j| j != i && supporting[j]) {
+            feet[others] = legs[j].foot;
+            level_sum += legs[j].foot_z_level;
+            others += 1;
+        }
+        let (reference, relative) = match height_above_plane(legs[i].foot, &feet[..others]) {
+            Some(h) if others >= 3 => (0, h),
+            _ if others >= 2 => (1, legs[i].foot_z_level - level_sum / others as f32),
+            _ => return false,
+        };
+        let highest = self.stance_height[i][reference].get_or_insert(relative);
+        *highest = highest.max(relative);
+        relative < *highest - self.params.support_slip_m
     }
 
     /// One tick at simulation time `now_s`: the command for every leg.
@@ -477,6 +541,7 @@ impl Walker {
     pub fn tick(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> [LegCommand; LEG_COUNT] {
         let dt = self.last_s.map(|t| (now_s - t).max(0.0)).unwrap_or(0.0);
         self.last_s = Some(now_s);
+        self.findings.clear();
         let start = *self.start_s.get_or_insert(now_s);
         if self.state == WalkState::Standing && now_s - start >= SETTLE_S {
             self.state = WalkState::Walking;
@@ -492,23 +557,37 @@ impl Walker {
             let caught = now_s - step_down_s > self.params.step_down_timeout_s as f64;
             if contact(i) && self.perched(i, legs) {
                 tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "re-placed foot is perched on an edge");
-                self.on_hole(i, now_s);
+                self.on_hole(i, now_s, Finding::Perch);
             } else if contact(i) {
                 self.replacing[i] = None;
                 self.touch_down_accepted[i] = true;
             } else if legs[i].step_in_hole || caught {
-                self.on_hole(i, now_s);
+                self.on_hole(i, now_s, Finding::Hole);
             }
         }
         // A supporting foot that lost the ground under it slipped off an edge into a hole: it is
-        // re-placed like a foot that stepped in one, and may step back behind the edge.
-        if matches!(
-            self.state,
-            WalkState::Walking | WalkState::Paused | WalkState::BackingOff
-        ) {
+        // re-placed like a foot that stepped in one, and may step back behind the edge. One slip
+        // at a time: while a slipped foot is being caught and re-placed, the body tips with it,
+        // and the feet that still stand must not be lifted for what that does to their heights.
+        let recovering = self.catching.iter().any(Option::is_some)
+            || (0..LEG_COUNT).any(|i| self.replacing[i].is_some_and(|r| r.slipped));
+        if !recovering
+            && matches!(
+                self.state,
+                WalkState::Walking | WalkState::Paused | WalkState::BackingOff
+            )
+        {
             let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| self.in_stance(i, legs));
+            for i in 0..LEG_COUNT {
+                if !supporting[i] {
+                    self.stance_height[i] = [None; 2];
+                }
+                let sunk = supporting[i] && self.sank_below_support(i, &supporting, legs);
+                self.sunk_frames[i] = if sunk { self.sunk_frames[i] + 1 } else { 0 };
+            }
             for i in (0..LEG_COUNT).filter(|&i| supporting[i]) {
-                if self.sank_below_support(i, &supporting, legs) {
+                if self.sunk_frames[i] >= self.params.slip_frames.max(1) {
+                    self.sunk_frames[i] = 0;
                     tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "supporting foot slipped off an edge");
                     self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
                     // The body is about to tip over the lost foot: every foot in the air comes
@@ -518,7 +597,12 @@ impl Walker {
                             self.catching[j] = Some(false);
                         }
                     }
-                    self.on_hole(i, now_s);
+                    self.on_hole(i, now_s, Finding::Slip);
+                    if let Some(r) = &mut self.replacing[i] {
+                        r.slipped = true;
+                    }
+                    // The slipped foot was among every other foot's reference: they start again.
+                    self.stance_height = [[None; 2]; LEG_COUNT];
                 }
             }
         }
@@ -531,7 +615,7 @@ impl Walker {
                     && self.prev_phase[i] == StepPhase::StepDown
                     && !contact(i);
                 if stepping_down && self.found_no_ground(i, now_s, legs) {
-                    self.on_hole(i, now_s);
+                    self.on_hole(i, now_s, Finding::Hole);
                 }
             }
         }
@@ -569,13 +653,13 @@ impl Walker {
                     if touching_down && !contact(i) {
                         blocked = Some(i);
                         if self.found_no_ground(i, now_s, legs) {
-                            self.on_hole(i, now_s);
+                            self.on_hole(i, now_s, Finding::Hole);
                         }
                     } else if touching_down && !self.touch_down_accepted[i] && self.perched(i, legs) {
                         tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "foot is perched on an edge");
                         blocked = Some(i);
                         self.waiting_since[i] = None;
-                        self.on_hole(i, now_s);
+                        self.on_hole(i, now_s, Finding::Perch);
                     } else {
                         self.waiting_since[i] = None;
                     }
@@ -605,17 +689,21 @@ impl Walker {
             }
         }
 
+        let supporting: [Option<[f32; 3]>; LEG_COUNT] =
+            std::array::from_fn(|i| self.supports(i, legs).then_some(legs[i].foot));
+        self.odometry.update(&supporting);
+
         let commands: [LegCommand; LEG_COUNT] = std::array::from_fn(|i| {
             if let Some(r) = &self.replacing[i] {
-                return self.replacement_command(r, now_s);
+                return self.replacement_command(i, r, now_s);
             }
             match self.catching[i] {
                 // Straight down from where the foot is.
                 Some(false) => {
                     return LegCommand {
                         phase: StepPhase::StepDown as u8,
-                        foothold_dx: legs[i].foot_dx - 0.5 * self.walking_stride(),
-                        stride: self.walking_stride(),
+                        foothold_dx: legs[i].foot_dx - 0.5 * self.leg_stride(i),
+                        stride: self.leg_stride(i),
                         ..Default::default()
                     };
                 }
@@ -645,7 +733,7 @@ impl Walker {
             LegCommand {
                 phase: phase as u8,
                 progress,
-                stride: self.walking_stride(),
+                stride: self.leg_stride(i),
                 ..Default::default()
             }
         });
@@ -885,7 +973,7 @@ mod tests {
     }
 
     #[test]
-    fn a_supporting_foot_that_slips_makes_the_feet_in_the_air_come_down_at_once() {
+    fn a_supporting_foot_that_slips_makes_the_feet_in_the_air_come_down() {
         let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
         let mut obs = standing_on_flat_ground();
         let mut t = 0.0;
@@ -903,7 +991,13 @@ mod tests {
                 let slipped = (0..LEG_COUNT).find(|i| phase(&cmds[*i]) == StepPhase::Stance).unwrap();
                 obs[slipped].foot_z_level -= 0.03;
                 obs[slipped].foot[2] -= 0.03;
-                let next = w.tick(t + DT, &obs);
+                // One frame is not yet a slip (it could be noise); a few in a row are.
+                let mut next = w.tick(t + DT, &obs);
+                assert_eq!(phase(&next[slipped]), StepPhase::Stance, "one frame is not a slip");
+                for k in 2..=GaitParams::default().slip_frames {
+                    next = w.tick(t + k as f64 * DT, &obs);
+                }
+                t += GaitParams::default().slip_frames as f64 * DT;
                 for i in in_air {
                     assert_eq!(phase(&next[i]), StepPhase::StepDown, "{} comes down", Leg::ALL[i]);
                 }
@@ -919,7 +1013,43 @@ mod tests {
             t += DT;
         }
         assert!(caught);
-        assert!(w.step_cycles >= 2, "and then the walk goes on: {}", w.step_cycles);
+        assert!(
+            w.step_cycles >= 2,
+            "and then the walk goes on: {} cycles, {:?}, replacing {:?}, catching {:?}",
+            w.step_cycles,
+            w.state(),
+            w.replacing,
+            w.catching
+        );
+    }
+
+    #[test]
+    fn a_body_that_turns_left_over_its_planted_feet_lengthens_the_left_stride_to_turn_back() {
+        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let standing = standing_on_flat_ground();
+        let mut obs = standing;
+        let mut t = 0.0;
+        // Standing (settling), the body turns 0.05 rad to the left over its six planted feet:
+        // seen from the body, the feet turn the other way.
+        for k in 0..=100 {
+            let a = -0.05 * k as f32 / 100.0;
+            let (s, c) = a.sin_cos();
+            for i in 0..LEG_COUNT {
+                let [x, y, z] = standing[i].foot;
+                obs[i].foot = [c * x - s * y, s * x + c * y, z];
+            }
+            w.tick(t, &obs);
+            t += DT;
+            if w.state() != WalkState::Standing {
+                break;
+            }
+        }
+        assert!((w.odometry().heading - 0.05).abs() < 0.005, "{:?}", w.odometry());
+        let stride = GaitParams::default().stride_m;
+        let left = w.leg_stride(Leg::L2.index());
+        let right = w.leg_stride(Leg::R2.index());
+        assert!(left > stride && right < stride, "left {left}, right {right}");
+        assert!((left + right - 2.0 * stride).abs() < 1e-6, "the mean stride is kept");
     }
 
     #[test]

@@ -25,6 +25,7 @@ pub struct StackConfig {
     pub body: BodyGeometry,
     pub motor: MotorParams,
     pub sensors: SensorParams,
+    pub sensing: SensingParams,
     pub servo: ServoGains,
     pub gait: GaitParams,
     pub contact: ContactParams,
@@ -230,8 +231,25 @@ impl Default for MotorParams {
 pub struct SensorParams {
     /// Physical value at count 0 and at count 255, per channel in frame order.
     pub range: [[f32; 2]; 10],
-    /// Gaussian noise added before quantisation (counts, standard deviation).
+    /// Gaussian noise added before quantisation (counts, standard deviation). An 8-bit A/D on a
+    /// robot's wiring, next to its motors, reads at least one count; the default stays below
+    /// that until the walk holds there on every seed (see the README's noise sweep).
     pub noise_counts: f32,
+    /// Probability per sample that a glitch (a spike on a wire, a bad conversion) replaces the
+    /// reading with a random count.
+    pub glitch_probability: f32,
+    /// Natural offset wander of every channel: a slow random drift of its DC offset (counts,
+    /// standard deviation of the wander about the channel's calibration) ...
+    pub wander_counts: f32,
+    /// ... and how slowly it changes (s, its correlation time: a temperature drift, not noise).
+    pub wander_time_s: f32,
+    /// The joint velocity channels are the potentiometer signal differentiated in analog: a
+    /// differentiator band-limited by a first-order low-pass of this time constant (s), so the
+    /// velocity reading lags the joint's true rate and carries the potentiometer's noise.
+    pub velocity_filter_s: f32,
+    /// Analog noise on the potentiometer signal that the differentiator sees (counts of the
+    /// potentiometer channel, standard deviation per physics step).
+    pub potentiometer_analog_noise_counts: f32,
     /// Spread of each channel's true offset around its nominal calibration (counts, s.d.).
     pub offset_spread_counts: f32,
     /// Spread of each channel's true gain around nominal (fraction, s.d.).
@@ -259,11 +277,35 @@ impl Default for SensorParams {
                 [0.0, 0.006], // ankle: foot spring deflection (m)
             ],
             noise_counts: 0.4,
+            glitch_probability: 1.0e-4,
+            wander_counts: 1.0,
+            wander_time_s: 60.0,
+            velocity_filter_s: 0.01,
+            potentiometer_analog_noise_counts: 0.3,
             offset_spread_counts: 0.5,
             gain_spread: 0.01,
             ankle_stiffness_n_m: 2500.0,
             roll_range_deg: 45.0,
             pitch_range_deg: 180.0,
+        }
+    }
+}
+
+/// How leg-proc reads its raw counts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensingParams {
+    /// A potentiometer sample this far from its prediction (the last sample moved on by the
+    /// velocity sensor) is a glitch (counts). Normal samples stay within a few noise s.d. of it
+    /// (the velocity sensor predicts the motion to a small fraction of a count), while nine in
+    /// ten random counts land farther.
+    pub potentiometer_glitch_counts: f32,
+}
+
+impl Default for SensingParams {
+    fn default() -> Self {
+        SensingParams {
+            potentiometer_glitch_counts: 8.0,
         }
     }
 }
@@ -282,6 +324,10 @@ pub struct ServoGains {
     /// same about every joint), so opposite stance legs would squeeze the body between them.
     pub stance_stiffness_n_m: [f32; 3],
     pub stance_damping_n_s_m: [f32; 3],
+    /// Time constant of the filter on the planted foot's horizontal place that the stance spring
+    /// acts on (s): 30 ms keeps a third of one frame's potentiometer noise, and the filter's
+    /// prediction (the target's motion) keeps it from lagging the sweep.
+    pub stance_filter_s: f32,
 }
 
 impl Default for ServoGains {
@@ -291,6 +337,7 @@ impl Default for ServoGains {
             kd: [0.04, 0.04, 0.04],
             stance_stiffness_n_m: [3000.0, 1500.0, 4000.0],
             stance_damping_n_s_m: [15.0, 15.0, 15.0],
+            stance_filter_s: 0.03,
         }
     }
 }
@@ -348,6 +395,21 @@ pub struct GaitParams {
     /// A foot put down this far below the plane through the supporting feet stands on a rim (of
     /// a hole or an edge) and is re-placed before it takes the body's weight (m).
     pub perch_depth_m: f32,
+    /// Time constant of main-proc's low-pass on the inclinometer (s): one 8-bit pitch count is
+    /// 1.4°, so a single reading is too noisy for the level frame the slip check uses.
+    pub inclinometer_filter_s: f32,
+    /// main-proc takes a planted foot's place as the mean of its sensed places since it found
+    /// the ground, over at most this many frames (40 ms): a fifth of the noise of one frame's
+    /// potentiometers, for a foot that moves a millimetre in that time.
+    pub foot_average_frames: u32,
+    /// A supporting foot must be seen sunk below the others this many frames in a row to have
+    /// slipped (one noisy frame is not a slip).
+    pub slip_frames: u32,
+    /// Holding the heading: each side's stride is lengthened or shortened by this fraction per
+    /// radian the body has turned from its start heading (by leg odometry) ...
+    pub heading_gain: f32,
+    /// ... by at most this fraction.
+    pub heading_max_correction: f32,
 }
 
 impl Default for GaitParams {
@@ -376,6 +438,11 @@ impl Default for GaitParams {
             max_foot_dx_m: 0.075,
             support_slip_m: 0.01,
             perch_depth_m: 0.004,
+            inclinometer_filter_s: 0.1,
+            foot_average_frames: 8,
+            slip_frames: 3,
+            heading_gain: 1.0,
+            heading_max_correction: 0.3,
         }
     }
 }

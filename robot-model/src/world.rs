@@ -173,6 +173,25 @@ impl World {
         x < g.x_min || x > g.x_max || y < g.y_min || y > g.y_max || self.holes.iter().any(|h| h.contains(x, y))
     }
 
+    /// Horizontal distance (m) from (x, y) to the nearest place without ground at height 0: the
+    /// nearest hole, or the nearest edge of the ground (the cliff edge among them); 0 where
+    /// [`Self::is_hole`] holds (and on a hole's rim).
+    pub fn distance_to_drop(&self, x: f32, y: f32) -> f32 {
+        let g = &self.ground;
+        let to_edge = (x - g.x_min)
+            .min(g.x_max - x)
+            .min(y - g.y_min)
+            .min(g.y_max - y)
+            .max(0.0);
+        self.holes.iter().fold(to_edge, |nearest, h| {
+            let (x0, x1) = h.x_range();
+            let (y0, y1) = h.y_range();
+            let dx = (x0 - x).max(x - x1).max(0.0);
+            let dy = (y0 - y).max(y - y1).max(0.0);
+            nearest.min(dx.hypot(dy))
+        })
+    }
+
     /// The solid boxes of the terrain: ground slabs (top face at z = 0) that leave the holes
     /// open, and the floor below at `-drop_m`.
     pub fn terrain_boxes(&self) -> Vec<TerrainBox> {
@@ -274,6 +293,28 @@ mod tests {
                 let y = w.ground.y_min + 0.011 + j as f32 * 0.0277;
                 assert_eq!(solid(x, y), !w.is_hole(x, y), "at ({x}, {y})");
             }
+        }
+    }
+
+    #[test]
+    fn the_distance_to_a_drop_is_zero_over_one_and_grows_away_from_it() {
+        let w = World::builtin_default();
+        let hole = &w.holes[0];
+        assert_eq!(w.distance_to_drop(hole.x, hole.y), 0.0);
+        // Beside the hole along x (its length is 3 cm): 1 cm beyond its rim.
+        let beside = w.distance_to_drop(hole.x + 0.5 * hole.length + 0.01, hole.y);
+        assert!((beside - 0.01).abs() < 1e-5, "{beside}");
+        // Off a corner: the diagonal.
+        let corner = w.distance_to_drop(hole.x + 0.5 * hole.length + 0.03, hole.y + 0.5 * hole.width + 0.04);
+        assert!((corner - 0.05).abs() < 1e-5, "{corner}");
+        // The cliff edge, and beyond it.
+        let edge = w.cliff_x().unwrap();
+        assert!((w.distance_to_drop(edge - 0.02, 0.0) - 0.02).abs() < 1e-5);
+        assert_eq!(w.distance_to_drop(edge + 0.1, 0.0), 0.0);
+        // Open ground at the start is far from every drop; a drop agrees with `is_hole`.
+        assert!(w.distance_to_drop(0.0, 0.18) > 0.3);
+        for (x, y) in [(0.0, 0.18), (hole.x, hole.y), (edge + 0.01, 0.0), (1.0, -0.18)] {
+            assert_eq!(w.is_hole(x, y), w.distance_to_drop(x, y) == 0.0, "at ({x}, {y})");
         }
     }
 

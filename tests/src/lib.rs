@@ -1,1 +1,138 @@
-//! Helpers for the system tests live in `tests/common`.
+//! The whole control loop in one process, without IPC: body-sim's physics and sensors, six leg
+//! controllers and the walking behaviour, stepped exactly as the processes step them (1 kHz
+//! physics, 200 Hz frames, the legs answering frame N with the gait command main-proc computed
+//! from frame N-1). The closed-loop tests and the `walk_sweep` example use it; the system tests in
+//! `tests/` guard the IPC.
+
+use body_sim::hexapod::Hexapod;
+use body_sim::motor::JointDrive;
+use body_sim::sensors::SensorPipeline;
+use body_sim::truth::TruthTracker;
+use ipc_types::msg::Stamp;
+use ipc_types::{Finding, LEG_COUNT, Leg};
+use leg_proc::controller::LegController;
+use main_proc::observer::{LegReport, Observer};
+use main_proc::walking::{LegObservation, Walker};
+use robot_model::{StackConfig, World};
+
+/// A finding of the walking behaviour, with the true foot position when it was made.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JudgedFinding {
+    pub sim_s: f64,
+    pub finding: Finding,
+    pub leg: Leg,
+    pub foot_world: [f32; 3],
+}
+
+/// How a closed-loop walk went.
+pub struct Outcome {
+    pub truth: TruthTracker,
+    pub walker: Walker,
+    pub findings: Vec<JudgedFinding>,
+    /// Final body position (m) and yaw (degrees).
+    pub body_position: [f32; 3],
+    pub yaw_deg: f32,
+    /// Ground-contact decisions made (a foot went from no contact to contact) and how many of
+    /// them had the true foot, on open ground, more than `CONTACT_TRUTH_M` above it.
+    pub touch_downs: u32,
+    pub early_touch_downs: u32,
+}
+
+/// A contact decision with the foot this far above its support (truth) was made too early (m).
+pub const CONTACT_TRUTH_M: f32 = 0.005;
+
+/// Walks `world` for `seconds` with sensor seed `seed`.
+pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Outcome {
+    let mut body = Hexapod::new(world, config);
+    let mut sensors = SensorPipeline::new(&config.sensors, &config.rates, seed);
+    let mut legs: Vec<LegController> = Leg::ALL.iter().map(|l| LegController::new(*l, config)).collect();
+    let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);
+    let mut observer = Observer::new(config);
+    let mut truth = TruthTracker::default();
+    let mut findings = Vec::new();
+    let steps_per_frame = config.rates.steps_per_frame();
+    let frame_dt = config.rates.frame_dt();
+    let mut drives = [[JointDrive::Unpowered; 3]; LEG_COUNT];
+    let mut obs = [LegObservation::default(); LEG_COUNT];
+    let mut contact = [false; LEG_COUNT];
+    let (mut touch_downs, mut early_touch_downs) = (0, 0);
+    let frames = (seconds / frame_dt) as u64;
+    let mut commands = walker.tick(0.0, &obs);
+    for frame in 0..frames {
+        // The time as a frame's stamp carries it (whole nanoseconds of the physics steps).
+        let step = frame * steps_per_frame as u64;
+        let t = Stamp {
+            sim_time_ns: (step as f64 * config.rates.physics_dt() * 1e9).round() as u64,
+            ..Default::default()
+        }
+        .sim_seconds();
+        // As body-sim reads them: every leg's channels, then the inclinometer.
+        let counts: [[u8; ipc_types::CHANNELS_PER_LEG]; LEG_COUNT] = std::array::from_fn(|i| {
+            sensors.read_leg(i, &body.channel_values(Leg::ALL[i], config.sensors.ankle_stiffness_n_m))
+        });
+        let [roll, pitch, _] = body.body_roll_pitch_yaw();
+        let (roll_counts, pitch_counts) = sensors.read_inclinometer(roll.to_degrees(), pitch.to_degrees());
+        observer.body_frame(roll_counts, pitch_counts, t);
+        for (i, leg) in Leg::ALL.iter().enumerate() {
+            let out = legs[i].step(&counts[i], t, &commands[i]);
+            drives[i] = out.duty.map(JointDrive::Duty);
+            if out.ground_contact && !contact[i] {
+                touch_downs += 1;
+                // Judged on open ground only (over a hole the foot may rest on its rim).
+                let foot = body.foot_world(*leg);
+                if !world.is_hole(foot[0], foot[1]) && foot[2] - config.body.foot_radius_m > CONTACT_TRUTH_M {
+                    early_touch_downs += 1;
+                }
+            }
+            contact[i] = out.ground_contact;
+            obs[i] = observer.observe(
+                i,
+                Some(LegReport {
+                    ground_contact: out.ground_contact,
+                    step_in_hole: out.step_in_hole,
+                    foot: out.sensed.foot,
+                }),
+            );
+        }
+        commands = walker.tick(t, &obs);
+        for (finding, leg) in walker.findings() {
+            findings.push(JudgedFinding {
+                sim_s: t,
+                finding: *finding,
+                leg: *leg,
+                foot_world: body.foot_world(*leg),
+            });
+        }
+        for _ in 0..steps_per_frame {
+            body.step(&drives);
+            sensors.sense_analog(&body);
+        }
+        let ([x, _, _], _) = body.body_pose();
+        let [roll, pitch, _] = body.body_roll_pitch_yaw();
+        let feet = std::array::from_fn(|i| body.foot_world(Leg::ALL[i]));
+        truth.observe(
+            world,
+            t,
+            x,
+            roll.to_degrees(),
+            pitch.to_degrees(),
+            body.body_touches_ground(),
+            &feet,
+        );
+    }
+    let (body_position, _) = body.body_pose();
+    Outcome {
+        truth,
+        walker,
+        findings,
+        body_position,
+        yaw_deg: body.body_roll_pitch_yaw()[2].to_degrees(),
+        touch_downs,
+        early_touch_downs,
+    }
+}
+
+/// True if ground truth agrees with a finding (the judgement body-sim makes in a real run).
+pub fn finding_is_real(world: &World, config: &StackConfig, f: &JudgedFinding) -> bool {
+    body_sim::truth::judge_finding(world, f.finding, f.foot_world, config.body.foot_radius_m)
+}

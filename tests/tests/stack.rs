@@ -233,6 +233,36 @@ fn the_default_world_holes_are_left_and_the_cliff_stops_the_walk() {
         s["max_foot_in_hole_s"].as_f64().unwrap() < 1.0,
         "a foot stayed in a hole: {s}"
     );
+    // The walk's findings are events, each judged against ground truth (how many are false
+    // alarms is the walk's tuning, not asserted here).
+    let events = s["events"].as_array().unwrap();
+    let findings: Vec<&Value> = events
+        .iter()
+        .filter(|e| e["kind"].as_str().is_some_and(|k| k.ends_with("-found")))
+        .collect();
+    let found = |kind: &str| findings.iter().any(|e| e["kind"] == kind);
+    assert!(
+        found("hole-found") || found("perch-found"),
+        "the feet found the holes: {events:?}"
+    );
+    assert!(found("cliff-found"), "a front foot found the cliff: {events:?}");
+    for e in &findings {
+        assert!(e["false_alarm"].is_boolean(), "judged against truth: {e}");
+        let leg = e["leg"]
+            .as_str()
+            .unwrap_or_else(|| panic!("a finding names its leg: {e}"));
+        assert!(leg.parse::<Leg>().is_ok(), "{e}");
+        assert!(e["sim_time_s"].as_f64().is_some_and(|t| t > 0.0), "{e}");
+    }
+    let false_findings = findings.iter().filter(|e| e["false_alarm"] == true).count();
+    assert_eq!(s["false_findings"].as_u64(), Some(false_findings as u64), "{s}");
+    let counted: u64 = s["findings"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(counted, findings.len() as u64, "{s}");
     assert_clean(&ns);
 }
 
