@@ -16,6 +16,8 @@ use robot_model::kinematics::Vec3;
 
 /// Swing progress by which a foot starts its horizontal travel even if it is not yet clear.
 const CLIMB_OUT_BY: f32 = 0.4;
+/// Swing progress from which the foot comes down toward the ground.
+const SWING_LOWERS_FROM: f32 = 0.7;
 
 fn smoothstep(t: f32) -> f32 {
     let t = t.clamp(0.0, 1.0);
@@ -134,11 +136,15 @@ impl FootTrajectory {
                     Some(p0) => smoothstep((cmd.progress - p0) / (1.0 - p0)),
                     None => 0.0,
                 };
+                // Up to the lift height, then, over the swing's last part, down to just above the
+                // ground, so that the step-down finds it early in its time.
                 let rise = smoothstep(cmd.progress / 0.2);
+                let lower = smoothstep((cmd.progress - SWING_LOWERS_FROM) / (1.0 - SWING_LOWERS_FROM));
+                let z = lerp(lerp(start[2], top, rise), p.stance_z_m + p.swing_end_height_m, lower);
                 [
                     lerp(start[0], self.foothold_x(cmd), s),
                     lerp(start[1], self.neutral[1], s),
-                    lerp(start[2], top, rise),
+                    z,
                 ]
             }
             StepPhase::StepDown => {
@@ -211,6 +217,24 @@ mod tests {
         t.update(&cmd(StepPhase::Stance, 0.0), 0.5, true, landed);
         let end = t.update(&cmd(StepPhase::Stance, 1.0), 1.0, true, z(0.0));
         assert!((end[0] - (neutral[0] - 0.025)).abs() < 1e-5, "{end:?}");
+    }
+
+    #[test]
+    fn a_swing_can_end_low_so_that_the_step_down_starts_near_the_ground() {
+        let params = GaitParams {
+            swing_end_height_m: 0.01,
+            ..GaitParams::default()
+        };
+        let neutral = [0.13, 0.18, params.stance_z_m];
+        let mut t = FootTrajectory::new(params.clone(), neutral);
+        t.update(&cmd(StepPhase::Lift, 1.0), 0.1, false, z(0.0));
+        let mid = t.update(&cmd(StepPhase::Swing, 0.5), 0.2, false, z(0.0));
+        assert!(
+            (mid[2] - (params.stance_z_m + params.lift_height_m)).abs() < 1e-6,
+            "clear at mid-swing"
+        );
+        let end = t.update(&cmd(StepPhase::Swing, 1.0), 0.35, false, z(0.0));
+        assert!((end[2] - (params.stance_z_m + 0.01)).abs() < 1e-6, "{end:?}");
     }
 
     #[test]

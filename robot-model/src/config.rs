@@ -358,6 +358,11 @@ pub struct GaitParams {
     pub stride_m: f32,
     /// Foot lift above the stance height (m).
     pub lift_height_m: f32,
+    /// A swing ends this far above the stance height (m): below the lift height, the step-down
+    /// reaches the ground early in its time and the step cycle seldom waits for a late contact
+    /// (0.01 m: 2 pauses in 231 step cycles on flat ground instead of 2 a cycle). It stays at the
+    /// lift height until the walk survives the rims it then lands on more often (README).
+    pub swing_end_height_m: f32,
     /// Nominal foot height in the body frame during stance (m, negative: below the body centre).
     pub stance_z_m: f32,
     /// Extra downward push of a supporting foot below the stance height (m).
@@ -422,6 +427,7 @@ impl Default for GaitParams {
             step_down_fraction: 0.3,
             stride_m: 0.05,
             lift_height_m: 0.03,
+            swing_end_height_m: 0.03,
             stance_z_m: -0.09,
             stance_preload_m: 0.003,
             foot_reach_m: 0.12,
