@@ -211,6 +211,39 @@ fn it_walks_60_s_on_flat_ground() {
     assert_clean(&ns);
 }
 
+/// The sweep tool's closed loop in one process (`system_tests::walk`) stands for the stack only if
+/// a seed walks the same in both: the same frame order, the same clock, the same noise stream.
+#[test]
+fn the_stack_and_the_closed_loop_in_one_process_walk_the_same() {
+    let _one = serial();
+    let ns = namespace("same");
+    let dir = run_dir(&ns);
+    let seconds = 8.0;
+    let out = run_lockstep_with(&ns, &dir, Some("worlds/default.toml"), seconds, &["--seed", "3"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&dir);
+    let world = robot_model::World::load_or_default(Some(&repo().join("worlds/default.toml"))).unwrap();
+    let o = system_tests::walk(&world, &robot_model::StackConfig::default(), seconds, 3);
+    let stack: Vec<f64> = s["final_body_position"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    eprintln!("stack {stack:?}, one process {:?}", o.body_position);
+    assert!(o.body_position[0] > 0.2, "it walked: {:?}", o.body_position);
+    for k in 0..3 {
+        assert!(
+            (stack[k] - o.body_position[k] as f64).abs() < 1e-6,
+            "stack {stack:?} vs one process {:?}",
+            o.body_position
+        );
+    }
+    assert_eq!(s["step_cycles"].as_u64(), Some(o.walker.step_cycles), "{s}");
+    assert_eq!(s["pauses"].as_u64(), Some(o.walker.pauses), "{s}");
+    assert_clean(&ns);
+}
+
 #[test]
 fn the_default_world_holes_are_left_and_the_cliff_stops_the_walk() {
     let _one = serial();
