@@ -40,10 +40,11 @@ pub struct LegObservation {
     pub step_in_hole: bool,
     /// Sensed foot position, fore-aft, relative to the foot's neutral place (m).
     pub foot_dx: f32,
-    /// Sensed foot height in a level frame at the body (the leg's kinematics turned by the
+    /// Sensed foot height in a level frame at the body (the foot turned by the filtered
     /// inclinometer's roll and pitch) (m).
     pub foot_z_level: f32,
-    /// Sensed foot position in the body frame (m).
+    /// Sensed foot position in the body frame (m): for a foot with ground contact, the mean of
+    /// its sensed places since it landed (see `crate::observer`).
     pub foot: [f32; 3],
 }
 
