@@ -27,7 +27,7 @@ use clap::Parser;
 use ipc_types::bus::{Bus, Inbox, Outbox, Wake, Waker, Woken};
 use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{
-    BodyFrame, GaitCommand, GroundTruth, JudgedFinding, SensorFrame, ServoCommand, Stamp, WalkFinding,
+    BodyFrame, GaitCommand, GroundTruth, JudgedFinding, NO_SUCH_PLACE_M, SensorFrame, ServoCommand, Stamp, WalkFinding,
 };
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{Finding, LEG_COUNT, Leg, Topic, monotonic_ns};
@@ -64,9 +64,6 @@ const STARTUP_TIMEOUT: Duration = Duration::from_secs(20);
 const STARTUP_RESEND: Duration = Duration::from_millis(50);
 /// A paced run that falls this far behind its wall-clock schedule starts a new schedule.
 const MAX_PACED_LAG: Duration = Duration::from_millis(100);
-/// The distance of a judged finding whose ground the world does not have (a cliff in a world
-/// without one): the sentinel of [`JudgedFinding::distance_m`], like ground truth's `cliff_x`.
-const NO_SUCH_GROUND_M: f32 = 1.0e9;
 
 fn main() -> ExitCode {
     let args = Args::parse();
@@ -245,7 +242,7 @@ impl Body {
             max_abs_roll_deg: t.max_abs_roll_deg,
             max_abs_pitch_deg: t.max_abs_pitch_deg,
             max_foot_in_hole_s: t.max_foot_in_hole_s,
-            cliff_x: self.world.cliff_x().unwrap_or(1.0e9),
+            cliff_x: self.world.cliff_x().unwrap_or(NO_SUCH_PLACE_M),
             foot_position: feet,
             joint_angle: std::array::from_fn(|i| self.hexapod.joint_state(Leg::ALL[i]).0),
             foot_contact: std::array::from_fn(|i| self.hexapod.foot_contact(Leg::ALL[i]) as u8),
@@ -316,7 +313,7 @@ impl Body {
             leg: leg as u8,
             false_alarm: (!real) as u8,
             foot_world: foot,
-            distance_m: distance.unwrap_or(NO_SUCH_GROUND_M),
+            distance_m: distance.unwrap_or(NO_SUCH_PLACE_M),
             ..Default::default()
         })?;
         Ok(())

@@ -72,6 +72,15 @@ fn check_range(
     }
 }
 
+/// The distance (m) that stands for "the world has no such place" in a payload's `f32` field (no
+/// cliff for ground truth's `cliff_x`, no ground to judge a finding against): a fixed-size plain
+/// payload has no `Option`, and an infinity would not pass the finite-number checks.
+pub const NO_SUCH_PLACE_M: f32 = 1.0e9;
+
+fn place(m: f32) -> Option<f32> {
+    (m < 0.5 * NO_SUCH_PLACE_M).then_some(m)
+}
+
 /// Sequence number and the two clocks every message carries.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]
@@ -311,7 +320,7 @@ pub struct GroundTruth {
     pub max_abs_pitch_deg: f32,
     /// Longest time any foot has stayed continuously inside a hole (s).
     pub max_foot_in_hole_s: f32,
-    /// x of the world's cliff edge (m), or +inf-free sentinel 1e9 if the world has none.
+    /// x of the world's cliff edge (m), or [`NO_SUCH_PLACE_M`] if the world has none.
     pub cliff_x: f32,
     /// World position of every foot (m).
     pub foot_position: [[f32; 3]; LEG_COUNT],
@@ -327,6 +336,13 @@ pub struct GroundTruth {
     pub fell: u8,
     /// 1 once the run's simulated duration is reached and the physics is held.
     pub finished: u8,
+}
+
+impl GroundTruth {
+    /// x of the world's cliff edge (m), if it has one.
+    pub fn cliff_edge_x(&self) -> Option<f32> {
+        place(self.cliff_x)
+    }
 }
 
 /// A fault to inject into body-sim, or to clear (DESIGN §5), from the launcher's commands.
@@ -411,7 +427,7 @@ pub struct JudgedFinding {
     pub foot_world: [f32; 3],
     /// Horizontal distance (m) from the foot centre to what the finding is judged against: the
     /// nearest drop (a hole, the ground's edge) for a hole, perch or slip, the cliff edge for a
-    /// cliff; 0 over it or beyond it; the sentinel 1e9 if the world has no such thing.
+    /// cliff; 0 over it or beyond it; [`NO_SUCH_PLACE_M`] if the world has no such thing.
     pub distance_m: f32,
     /// Fills the struct to its 8-byte alignment (no implicit padding).
     pub reserved2: [u8; 4],
@@ -430,13 +446,18 @@ impl JudgedFinding {
             });
         }
         check_finite(M, "foot_world", &self.foot_world)?;
-        check_range(M, "distance_m", &[self.distance_m], 0.0, 1.0e9)?;
+        check_range(M, "distance_m", &[self.distance_m], 0.0, NO_SUCH_PLACE_M)?;
         Ok((kind, leg))
     }
 
     /// True if ground truth disagrees with the finding.
     pub fn is_false_alarm(&self) -> bool {
         self.false_alarm != 0
+    }
+
+    /// The distance it was judged by (m), `None` if the world has no such place.
+    pub fn distance(&self) -> Option<f32> {
+        place(self.distance_m)
     }
 }
 

@@ -169,10 +169,9 @@ impl Event {
             Finding::Cliff => "the cliff edge",
             Finding::Hole | Finding::Perch | Finding::Slip => "the nearest drop",
         };
-        let distance = if verdict.distance_m < 1.0e8 {
-            format!("{:.3} m from {from}", verdict.distance_m)
-        } else {
-            "the world has no cliff".into()
+        let distance = match verdict.distance() {
+            Some(d) => format!("{d:.3} m from {from}"),
+            None => "the world has no cliff".into(),
         };
         Event {
             sim_time_s: verdict.stamp.sim_seconds(),

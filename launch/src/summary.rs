@@ -88,7 +88,7 @@ impl Summary {
             walk_state: state.name().to_string(),
             stopped_at_cliff: state == WalkState::StoppedAtCliff,
             final_body_position: truth.body_position.map(f64::from),
-            cliff_x: (truth.cliff_x < 1.0e8).then_some(truth.cliff_x as f64),
+            cliff_x: truth.cliff_edge_x().map(f64::from),
             max_foot_in_hole_s: truth.max_foot_in_hole_s as f64,
             findings,
             false_findings,

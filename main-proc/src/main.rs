@@ -141,20 +141,17 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
         let legs = walker.tick(frame.stamp.sim_seconds(), &observations);
         // What the walk found on this frame, for body-sim to judge; before the gait command, which
         // body-sim waits for in lockstep, so that it judges them at this frame's physics.
+        // Each answer to this frame is stamped as it is sent.
+        let stamp = || Stamp {
+            seq,
+            sim_time_ns: frame.stamp.sim_time_ns,
+            mono_ns: monotonic_ns(),
+        };
         for &(kind, leg) in walker.findings() {
-            let stamp = Stamp {
-                seq,
-                sim_time_ns: frame.stamp.sim_time_ns,
-                mono_ns: monotonic_ns(),
-            };
-            finding_out.send(WalkFinding::new(stamp, kind, leg))?;
+            finding_out.send(WalkFinding::new(stamp(), kind, leg))?;
         }
         let gait = GaitCommand {
-            stamp: Stamp {
-                seq,
-                sim_time_ns: frame.stamp.sim_time_ns,
-                mono_ns: monotonic_ns(),
-            },
+            stamp: stamp(),
             legs,
             step_cycles: walker.step_cycles,
             pauses: walker.pauses,

@@ -43,7 +43,7 @@ fn main() {
                         break;
                     }
                     let o = walk(&world, &config, seconds, seed);
-                    let false_findings = o.findings.iter().filter(|f| !system_tests::finding_is_real(&world, &config, f)).count();
+                    let false_findings = o.false_findings().count();
                     println!(
                         "seed {seed:3}: x {:5.2} y {:5.2} yaw {:6.1}° (odometry {:6.1}°) {:>16} fell {:5} cycles {:3} pauses {:3} holes {:2} findings {:2} false {:2} early-contact {}/{} in-hole {:.2} s roll {:.1} pitch {:.1} fell-at {:?}",
                         o.body_position[0],
@@ -66,9 +66,8 @@ fn main() {
                     );
                     let verbose = std::env::var_os("VERBOSE").is_some();
                     for f in &o.findings {
-                        let real = system_tests::finding_is_real(&world, &config, f);
-                        if verbose || !real {
-                            let what = if real { "real " } else { "false" };
+                        if verbose || f.false_alarm {
+                            let what = if f.false_alarm { "false" } else { "real " };
                             println!("    {what} {} {} at {:.2} s, foot {:?}", f.finding, f.leg, f.sim_s, f.foot_world);
                         }
                     }
@@ -87,15 +86,7 @@ fn main() {
         .iter()
         .filter(|(_, o)| o.walker.state() == ipc_types::WalkState::StoppedAtCliff)
         .count();
-    let false_total: usize = r
-        .iter()
-        .map(|(_, o)| {
-            o.findings
-                .iter()
-                .filter(|f| !system_tests::finding_is_real(&world, &config, f))
-                .count()
-        })
-        .sum();
+    let false_total: usize = r.iter().map(|(_, o)| o.false_findings().count()).sum();
     let pauses: u64 = r.iter().map(|(_, o)| o.walker.pauses).sum();
     let cycles: u64 = r.iter().map(|(_, o)| o.walker.step_cycles).sum();
     println!(

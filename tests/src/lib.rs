@@ -7,7 +7,7 @@
 use body_sim::hexapod::Hexapod;
 use body_sim::motor::JointDrive;
 use body_sim::sensors::SensorPipeline;
-use body_sim::truth::TruthTracker;
+use body_sim::truth::{TruthTracker, judge_finding};
 use ipc_types::msg::Stamp;
 use ipc_types::{Finding, LEG_COUNT, Leg};
 use leg_proc::controller::LegController;
@@ -15,20 +15,23 @@ use main_proc::observer::{LegReport, Observer};
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::{StackConfig, World};
 
-/// A finding of the walking behaviour, with the true foot position when it was made.
+/// A finding of the walking behaviour, with the true foot position when it was made and the
+/// verdict body-sim would give it (`body_sim::truth::judge_finding`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JudgedFinding {
+pub struct FindingAt {
     pub sim_s: f64,
     pub finding: Finding,
     pub leg: Leg,
     pub foot_world: [f32; 3],
+    /// Ground truth disagrees with it.
+    pub false_alarm: bool,
 }
 
 /// How a closed-loop walk went.
 pub struct Outcome {
     pub truth: TruthTracker,
     pub walker: Walker,
-    pub findings: Vec<JudgedFinding>,
+    pub findings: Vec<FindingAt>,
     /// Final body position (m) and yaw (degrees).
     pub body_position: [f32; 3],
     pub yaw_deg: f32,
@@ -36,6 +39,13 @@ pub struct Outcome {
     /// them had the true foot, on open ground, more than `CONTACT_TRUTH_M` above it.
     pub touch_downs: u32,
     pub early_touch_downs: u32,
+}
+
+impl Outcome {
+    /// The findings ground truth disagrees with.
+    pub fn false_findings(&self) -> impl Iterator<Item = &FindingAt> {
+        self.findings.iter().filter(|f| f.false_alarm)
+    }
 }
 
 /// A contact decision with the foot this far above its support (truth) was made too early (m).
@@ -95,12 +105,14 @@ pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Out
             );
         }
         commands = walker.tick(t, &obs);
-        for (finding, leg) in walker.findings() {
-            findings.push(JudgedFinding {
+        for &(finding, leg) in walker.findings() {
+            let foot_world = body.foot_world(leg);
+            findings.push(FindingAt {
                 sim_s: t,
-                finding: *finding,
-                leg: *leg,
-                foot_world: body.foot_world(*leg),
+                finding,
+                leg,
+                foot_world,
+                false_alarm: !judge_finding(world, finding, foot_world, config.body.foot_radius_m),
             });
         }
         for _ in 0..steps_per_frame {
@@ -130,9 +142,4 @@ pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Out
         touch_downs,
         early_touch_downs,
     }
-}
-
-/// True if ground truth agrees with a finding (the judgement body-sim makes in a real run).
-pub fn finding_is_real(world: &World, config: &StackConfig, f: &JudgedFinding) -> bool {
-    body_sim::truth::judge_finding(world, f.finding, f.foot_world, config.body.foot_radius_m)
 }
