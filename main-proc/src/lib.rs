@@ -6,12 +6,15 @@
 //!   cycle starts only when every stepping leg has ground contact (pauses), re-placing a foot
 //!   that stepped in a hole, and stopping at a cliff.
 
+//! - [`known_holes`]: where the feet found holes, on the ground, so that the feet behind step
+//!   clear of them;
 //! - [`odometry`]: leg odometry, the body's heading and travel from its planted feet, which the
 //!   walk uses to hold its heading;
 //! - [`observer`]: each leg's sensed foot in the body frame and in a level frame, from the
 //!   filtered inclinometer.
 
 pub mod gait;
+pub mod known_holes;
 pub mod observer;
 pub mod odometry;
 pub mod walking;

@@ -20,6 +20,15 @@ pub struct Pose {
     pub heading: f64,
 }
 
+impl Pose {
+    /// A place given in the body frame (x forward, y left, m), on the ground in this pose's frame.
+    pub fn to_ground(&self, body: [f32; 2]) -> [f64; 2] {
+        let (s, c) = self.heading.sin_cos();
+        let (x, y) = (body[0] as f64, body[1] as f64);
+        [self.x + c * x - s * y, self.y + s * x + c * y]
+    }
+}
+
 /// Leg odometry over the supporting feet.
 #[derive(Debug, Clone, Default)]
 pub struct LegOdometry {

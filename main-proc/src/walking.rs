@@ -23,6 +23,7 @@ use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
 use robot_model::config::GaitParams;
 
 use crate::gait::Gait;
+use crate::known_holes::{KnownHoles, Stepper};
 use crate::odometry::{LegOdometry, Pose};
 
 /// Touch-downs a leg makes on open ground before its usual touch-down height is trusted.
@@ -91,6 +92,15 @@ struct Replacement {
     slipped: bool,
 }
 
+/// How high a supporting foot has stood against the other supporting feet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StanceHeight {
+    /// The other supporting feet, one bit per leg.
+    reference: u8,
+    /// The highest the foot has stood above them (m).
+    highest: f32,
+}
+
 /// The body moving back over planted feet, away from a cliff.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct WeightShift {
@@ -136,7 +146,10 @@ pub struct Walker {
     /// Per leg: its usual touch-down height above the plane of the supporting feet (m), and how
     /// many touch-downs that has learnt from. Calibration errors and the legs' places in the gait
     /// make it differ by some millimetres from leg to leg.
-    touch_down_height: [(f32, u32); LEG_COUNT],
+    /// Learnt apart while backing off from a cliff: the feet then come down at the back of
+    /// their reach, where the sensors' errors put them at other heights, and the few
+    /// touch-downs before the weight shift do not learn enough to judge one.
+    touch_down_height: [[(f32, u32); 2]; LEG_COUNT],
     /// The catch after a supporting foot slipped: the feet that were in the air step straight
     /// down (`Some(false)`) and then stand (`Some(true)`) until the walk goes on.
     catching: [Option<bool>; LEG_COUNT],
@@ -146,11 +159,15 @@ pub struct Walker {
     odometry: LegOdometry,
     /// Per leg: frames in a row its supporting foot has been seen sunk below the others.
     sunk_frames: [u32; LEG_COUNT],
-    /// Per leg: the highest its supporting foot has stood in this stance, above the plane of the
-    /// other supporting feet and against their mean in the level frame (m).
-    stance_height: [[Option<f32>; 2]; LEG_COUNT],
+    /// Per leg: the highest its supporting foot has stood in this stance against the other
+    /// supporting feet, while they stayed the same feet.
+    stance_height: [Option<StanceHeight>; LEG_COUNT],
     /// What this tick found about the ground (holes, perches, slips, a cliff), per leg.
     findings: Vec<(Finding, Leg)>,
+    /// Where the feet found holes, on the ground.
+    known_holes: KnownHoles,
+    /// Per leg: the foothold offset of its current step, clear of the known holes (m).
+    foothold_dx: [f32; LEG_COUNT],
     pub pauses: u64,
     pub step_cycles: u64,
     pub hole_replacements: u32,
@@ -176,15 +193,17 @@ impl Walker {
             last_progress: [0.0; LEG_COUNT],
             last_attempt: [None; LEG_COUNT],
             prev_phase: [StepPhase::Stance; LEG_COUNT],
-            touch_down_height: [(0.0, 0); LEG_COUNT],
+            touch_down_height: [[(0.0, 0); 2]; LEG_COUNT],
             perched_before: [false; LEG_COUNT],
             touch_down_accepted: [false; LEG_COUNT],
             catching: [None; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
             odometry: LegOdometry::default(),
             sunk_frames: [0; LEG_COUNT],
-            stance_height: [[None; 2]; LEG_COUNT],
+            stance_height: [None; LEG_COUNT],
             findings: Vec::with_capacity(LEG_COUNT),
+            known_holes: KnownHoles::default(),
+            foothold_dx: [0.0; LEG_COUNT],
             pauses: 0,
             step_cycles: 0,
             hole_replacements: 0,
@@ -285,6 +304,29 @@ impl Walker {
         let max = self.params.heading_max_correction;
         let correction = (self.params.heading_gain * self.odometry.pose().heading as f32).clamp(-max, max);
         stride + side * correction * stride.abs()
+    }
+
+    /// The foothold offset for the step leg `i` begins now: where its foot lands is predicted
+    /// from where it stands, the stride, and the body's travel over the swing; if that is near
+    /// a known hole, the re-placement offset that keeps it farthest away.
+    fn foothold_clear_of_holes(&self, i: usize, leg: &LegObservation) -> f32 {
+        if self.known_holes.is_empty() {
+            return 0.0;
+        }
+        let p = &self.params;
+        let stride = self.leg_stride(i);
+        let travel = self.walking_stride() * self.gait.swing_fraction() / self.gait.duty_factor;
+        let pose = self.odometry.pose();
+        let landing = |dx: f32| {
+            let target_dx = (0.5 * stride + dx).clamp(-p.max_foot_dx_m, p.max_foot_dx_m);
+            pose.to_ground([leg.foot[0] + target_dx - leg.foot_dx + travel, leg.foot[1]])
+        };
+        let stepper = Stepper {
+            front: Leg::ALL[i].is_front(),
+            heading: [pose.heading.cos(), pose.heading.sin()],
+        };
+        self.known_holes
+            .foothold_offset(stepper, p.known_hole_keep_out_m, &p.replace_offsets_m, landing)
     }
 
     /// The body's pose from leg odometry since walking began.
@@ -491,7 +533,8 @@ impl Walker {
         let Some(height) = height_above_plane(legs[i].foot, &feet[..n]) else {
             return false;
         };
-        let (usual, learnt) = self.touch_down_height[i];
+        let backing_off = (self.state == WalkState::BackingOff) as usize;
+        let (usual, learnt) = self.touch_down_height[i][backing_off];
         let below = usual - height;
         tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "touch-down");
         // After a perch the next foothold is taken as it is: if it looks no better, the
@@ -502,8 +545,18 @@ impl Walker {
             self.perched_before[i] = true;
             return true;
         }
+        // Once learnt, a touch-down higher than usual counts as at most half the perch depth
+        // higher: a foot put down while the body tips over a slipped foot, or on a bump, is not
+        // the leg's usual, and must not make the next ordinary touch-down look perched. (A lower
+        // one is either a perch or, taken after a perch, the leg's own drift, learnt in full.)
         let weight = 1.0 / (learnt + 1).min(TOUCH_DOWNS_LEARNT * 2) as f32;
-        self.touch_down_height[i] = (usual + weight * (height - usual), learnt + 1);
+        let limit = if learnt >= TOUCH_DOWNS_LEARNT {
+            0.5 * self.params.perch_depth_m
+        } else {
+            f32::INFINITY
+        };
+        let error = (height - usual).min(limit);
+        self.touch_down_height[i][backing_off] = (usual + weight * error, learnt + 1);
         false
     }
 
@@ -516,24 +569,38 @@ impl Walker {
     fn sank_below_support(
         &mut self,
         i: usize,
+        dt: f64,
         supporting: &[bool; LEG_COUNT],
         legs: &[LegObservation; LEG_COUNT],
     ) -> bool {
         let mut feet = [[0.0f32; 3]; LEG_COUNT];
-        let (mut others, mut level_sum) = (0, 0.0);
+        let (mut others, mut level_sum, mut reference) = (0, 0.0, 0u8);
         for j in (0..LEG_COUNT).filter(|&j| j != i && supporting[j]) {
             feet[others] = legs[j].foot;
             level_sum += legs[j].foot_z_level;
             others += 1;
+            reference |= 1 << j;
         }
-        let (reference, relative) = match height_above_plane(legs[i].foot, &feet[..others]) {
-            Some(h) if others >= 3 => (0, h),
-            _ if others >= 2 => (1, legs[i].foot_z_level - level_sum / others as f32),
+        let relative = match height_above_plane(legs[i].foot, &feet[..others]) {
+            Some(h) if others >= 3 => h,
+            _ if others >= 2 => legs[i].foot_z_level - level_sum / others as f32,
             _ => return false,
         };
-        let highest = self.stance_height[i][reference].get_or_insert(relative);
-        *highest = highest.max(relative);
-        relative < *highest - self.params.support_slip_m
+        let forget = self.params.support_slip_m * dt as f32 / self.params.slip_window_s.max(1e-3);
+        // Another set of feet gives another reference: the sensors' errors of each foot shift
+        // it by some millimetres, so the foot starts again against the new one.
+        let baseline = match self.stance_height[i] {
+            Some(h) if h.reference == reference => StanceHeight {
+                highest: (h.highest - forget).max(relative),
+                ..h
+            },
+            _ => StanceHeight {
+                reference,
+                highest: relative,
+            },
+        };
+        self.stance_height[i] = Some(baseline);
+        relative < baseline.highest - self.params.support_slip_m
     }
 
     /// One tick at simulation time `now_s`: the command for every leg.
@@ -581,9 +648,9 @@ impl Walker {
             let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| self.in_stance(i, legs));
             for i in 0..LEG_COUNT {
                 if !supporting[i] {
-                    self.stance_height[i] = [None; 2];
+                    self.stance_height[i] = None;
                 }
-                let sunk = supporting[i] && self.sank_below_support(i, &supporting, legs);
+                let sunk = supporting[i] && self.sank_below_support(i, dt, &supporting, legs);
                 self.sunk_frames[i] = if sunk { self.sunk_frames[i] + 1 } else { 0 };
             }
             for i in (0..LEG_COUNT).filter(|&i| supporting[i]) {
@@ -603,7 +670,7 @@ impl Walker {
                         r.slipped = true;
                     }
                     // The slipped foot was among every other foot's reference: they start again.
-                    self.stance_height = [[None; 2]; LEG_COUNT];
+                    self.stance_height = [None; LEG_COUNT];
                 }
             }
         }
@@ -656,7 +723,10 @@ impl Walker {
                         if self.found_no_ground(i, now_s, legs) {
                             self.on_hole(i, now_s, Finding::Hole);
                         }
-                    } else if touching_down && !self.touch_down_accepted[i] && self.perched(i, legs) {
+                    } else if touching_down && !retreating && !self.touch_down_accepted[i] && self.perched(i, legs) {
+                        // (Walking backwards from a cliff, each foot comes down where it stood a
+                        // step before: known ground, and a touch-down at the back of the leg's
+                        // reach, whose height the forward walk has not taught.)
                         tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "foot is perched on an edge");
                         blocked = Some(i);
                         self.waiting_since[i] = None;
@@ -734,14 +804,34 @@ impl Walker {
             LegCommand {
                 phase: phase as u8,
                 progress,
+                foothold_dx: self.foothold_dx[i],
                 stride: self.leg_stride(i),
                 ..Default::default()
             }
         });
+        for &(finding, leg) in &self.findings {
+            if finding != Finding::Cliff {
+                let foot = legs[leg.index()].foot;
+                let place = self.odometry.pose().to_ground([foot[0], foot[1]]);
+                self.known_holes.remember(place, leg.is_front());
+            }
+        }
         for (i, cmd) in commands.iter().enumerate() {
             let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
             if phase == StepPhase::Lift {
                 self.touch_down_accepted[i] = false;
+            }
+            let walking = self.state == WalkState::Walking
+                || (self.state == WalkState::BackingOff && self.retreat_until.is_some());
+            if phase == StepPhase::Lift
+                && self.prev_phase[i] == StepPhase::Stance
+                && walking
+                && self.replacing[i].is_none()
+            {
+                self.foothold_dx[i] = self.foothold_clear_of_holes(i, &legs[i]);
+                if self.foothold_dx[i] != 0.0 {
+                    tracing::debug!(leg = %Leg::ALL[i], foothold_dx = self.foothold_dx[i], sim_s = now_s, "stepping clear of a known hole");
+                }
             }
             if phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance && self.state == WalkState::Walking {
                 // The foot held here; by the time it is down again the body has moved a stride on.
@@ -853,6 +943,43 @@ mod tests {
         assert!(w.hole_replacements >= 1);
         assert_ne!(w.state(), WalkState::StoppedAtCliff);
         assert!(w.step_cycles >= 1);
+    }
+
+    #[test]
+    fn a_foot_bound_for_a_place_where_a_hole_was_found_steps_clear_of_it() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), [true; LEG_COUNT]);
+        let mut obs = standing_on_flat_ground();
+        let l2 = Leg::L2.index();
+        let neutral = obs[l2].foot;
+        // Where L2's usual foothold is on the ground at the end of its next swing: half a stride
+        // ahead of its neutral place, and the body's travel over the swing further.
+        let travel = params.stride_m * w.gait().swing_fraction() / w.gait().duty_factor;
+        let usual = [neutral[0] + 0.5 * params.stride_m + travel, neutral[1], neutral[2]];
+        let mut t = 0.0;
+        let mut found_hole = false;
+        let mut next_step_dx = Vec::new();
+        while t < 4.0 {
+            let cmds = w.tick(t, &obs);
+            let c = cmds[l2];
+            // L2's first step-down finds a hole at its usual foothold (the odometry does not move:
+            // the feet stand still in the body frame); its re-placement finds ground.
+            let in_hole = !found_hole && phase(&c) == StepPhase::StepDown && c.foothold_dx == 0.0;
+            found_hole |= w.findings().iter().any(|f| f.1 == Leg::L2);
+            obs[l2].ground_contact = !in_hole;
+            obs[l2].step_in_hole = in_hole;
+            obs[l2].foot = if in_hole { usual } else { neutral };
+            if found_hole && w.replacing[l2].is_none() && phase(&c) == StepPhase::Swing {
+                next_step_dx.push(c.foothold_dx);
+            }
+            t += DT;
+        }
+        assert!(found_hole);
+        let dx = *next_step_dx.first().expect("L2 steps again after its re-placement");
+        assert!(
+            dx.abs() >= params.replace_offsets_m[0].abs() - 1e-6,
+            "foothold offset {dx}"
+        );
     }
 
     /// Observations of six feet standing on flat ground, at their neutral places in the body frame.

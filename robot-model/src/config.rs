@@ -394,9 +394,19 @@ pub struct GaitParams {
     pub cliff_retreat_cycles: f32,
     /// Farthest a foot may be from its neutral place, fore-aft (m).
     pub max_foot_dx_m: f32,
-    /// A supporting foot this far below the other supporting feet, in a level frame (from the
-    /// inclinometer), has slipped off an edge into a hole (m).
+    /// A supporting foot that sinks this far below where it stood against the other supporting
+    /// feet has slipped off an edge into a hole (m).
     pub support_slip_m: f32,
+    /// ... if it sinks that far within about this time (s). A foot that slides off an edge drops
+    /// the slip depth in a few frames; the reference of a foot that stands for seconds (backing
+    /// off from a cliff) wanders by as much through the other feet's sensor errors as the body
+    /// moves over them, and must not count as a slip. The highest place a foot has stood is
+    /// forgotten at `support_slip_m` per `slip_window_s`.
+    pub slip_window_s: f32,
+    /// A foot whose usual foothold lands within this distance of a place where a foot found a
+    /// hole (by leg odometry) steps to the re-placement offset farthest from it (m): half a
+    /// hole's length, a foot's radius and a centimetre of odometry and calibration error.
+    pub known_hole_keep_out_m: f32,
     /// A foot put down this far below the plane through the supporting feet stands on a rim (of
     /// a hole or an edge) and is re-placed before it takes the body's weight (m).
     pub perch_depth_m: f32,
@@ -443,6 +453,8 @@ impl Default for GaitParams {
             cliff_retreat_cycles: 2.0,
             max_foot_dx_m: 0.075,
             support_slip_m: 0.01,
+            slip_window_s: 0.25,
+            known_hole_keep_out_m: 0.045,
             perch_depth_m: 0.004,
             inclinometer_filter_s: 0.1,
             foot_average_frames: 8,
