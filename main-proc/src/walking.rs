@@ -586,7 +586,7 @@ impl Walker {
             _ if others >= 2 => legs[i].foot_z_level - level_sum / others as f32,
             _ => return false,
         };
-        let forget = self.params.support_slip_m * dt as f32 / self.params.slip_window_s.max(1e-3);
+        let forget = self.params.support_slip_m * dt as f32 / self.params.slip_window_s;
         // Another set of feet gives another reference: the sensors' errors of each foot shift
         // it by some millimetres, so the foot starts again against the new one.
         let baseline = match self.stance_height[i] {

@@ -75,6 +75,18 @@ impl StackConfig {
                 "gait.cycle_s must be > 0 and 0 < tripod_duty_factor < 1".into(),
             ));
         }
+        if !(g.slip_window_s.is_finite() && g.slip_window_s > 0.0) {
+            return Err(ConfigError::Invalid(format!(
+                "gait.slip_window_s must be a time > 0 (it is {})",
+                g.slip_window_s
+            )));
+        }
+        if !(g.known_hole_keep_out_m.is_finite() && g.known_hole_keep_out_m >= 0.0) {
+            return Err(ConfigError::Invalid(format!(
+                "gait.known_hole_keep_out_m must be a distance >= 0 (it is {})",
+                g.known_hole_keep_out_m
+            )));
+        }
         Ok(())
     }
 }
@@ -232,8 +244,8 @@ pub struct SensorParams {
     /// Physical value at count 0 and at count 255, per channel in frame order.
     pub range: [[f32; 2]; 10],
     /// Gaussian noise added before quantisation (counts, standard deviation). An 8-bit A/D on a
-    /// robot's wiring, next to its motors, reads at least one count; the default stays below
-    /// that until the walk holds there on every seed (see the README's noise sweep).
+    /// robot's wiring, next to its motors, reads at least one count (the README's noise sweep
+    /// shows where the walk breaks).
     pub noise_counts: f32,
     /// Probability per sample that a glitch (a spike on a wire, a bad conversion) replaces the
     /// reading with a random count.
@@ -276,7 +288,7 @@ impl Default for SensorParams {
                 [-1.5, 1.5],  // knee-force: load torque about the knee (N·m)
                 [0.0, 0.006], // ankle: foot spring deflection (m)
             ],
-            noise_counts: 0.4,
+            noise_counts: 1.0,
             glitch_probability: 1.0e-4,
             wander_counts: 1.0,
             wander_time_s: 60.0,
@@ -531,5 +543,20 @@ mod tests {
         let mut c = StackConfig::default();
         c.rates.sensor_hz = 300;
         assert!(c.validate().unwrap_err().to_string().contains("sensor_hz"));
+    }
+
+    #[test]
+    fn a_slip_window_or_keep_out_that_is_not_a_time_or_distance_is_rejected() {
+        let mut c = StackConfig::default();
+        c.gait.slip_window_s = 0.0;
+        assert!(c.validate().unwrap_err().to_string().contains("gait.slip_window_s"));
+        let mut c = StackConfig::default();
+        c.gait.known_hole_keep_out_m = f32::NAN;
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("gait.known_hole_keep_out_m")
+        );
     }
 }

@@ -263,11 +263,11 @@ fn the_default_world_holes_are_left_and_the_cliff_stops_the_walk() {
         "the feet met the holes: {s}"
     );
     assert!(
-        s["max_foot_in_hole_s"].as_f64().unwrap() < 1.0,
+        s["max_foot_in_hole_s"].as_f64().unwrap() <= 0.5,
         "a foot stayed in a hole: {s}"
     );
-    // The walk's findings are events, each judged against ground truth (how many are false
-    // alarms is the walk's tuning, not asserted here).
+    // The walk's findings are events, each judged against ground truth; at most one a run is a
+    // false alarm (the README's sweeps give the mean over many seeds).
     let events = s["events"].as_array().unwrap();
     let findings: Vec<&Value> = events
         .iter()
@@ -289,6 +289,7 @@ fn the_default_world_holes_are_left_and_the_cliff_stops_the_walk() {
     }
     let false_findings = findings.iter().filter(|e| e["false_alarm"] == true).count();
     assert_eq!(s["false_findings"].as_u64(), Some(false_findings as u64), "{s}");
+    assert!(false_findings <= 1, "false findings: {findings:?}");
     let counted: u64 = s["findings"]
         .as_object()
         .unwrap()
