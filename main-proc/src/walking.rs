@@ -168,6 +168,8 @@ pub struct Walker {
     known_holes: KnownHoles,
     /// Per leg: the foothold offset of its current step, clear of the known holes (m).
     foothold_dx: [f32; LEG_COUNT],
+    /// Per leg being caught: the foothold it steps down at, if not where it is (m).
+    catch_dx: [Option<f32>; LEG_COUNT],
     pub pauses: u64,
     pub step_cycles: u64,
     pub hole_replacements: u32,
@@ -204,6 +206,7 @@ impl Walker {
             findings: Vec::with_capacity(LEG_COUNT),
             known_holes: KnownHoles::default(),
             foothold_dx: [0.0; LEG_COUNT],
+            catch_dx: [None; LEG_COUNT],
             pauses: 0,
             step_cycles: 0,
             hole_replacements: 0,
@@ -321,12 +324,8 @@ impl Walker {
             let target_dx = (0.5 * stride + dx).clamp(-p.max_foot_dx_m, p.max_foot_dx_m);
             pose.to_ground([leg.foot[0] + target_dx - leg.foot_dx + travel, leg.foot[1]])
         };
-        let stepper = Stepper {
-            front: Leg::ALL[i].is_front(),
-            heading: [pose.heading.cos(), pose.heading.sin()],
-        };
         self.known_holes
-            .foothold_offset(stepper, p.known_hole_keep_out_m, &p.replace_offsets_m, landing)
+            .foothold_offset(self.stepper(i), p.known_hole_keep_out_m, &p.replace_offsets_m, landing)
     }
 
     /// The body's pose from leg odometry since walking began.
@@ -334,8 +333,29 @@ impl Walker {
         self.odometry.pose()
     }
 
+    /// Leg `i`'s safe spot as a foothold offset: ground it has stood on.
+    fn safe_foothold(&self, i: usize) -> f32 {
+        (self.safe_dx[i] - 0.5 * self.params.stride_m).max(-self.params.max_foot_dx_m)
+    }
+
+    /// Keeps the place of leg `i`'s foot, which found the ground gone, among the known holes.
+    fn remember_hole(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) {
+        let foot = legs[i].foot;
+        let place = self.odometry.pose().to_ground([foot[0], foot[1]]);
+        self.known_holes.remember(place, Leg::ALL[i].is_front());
+    }
+
+    /// Leg `i` as the known holes judge its footholds.
+    fn stepper(&self, i: usize) -> Stepper {
+        let heading = self.odometry.pose().heading;
+        Stepper {
+            front: Leg::ALL[i].is_front(),
+            heading: [heading.cos(), heading.sin()],
+        }
+    }
+
     fn start_replacement(&mut self, i: usize, now_s: f64, attempt: Option<usize>) {
-        let safe = (self.safe_dx[i] - 0.5 * self.params.stride_m).max(-self.params.max_foot_dx_m);
+        let safe = self.safe_foothold(i);
         let foothold_dx = match attempt {
             // A front foot that finds a hole goes back to ground it has stood on: the hole may be
             // the edge of a cliff, whose rim must not carry it.
@@ -658,11 +678,17 @@ impl Walker {
                     self.sunk_frames[i] = 0;
                     tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "supporting foot slipped off an edge");
                     self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
+                    self.remember_hole(i, legs);
                     // The body is about to tip over the lost foot: every foot in the air comes
-                    // straight down to catch it.
+                    // straight down to catch it, unless that is near a known hole (the edge the
+                    // foot slipped off, for the other front foot): then down at its safe spot.
                     for j in (0..LEG_COUNT).filter(|&j| j != i && !supporting[j] && legs[j].alive) {
                         if self.replacing[j].is_none() && self.held_up != Some(j) && self.catching[j].is_none() {
                             self.catching[j] = Some(false);
+                            let here = self.odometry.pose().to_ground([legs[j].foot[0], legs[j].foot[1]]);
+                            let clear = self.known_holes.clearance(here, self.stepper(j))
+                                >= self.params.known_hole_keep_out_m as f64;
+                            self.catch_dx[j] = (!clear).then(|| self.safe_foothold(j));
                         }
                     }
                     self.on_hole(i, now_s, Finding::Slip);
@@ -698,6 +724,7 @@ impl Walker {
         let caught_feet_down = self.catching.iter().all(|c| *c != Some(false));
         if caught_feet_down && self.replacing.iter().all(Option::is_none) {
             self.catching = [None; LEG_COUNT];
+            self.catch_dx = [None; LEG_COUNT];
         }
         let replacing = self.replacing.iter().any(Option::is_some) || self.catching.iter().any(Option::is_some);
 
@@ -769,11 +796,11 @@ impl Walker {
                 return self.replacement_command(i, r, now_s);
             }
             match self.catching[i] {
-                // Straight down from where the foot is.
+                // Straight down from where the foot is (or at its safe spot).
                 Some(false) => {
                     return LegCommand {
                         phase: StepPhase::StepDown as u8,
-                        foothold_dx: legs[i].foot_dx - 0.5 * self.leg_stride(i),
+                        foothold_dx: self.catch_dx[i].unwrap_or(legs[i].foot_dx - 0.5 * self.leg_stride(i)),
                         stride: self.leg_stride(i),
                         ..Default::default()
                     };
@@ -809,12 +836,13 @@ impl Walker {
                 ..Default::default()
             }
         });
-        for &(finding, leg) in &self.findings {
-            if finding != Finding::Cliff {
-                let foot = legs[leg.index()].foot;
-                let place = self.odometry.pose().to_ground([foot[0], foot[1]]);
-                self.known_holes.remember(place, leg.is_front());
-            }
+        // (A slip's place was remembered when it was found, to plan the catch.)
+        let holes: Vec<usize> = (self.findings.iter())
+            .filter(|(f, _)| !matches!(f, Finding::Cliff | Finding::Slip))
+            .map(|(_, leg)| leg.index())
+            .collect();
+        for i in holes {
+            self.remember_hole(i, legs);
         }
         for (i, cmd) in commands.iter().enumerate() {
             let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
@@ -1085,11 +1113,11 @@ mod tests {
             }
             if w.state() == WalkState::BackingOff
                 && phase(&cmds[r1]) == StepPhase::StepDown
-                && cmds[r1].foothold_dx > -0.03
+                && w.replacing[r1].is_none()
                 && cmds[r1].stride > 0.0
             {
-                // R1 comes down over the edge (anywhere but well behind its neutral place, before
-                // the robot steps back): no ground.
+                // R1 comes down over the edge (wherever it comes down before it is re-placed, and
+                // before the robot steps back): no ground.
                 cliff_with_r1_in_the_air = true;
                 obs[r1].ground_contact = false;
                 obs[r1].step_in_hole = true;
@@ -1149,6 +1177,40 @@ mod tests {
             w.replacing,
             w.catching
         );
+    }
+
+    #[test]
+    fn a_front_foot_caught_when_the_other_slips_off_an_edge_comes_down_at_its_safe_spot() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), [true; LEG_COUNT]);
+        let mut obs = standing_on_flat_ground();
+        let (l1, r1, l2) = (Leg::L1.index(), Leg::R1.index(), Leg::L2.index());
+        let mut t = 0.0;
+        while t < 4.0 {
+            let cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            if t > 2.0 && phase(&cmds[r1]) == StepPhase::Swing && phase(&cmds[l1]) == StepPhase::Stance {
+                // L1 slides off an edge while R1 swings forward beside it: the edge may run across
+                // the front, so R1 comes down on ground it stood on, not where it is; L2, far
+                // behind the edge, comes straight down.
+                obs[l1].foot_z_level -= 0.03;
+                obs[l1].foot[2] -= 0.03;
+                let mut next = cmds;
+                for k in 1..=params.slip_frames {
+                    next = w.tick(t + k as f64 * DT, &obs);
+                }
+                assert_eq!(phase(&next[r1]), StepPhase::StepDown);
+                assert_eq!(next[r1].foothold_dx, w.safe_foothold(r1));
+                assert_ne!(w.safe_foothold(r1), obs[r1].foot_dx - 0.5 * w.leg_stride(r1));
+                assert_eq!(phase(&next[l2]), StepPhase::StepDown);
+                assert_eq!(next[l2].foothold_dx, obs[l2].foot_dx - 0.5 * w.leg_stride(l2));
+                return;
+            }
+            t += DT;
+        }
+        panic!("R1 never swung while L1 stood");
     }
 
     #[test]
