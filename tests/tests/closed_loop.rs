@@ -19,3 +19,38 @@ fn the_tripod_walks_forward_on_flat_ground_without_falling() {
     assert!(o.truth.distance_m > 0.5, "walked {} m", o.truth.distance_m);
     assert!(o.truth.max_abs_roll_deg < 15.0 && o.truth.max_abs_pitch_deg < 15.0);
 }
+
+/// The short version of the README's sweep: the default world at the default sensor model, the
+/// first four seeds (four robots, each with its own calibration and noise), 120 s each. Every run
+/// stops at the cliff without a fall, no foot stays in a hole longer than 0.5 s, and at most one
+/// finding a run on average is false against truth.
+#[test]
+fn the_default_world_at_the_default_noise_holds_on_the_first_seeds() {
+    let world = World::parse(include_str!("../../worlds/default.toml"), "default.toml").unwrap();
+    let seeds = [1u64, 2, 3, 4];
+    let runs = seeds.len();
+    let outcomes: Vec<_> = std::thread::scope(|s| {
+        let world = &world;
+        let handles: Vec<_> = seeds
+            .into_iter()
+            .map(|seed| s.spawn(move || (seed, walk(world, &StackConfig::default(), 120.0, seed))))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let mut false_findings = 0;
+    for (seed, o) in &outcomes {
+        eprintln!(
+            "seed {seed}: x {:.2} m, {:?}, in a hole at most {:.2} s, {} findings, {} false",
+            o.body_position[0],
+            o.walker.state(),
+            o.truth.max_foot_in_hole_s,
+            o.findings.len(),
+            o.false_findings().count()
+        );
+        assert!(!o.truth.fell, "seed {seed} fell at {:?}", o.truth.fell_at_s);
+        assert_eq!(o.walker.state(), ipc_types::WalkState::StoppedAtCliff, "seed {seed}");
+        assert!(o.truth.max_foot_in_hole_s <= 0.5, "seed {seed}");
+        false_findings += o.false_findings().count();
+    }
+    assert!(false_findings <= runs, "{false_findings} false findings in {runs} runs");
+}
