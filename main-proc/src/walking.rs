@@ -837,12 +837,11 @@ impl Walker {
             }
         });
         // (A slip's place was remembered when it was found, to plan the catch.)
-        let holes: Vec<usize> = (self.findings.iter())
-            .filter(|(f, _)| !matches!(f, Finding::Cliff | Finding::Slip))
-            .map(|(_, leg)| leg.index())
-            .collect();
-        for i in holes {
-            self.remember_hole(i, legs);
+        for k in 0..self.findings.len() {
+            let (finding, leg) = self.findings[k];
+            if !matches!(finding, Finding::Cliff | Finding::Slip) {
+                self.remember_hole(leg.index(), legs);
+            }
         }
         for (i, cmd) in commands.iter().enumerate() {
             let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
