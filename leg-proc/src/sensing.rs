@@ -104,11 +104,6 @@ impl Decoder {
         self.calibration[i].to_value(counts - self.offset_correction[i])
     }
 
-    /// Potentiometer samples replaced as glitches so far, per joint.
-    pub fn glitches_replaced(&self) -> [u64; 3] {
-        self.glitch_filters.map(|f| f.replaced)
-    }
-
     pub fn decode(&mut self, counts: &[u8; CHANNELS_PER_LEG]) -> SensedLeg {
         let joints = Joint::ALL;
         let joint_velocity: [f32; 3] = std::array::from_fn(|j| self.value(Channel::velocity_of(joints[j]), counts));

@@ -70,6 +70,11 @@ impl KnownHoles {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// True if `place` is at least `keep_out_m` from every known hole, for the foot `stepper`.
+    pub fn is_clear(&self, place: [f64; 2], stepper: Stepper, keep_out_m: f32) -> bool {
+        self.clearance(place, stepper) >= keep_out_m as f64
+    }
+
     /// The foothold offset for a step: 0 if the usual foothold (`landing(0.0)`, on the ground)
     /// is farther than `keep_out_m` from every known hole, else the one of `offsets` whose
     /// landing place is farthest from them.

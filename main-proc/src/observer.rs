@@ -106,7 +106,7 @@ impl PlantedFoot {
 #[derive(Debug, Clone)]
 pub struct Observer {
     neutral_x: [f32; LEG_COUNT],
-    pub inclinometer: Inclinometer,
+    inclinometer: Inclinometer,
     roll_pitch: (f32, f32),
     planted: [PlantedFoot; LEG_COUNT],
     foot_window: usize,

@@ -144,11 +144,11 @@ pub struct Walker {
     /// Per leg: its foot is down where a re-placement put it, and is not checked again.
     touch_down_accepted: [bool; LEG_COUNT],
     /// Per leg: its usual touch-down height above the plane of the supporting feet (m), and how
-    /// many touch-downs that has learnt from. Calibration errors and the legs' places in the gait
-    /// make it differ by some millimetres from leg to leg.
-    /// Learnt apart while backing off from a cliff: the feet then come down at the back of
-    /// their reach, where the sensors' errors put them at other heights, and the few
-    /// touch-downs before the weight shift do not learn enough to judge one.
+    /// many touch-downs that has learnt from, walking and (apart) backing off from a cliff.
+    /// Calibration errors and the legs' places in the gait make it differ by some millimetres
+    /// from leg to leg; backing off, the feet come down at the back of their reach, where the
+    /// sensors' errors put them at other heights, and the few touch-downs before the weight
+    /// shift do not learn enough to judge one.
     touch_down_height: [[(f32, u32); 2]; LEG_COUNT],
     /// The catch after a supporting foot slipped: the feet that were in the air step straight
     /// down (`Some(false)`) and then stand (`Some(true)`) until the walk goes on.
@@ -686,8 +686,9 @@ impl Walker {
                         if self.replacing[j].is_none() && self.held_up != Some(j) && self.catching[j].is_none() {
                             self.catching[j] = Some(false);
                             let here = self.odometry.pose().to_ground([legs[j].foot[0], legs[j].foot[1]]);
-                            let clear = self.known_holes.clearance(here, self.stepper(j))
-                                >= self.params.known_hole_keep_out_m as f64;
+                            let clear =
+                                self.known_holes
+                                    .is_clear(here, self.stepper(j), self.params.known_hole_keep_out_m);
                             self.catch_dx[j] = (!clear).then(|| self.safe_foothold(j));
                         }
                     }
@@ -848,19 +849,15 @@ impl Walker {
             if phase == StepPhase::Lift {
                 self.touch_down_accepted[i] = false;
             }
-            let walking = self.state == WalkState::Walking
-                || (self.state == WalkState::BackingOff && self.retreat_until.is_some());
-            if phase == StepPhase::Lift
-                && self.prev_phase[i] == StepPhase::Stance
-                && walking
-                && self.replacing[i].is_none()
-            {
+            let begins_step = phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance;
+            let retreating = self.state == WalkState::BackingOff && self.retreat_until.is_some();
+            if begins_step && (self.state == WalkState::Walking || retreating) && self.replacing[i].is_none() {
                 self.foothold_dx[i] = self.foothold_clear_of_holes(i, &legs[i]);
                 if self.foothold_dx[i] != 0.0 {
                     tracing::debug!(leg = %Leg::ALL[i], foothold_dx = self.foothold_dx[i], sim_s = now_s, "stepping clear of a known hole");
                 }
             }
-            if phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance && self.state == WalkState::Walking {
+            if begins_step && self.state == WalkState::Walking {
                 // The foot held here; by the time it is down again the body has moved a stride on.
                 self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
             }
