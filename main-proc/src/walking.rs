@@ -155,6 +155,12 @@ pub struct Walker {
     catching: [Option<bool>; LEG_COUNT],
     /// When each leg began waiting at the end of its step-down for ground contact.
     waiting_since: [Option<f64>; LEG_COUNT],
+    /// Per leg: its step-down time is over, but it has not yet landed (no ground contact, or not
+    /// for long enough): it goes on stepping down while the clock runs, and only the next leg to
+    /// lift waits for it.
+    landing_late: [bool; LEG_COUNT],
+    /// Per leg: ticks in a row it has had ground contact.
+    contact_ticks: [u32; LEG_COUNT],
     /// The body's heading and travel from its supporting feet.
     odometry: LegOdometry,
     /// Per leg: frames in a row its supporting foot has been seen sunk below the others.
@@ -200,6 +206,8 @@ impl Walker {
             touch_down_accepted: [false; LEG_COUNT],
             catching: [None; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
+            landing_late: [false; LEG_COUNT],
+            contact_ticks: [0; LEG_COUNT],
             odometry: LegOdometry::default(),
             sunk_frames: [0; LEG_COUNT],
             stance_height: [None; LEG_COUNT],
@@ -368,6 +376,7 @@ impl Walker {
 
     /// Re-places leg `i`'s foot at `foothold_dx` (offset from its forward foothold).
     fn replace_at(&mut self, i: usize, now_s: f64, attempt: Option<usize>, foothold_dx: f32) {
+        self.landing_late[i] = false;
         self.replacing[i] = Some(Replacement {
             attempt,
             foothold_dx,
@@ -381,6 +390,7 @@ impl Walker {
     /// ground where it can reach stays up.
     fn stop_at_cliff(&mut self, i: usize, now_s: f64) {
         self.replacing[i] = None;
+        self.landing_late = [false; LEG_COUNT];
         match self.state {
             WalkState::BackingOff | WalkState::StoppedAtCliff if self.held_up.is_some_and(|h| h != i) => {
                 // The other front foot too: it goes as far back as it reaches.
@@ -540,17 +550,22 @@ impl Walker {
         found_none
     }
 
-    /// True if foot `i`, just put down, found the ground lower than the plane under the supporting
-    /// feet by more than the perch depth: it rests on the rim of a hole or an edge, and would
-    /// slide off once it carries the body.
-    fn perched(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+    /// Foot `i`'s height above the plane through the other supporting feet (m).
+    fn height_above_support(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> Option<f32> {
         let mut feet = [[0.0f32; 3]; LEG_COUNT];
         let mut n = 0;
         for j in (0..LEG_COUNT).filter(|&j| j != i && self.supports(j, legs)) {
             feet[n] = legs[j].foot;
             n += 1;
         }
-        let Some(height) = height_above_plane(legs[i].foot, &feet[..n]) else {
+        height_above_plane(legs[i].foot, &feet[..n])
+    }
+
+    /// True if foot `i`, just put down, found the ground lower than the plane under the supporting
+    /// feet by more than the perch depth: it rests on the rim of a hole or an edge, and would
+    /// slide off once it carries the body.
+    fn perched(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        let Some(height) = self.height_above_support(i, legs) else {
             return false;
         };
         let backing_off = (self.state == WalkState::BackingOff) as usize;
@@ -636,6 +651,9 @@ impl Walker {
         }
         // A leg whose processor is silent cannot be waited for: its contact is masked to true.
         let contact = |i: usize| !legs[i].alive || legs[i].ground_contact;
+        for i in 0..LEG_COUNT {
+            self.contact_ticks[i] = if contact(i) { self.contact_ticks[i] + 1 } else { 0 };
+        }
 
         // Feet being re-placed: done once down with contact, or on to the next foothold.
         for i in 0..LEG_COUNT {
@@ -685,6 +703,7 @@ impl Walker {
                     for j in (0..LEG_COUNT).filter(|&j| j != i && !supporting[j] && legs[j].alive) {
                         if self.replacing[j].is_none() && self.held_up != Some(j) && self.catching[j].is_none() {
                             self.catching[j] = Some(false);
+                            self.landing_late[j] = false;
                             let here = self.odometry.pose().to_ground([legs[j].foot[0], legs[j].foot[1]]);
                             let clear =
                                 self.known_holes
@@ -746,22 +765,49 @@ impl Walker {
                     }
                     let u = self.gait.leg_phase(i, self.clock);
                     let touching_down = u < s && (u as f64 + dc) >= s as f64;
-                    if touching_down && !contact(i) {
-                        blocked = Some(i);
+                    if !(touching_down || self.landing_late[i]) {
+                        self.waiting_since[i] = None;
+                        continue;
+                    }
+                    // Walking backwards from a cliff, a touch-down holds the clock as before;
+                    // walking on, the clock runs on while the foot lands (`landing_late`).
+                    let late_allowed = !retreating;
+                    if !contact(i) {
+                        if late_allowed {
+                            self.landing_late[i] = true;
+                        } else {
+                            blocked = Some(i);
+                        }
                         if self.found_no_ground(i, now_s, legs) {
+                            blocked = Some(i);
+                            self.landing_late[i] = false;
                             self.on_hole(i, now_s, Finding::Hole);
                         }
-                    } else if touching_down && !retreating && !self.touch_down_accepted[i] && self.perched(i, legs) {
+                    } else if late_allowed && self.contact_ticks[i] < self.params.touch_down_ticks {
+                        // Down, but its planted place is not yet known well enough to judge it.
+                        self.landing_late[i] = true;
+                        self.waiting_since[i] = None;
+                    } else if !retreating && !self.touch_down_accepted[i] && self.perched(i, legs) {
                         // (Walking backwards from a cliff, each foot comes down where it stood a
                         // step before: known ground, and a touch-down at the back of the leg's
                         // reach, whose height the forward walk has not taught.)
                         tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "foot is perched on an edge");
                         blocked = Some(i);
+                        self.landing_late[i] = false;
                         self.waiting_since[i] = None;
                         self.on_hole(i, now_s, Finding::Perch);
                     } else {
+                        self.landing_late[i] = false;
                         self.waiting_since[i] = None;
                     }
+                }
+                // The next leg to lift waits for every leg that is still landing: the legs in the
+                // air may only leave when the ones that should carry the body do.
+                if blocked.is_none() && self.landing_late.iter().any(|l| *l) {
+                    blocked = (0..LEG_COUNT).find(|&i| {
+                        let u = self.gait.leg_phase(i, self.clock);
+                        self.gait.usable[i] && !self.landing_late[i] && u >= s && u as f64 + dc >= 1.0
+                    });
                 }
                 match blocked {
                     Some(_) if self.state == WalkState::BackingOff => {}
@@ -828,7 +874,11 @@ impl Walker {
                 }
                 WalkState::Walking | WalkState::Paused => {}
             }
-            let (phase, progress) = self.nominal(i);
+            let (phase, progress) = match self.nominal(i) {
+                // Still landing: it goes on stepping down.
+                _ if self.landing_late[i] => (StepPhase::StepDown, 1.0),
+                nominal => nominal,
+            };
             LegCommand {
                 phase: phase as u8,
                 progress,
@@ -915,6 +965,44 @@ mod tests {
         assert!(saw_a_swing_with_b_in_stance);
         assert_eq!(w.pauses, 0);
         assert!((4..=5).contains(&w.step_cycles), "{}", w.step_cycles);
+    }
+
+    /// Walks 5 s with every leg's contact decided `late_s` after its step-down time is over.
+    fn walk_with_late_contact(late_s: f64) -> Walker {
+        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut over_since: [Option<f64>; LEG_COUNT] = [None; LEG_COUNT];
+        let mut cmds = w.tick(0.0, &all(true));
+        let mut t = DT;
+        while t < 5.5 {
+            let obs = std::array::from_fn(|i| LegObservation {
+                alive: true,
+                ground_contact: phase(&cmds[i]) == StepPhase::Stance || over_since[i].is_some_and(|s| t - s >= late_s),
+                ..Default::default()
+            });
+            cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                // Past its step-down time, a leg that has not landed goes on stepping down.
+                let over = phase(&cmds[i]) == StepPhase::StepDown && cmds[i].progress >= 1.0;
+                if over {
+                    over_since[i].get_or_insert(t);
+                } else if phase(&cmds[i]) != StepPhase::Stance {
+                    over_since[i] = None;
+                }
+            }
+            t += DT;
+        }
+        w
+    }
+
+    #[test]
+    fn a_contact_decided_after_the_step_down_time_costs_no_pause_if_it_comes_before_the_next_lift() {
+        let p = GaitParams::default();
+        let overlap_s = (p.tripod_duty_factor as f64 - 0.5) * p.cycle_s as f64;
+        let w = walk_with_late_contact(0.5 * overlap_s);
+        assert_eq!(w.pauses, 0);
+        assert!((4..=5).contains(&w.step_cycles), "{}", w.step_cycles);
+        // Later than the other tripod's lift, it costs pauses.
+        assert!(walk_with_late_contact(1.5 * overlap_s).pauses > 0);
     }
 
     #[test]

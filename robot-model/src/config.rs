@@ -360,7 +360,10 @@ impl Default for ServoGains {
 pub struct GaitParams {
     /// Nominal step cycle (s): every leg steps once per cycle.
     pub cycle_s: f32,
-    /// Fraction of the cycle a leg is in stance, for the six-legged tripod.
+    /// Fraction of the cycle a leg is in stance, for the six-legged tripod: above 1/2, both
+    /// tripods stand together for a while after each touch-down (0.17 cycle at 0.67), so that a
+    /// landing foot can take its load, and a contact decided late be waited for, before the other
+    /// tripod lifts.
     pub tripod_duty_factor: f32,
     /// Split of a leg's swing time into lift, swing and step-down.
     pub lift_fraction: f32,
@@ -370,10 +373,8 @@ pub struct GaitParams {
     pub stride_m: f32,
     /// Foot lift above the stance height (m).
     pub lift_height_m: f32,
-    /// A swing ends this far above the stance height (m): below the lift height, the step-down
-    /// reaches the ground early in its time and the step cycle seldom waits for a late contact
-    /// (0.01 m: 2 pauses in 231 step cycles on flat ground instead of 2 a cycle). It stays at the
-    /// lift height until the walk survives the rims it then lands on more often (README).
+    /// A swing ends this far above the stance height (m), and the step-down goes on from there.
+    /// A swing that ends lower lands sooner but meets the rims of holes more often (README).
     pub swing_end_height_m: f32,
     /// Nominal foot height in the body frame during stance (m, negative: below the body centre).
     pub stance_z_m: f32,
@@ -390,6 +391,11 @@ pub struct GaitParams {
     pub hole_probe_depth_m: f32,
     /// Extra waiting interval taken when a stepping leg lacks ground contact (paper Fig 8 "pause").
     pub pause_interval_s: f32,
+    /// A stepping leg lands (goes into stance) once its step-down time is over and it has had
+    /// ground contact for this many frames in a row, so that its planted place is the mean of
+    /// some frames when it is checked for a perch. A leg that lands after its step-down time does
+    /// not stop the clock: only the next leg to lift waits for it (a pause).
+    pub touch_down_ticks: u32,
     /// A stepping leg that has neither ground contact nor a hole after this long in step-down is
     /// treated as over a hole (its foot is caught on an edge) (s).
     pub step_down_timeout_s: f32,
@@ -443,7 +449,7 @@ impl Default for GaitParams {
     fn default() -> Self {
         GaitParams {
             cycle_s: 1.0,
-            tripod_duty_factor: 0.65,
+            tripod_duty_factor: 0.67,
             lift_fraction: 0.2,
             swing_fraction: 0.5,
             step_down_fraction: 0.3,
@@ -457,6 +463,7 @@ impl Default for GaitParams {
             step_down_speed_m_s: 0.3,
             hole_probe_depth_m: 0.025,
             pause_interval_s: 0.05,
+            touch_down_ticks: 4,
             step_down_timeout_s: 0.6,
             replace_offsets_m: vec![-0.045, 0.045],
             cliff_window_cycles: 3.0,

@@ -54,3 +54,34 @@ fn the_default_world_at_the_default_noise_holds_on_the_first_seeds() {
     }
     assert!(false_findings <= runs, "{false_findings} false findings in {runs} runs");
 }
+
+/// The short version of the flat-ground walk (paper Fig 8, first row: 3 pauses in 200 trials with
+/// every sensor working): four seeds, 60 s each, at most 3 pauses per 200 step cycles and no false
+/// finding.
+#[test]
+fn pauses_are_rare_on_flat_ground_with_every_sensor_working() {
+    let world = flat();
+    let outcomes: Vec<_> = std::thread::scope(|s| {
+        let world = &world;
+        let handles: Vec<_> = (1u64..=4)
+            .map(|seed| s.spawn(move || (seed, walk(world, &StackConfig::default(), 60.0, seed))))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let (mut cycles, mut pauses) = (0, 0);
+    for (seed, o) in &outcomes {
+        eprintln!(
+            "seed {seed}: {:.2} m, {} step cycles, {} pauses, {} findings",
+            o.truth.distance_m,
+            o.walker.step_cycles,
+            o.walker.pauses,
+            o.findings.len()
+        );
+        assert!(!o.truth.fell, "seed {seed} fell at {:?}", o.truth.fell_at_s);
+        assert_eq!(o.false_findings().count(), 0, "seed {seed}");
+        cycles += o.walker.step_cycles;
+        pauses += o.walker.pauses;
+    }
+    assert!(cycles >= 200, "{cycles} step cycles");
+    assert!(pauses * 200 <= 3 * cycles, "{pauses} pauses in {cycles} step cycles");
+}
