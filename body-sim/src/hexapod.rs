@@ -331,6 +331,14 @@ impl Hexapod {
         [t.x, t.y, t.z]
     }
 
+    /// The true foot position in the body frame (m).
+    pub fn foot_in_body_frame(&self, leg: Leg) -> [f32; 3] {
+        let b = &self.bodies[self.body];
+        let foot = self.colliders[self.legs[leg.index()].foot].translation();
+        let v = b.rotation().inverse() * (foot - b.translation());
+        [v.x, v.y, v.z]
+    }
+
     /// Body position and orientation (quaternion x, y, z, w).
     pub fn body_pose(&self) -> ([f32; 3], [f32; 4]) {
         let b = &self.bodies[self.body];

@@ -36,6 +36,9 @@ pub struct Summary {
     pub distance_m: f64,
     pub max_abs_roll_deg: f64,
     pub max_abs_pitch_deg: f64,
+    /// The body's heading at the end against its start heading (+x), from truth (degrees,
+    /// counter-clockwise, −180 to 180).
+    pub heading_error_deg: f64,
     pub fell: bool,
     pub step_cycles: u64,
     pub pauses: u64,
@@ -81,6 +84,7 @@ impl Summary {
             distance_m: truth.distance_m as f64,
             max_abs_roll_deg: truth.max_abs_roll_deg as f64,
             max_abs_pitch_deg: truth.max_abs_pitch_deg as f64,
+            heading_error_deg: truth.yaw_deg as f64,
             fell: truth.fell != 0,
             step_cycles: gait.step_cycles,
             pauses: gait.pauses,

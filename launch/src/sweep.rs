@@ -96,15 +96,15 @@ pub fn report(runs: &[Summary]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "| seed | body x (m) | before the edge (m) | walk ended | fell | holes | longest in a hole (s) | false findings | step cycles | pauses | sim/real |"
+        "| seed | body x (m) | before the edge (m) | walk ended | fell | holes | longest in a hole (s) | false findings | step cycles | pauses | heading error (°) | sim/real |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for s in runs {
         let x = s.final_body_position[0];
         let edge = s.cliff_x.map(|c| format!("{:.2}", c - x)).unwrap_or_else(|| "-".into());
         let _ = writeln!(
             out,
-            "| {} | {x:.2} | {edge} | {} | {} | {} | {:.2} | {} | {} | {} | {:.1} |",
+            "| {} | {x:.2} | {edge} | {} | {} | {} | {:.2} | {} | {} | {} | {:+.1} | {:.1} |",
             s.seed,
             s.walk_state,
             if s.fell { "FELL" } else { "no" },
@@ -113,6 +113,7 @@ pub fn report(runs: &[Summary]) -> String {
             s.false_findings,
             s.step_cycles,
             s.pauses,
+            s.heading_error_deg,
             s.real_time_factor
         );
     }

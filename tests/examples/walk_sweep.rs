@@ -1,6 +1,7 @@
 //! Walks a world in closed loop (no IPC: the same controllers as the processes) once per seed,
 //! two seeds at a time, and prints a line per run and the totals: how far, whether it fell, how
-//! the walk ended, pauses, findings (and how many truth disagrees with), heading.
+//! the walk ended, pauses, findings (and how many truth disagrees with), heading (true, by the
+//! walker's odometry, and by the same odometry on the true joints).
 //!
 //! `cargo run --release -p system-tests --example walk_sweep -- [--world FILE] [--seconds S]
 //! [--seeds A-B] [--noise COUNTS] [--config FILE]`
@@ -45,11 +46,12 @@ fn main() {
                     let o = walk(&world, &config, seconds, seed);
                     let false_findings = o.false_findings().count();
                     println!(
-                        "seed {seed:3}: x {:5.2} y {:5.2} yaw {:6.1}° (odometry {:6.1}°) {:>16} fell {:5} cycles {:3} pauses {:3} holes {:2} findings {:2} false {:2} early-contact {}/{} in-hole {:.2} s roll {:.1} pitch {:.1} fell-at {:?}",
+                        "seed {seed:3}: x {:5.2} y {:5.2} yaw {:6.1}° (odometry {:6.1}°, from true joints {:6.1}°) {:>16} fell {:5} cycles {:3} pauses {:3} holes {:2} findings {:2} false {:2} early-contact {}/{} in-hole {:.2} s roll {:.1} pitch {:.1} fell-at {:?}",
                         o.body_position[0],
                         o.body_position[1],
                         o.yaw_deg,
                         o.walker.odometry().heading.to_degrees(),
+                        o.true_joint_odometry_deg,
                         o.walker.state().name(),
                         o.truth.fell,
                         o.walker.step_cycles,

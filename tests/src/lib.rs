@@ -12,6 +12,7 @@ use ipc_types::msg::Stamp;
 use ipc_types::{Finding, LEG_COUNT, Leg};
 use leg_proc::controller::LegController;
 use main_proc::observer::{LegReport, Observer};
+use main_proc::odometry::LegOdometry;
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::{StackConfig, World};
 
@@ -39,6 +40,11 @@ pub struct Outcome {
     /// them had the true foot, on open ground, more than `CONTACT_TRUTH_M` above it.
     pub touch_downs: u32,
     pub early_touch_downs: u32,
+    /// The heading (degrees) leg odometry would have found from the true foot places in the body
+    /// frame (what perfect joint sensors would give), over the same supporting feet as the
+    /// walker's. Against the walker's odometry it measures what the sensors' errors hide; against
+    /// the true yaw, what the feet slipping on the ground does.
+    pub true_joint_odometry_deg: f64,
 }
 
 impl Outcome {
@@ -68,6 +74,7 @@ pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Out
     let (mut touch_downs, mut early_touch_downs) = (0, 0);
     let frames = (seconds / frame_dt) as u64;
     let mut commands = walker.tick(0.0, &obs);
+    let mut true_joint_odometry = LegOdometry::default();
     for frame in 0..frames {
         // The time as a frame's stamp carries it (whole nanoseconds of the physics steps).
         let step = frame * steps_per_frame as u64;
@@ -104,6 +111,12 @@ pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Out
                 }),
             );
         }
+        // The feet the walker's odometry uses: in stance and with ground contact.
+        let supporting: [Option<[f32; 3]>; LEG_COUNT] = std::array::from_fn(|i| {
+            let stance = commands[i].phase == ipc_types::StepPhase::Stance as u8;
+            (stance && obs[i].ground_contact).then(|| body.foot_in_body_frame(Leg::ALL[i]))
+        });
+        true_joint_odometry.update(&supporting);
         commands = walker.tick(t, &obs);
         for &(finding, leg) in walker.findings() {
             let foot_world = body.foot_world(leg);
@@ -141,5 +154,6 @@ pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Out
         yaw_deg: body.body_roll_pitch_yaw()[2].to_degrees(),
         touch_downs,
         early_touch_downs,
+        true_joint_odometry_deg: true_joint_odometry.pose().heading.to_degrees(),
     }
 }

@@ -241,6 +241,13 @@ fn the_stack_and_the_closed_loop_in_one_process_walk_the_same() {
     }
     assert_eq!(s["step_cycles"].as_u64(), Some(o.walker.step_cycles), "{s}");
     assert_eq!(s["pauses"].as_u64(), Some(o.walker.pauses), "{s}");
+    // The summary's heading error is the true yaw at the end.
+    let heading = s["heading_error_deg"].as_f64().expect("heading_error_deg");
+    assert!(
+        (heading - o.yaw_deg as f64).abs() < 1e-3,
+        "summary {heading}°, one process {}°",
+        o.yaw_deg
+    );
     assert_clean(&ns);
 }
 
