@@ -1,9 +1,11 @@
 //! The one walking behaviour (DESIGN §7).
 //!
 //! A step-cycle clock runs through the gait: each leg's place in its own cycle gives its step
-//! phase (lift, swing, step-down, then stance) and the progress through it. The clock only moves
-//! a leg from step-down into stance once that leg has ground contact: otherwise the whole robot
-//! waits an additional interval (a *pause*, paper Fig 8) and checks again.
+//! phase (lift, swing, step-down, then stance) and the progress through it. A leg goes from
+//! step-down into stance (lands) once its step-down time is over and it has had ground contact
+//! for a few frames. A leg that lands late goes on stepping down while the clock runs; only the
+//! next leg to lift waits for it, and that wait is an additional interval (a *pause*, paper Fig 8)
+//! after which it checks again: the next step starts only when every stepping leg has contact.
 //!
 //! - A leg whose step-in-hole virtual sensor fires is re-placed: lifted and put down at the next
 //!   foothold offset, while the others wait.

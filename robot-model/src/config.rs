@@ -389,7 +389,8 @@ pub struct GaitParams {
     /// before the leg concludes it stepped in a hole (m).
     pub step_down_speed_m_s: f32,
     pub hole_probe_depth_m: f32,
-    /// Extra waiting interval taken when a stepping leg lacks ground contact (paper Fig 8 "pause").
+    /// Extra waiting interval taken when the next leg to lift must wait for a stepping leg that
+    /// has not landed yet (paper Fig 8 "pause").
     pub pause_interval_s: f32,
     /// A stepping leg lands (goes into stance) once its step-down time is over and it has had
     /// ground contact for this many frames in a row, so that its planted place is the mean of
