@@ -781,8 +781,8 @@ impl Walker {
                             blocked = Some(i);
                         }
                         if self.found_no_ground(i, now_s, legs) {
+                            // (Re-placing the foot, or the cliff, ends its landing.)
                             blocked = Some(i);
-                            self.landing_late[i] = false;
                             self.on_hole(i, now_s, Finding::Hole);
                         }
                     } else if late_allowed && self.contact_ticks[i] < self.params.touch_down_ticks {
@@ -795,7 +795,6 @@ impl Walker {
                         // reach, whose height the forward walk has not taught.)
                         tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "foot is perched on an edge");
                         blocked = Some(i);
-                        self.landing_late[i] = false;
                         self.waiting_since[i] = None;
                         self.on_hole(i, now_s, Finding::Perch);
                     } else {
