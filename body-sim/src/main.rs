@@ -4,9 +4,13 @@
 //! a perch, a slip, a cliff) is judged against ground truth here, with the true foot position, and
 //! the verdict published for the evaluators.
 //!
-//! Paced (default): each physics step waits for its wall-clock deadline, blocked on the wake-up
-//! event so that every answer is taken in as it arrives; a leg whose servo commands stop for
-//! `paced_silent_after_s` of simulated time goes limp. Lockstep (`--lockstep`):
+//! Every frame's physics steps are computed together, driven by the answers to the last frame.
+//! Paced (default): body-sim blocks on its wake-up event, taking each answer in as it arrives,
+//! until every process has answered or `paced_physics_margin_ms` before the next frame is due;
+//! then it steps the physics and sends the new frame when it is due. So it wakes about twice a
+//! frame, not at every physics step, and a paced run whose answers come in time steps exactly as a
+//! lockstep one. A leg whose servo commands stop for `paced_silent_after_s` of simulated time goes
+//! limp. Lockstep (`--lockstep`):
 //! the next frame is simulated only when every live leg-proc has answered the last one (and
 //! main-proc has answered its body frame); a process that has not answered within the wall-clock
 //! timeout is silent, and a silent leg goes limp, until it answers again.
@@ -410,7 +414,7 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
 fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Body) -> Result<()> {
     let lockstep = args.common.lockstep;
     let steps_per_frame = body.config.rates.steps_per_frame();
-    let physics_dt = Duration::from_secs_f64(body.config.rates.physics_dt());
+    let frame_dt = Duration::from_secs_f64(body.config.rates.frame_dt());
     let answer_timeout = Duration::from_millis(body.config.timing.lockstep_answer_timeout_ms);
     let idle = Duration::from_millis(body.config.timing.idle_wake_ms);
 
@@ -434,7 +438,10 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
         "every process answered; the clock starts"
     );
 
-    let mut schedule = Instant::now();
+    // Paced: when the frame now out was due (its answers drive the next frame's steps).
+    let mut frame_due = Instant::now();
+    let physics_margin = Duration::from_secs_f64(body.config.timing.paced_physics_margin_ms * 1e-3);
+    let mut late_frames = 0u64;
     while !bus.stop_requested() {
         if body.finished {
             // Hold the physics; keep the final truth visible.
@@ -443,45 +450,45 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
             ports.truth_out.publish(body.ground_truth())?;
             continue;
         }
-        if lockstep {
-            let deadline = Instant::now() + answer_timeout;
-            body.drain(ports)?;
-            while !body.all_answered() && !bus.stop_requested() {
-                let left = deadline.saturating_duration_since(Instant::now());
-                if left.is_zero() {
+        // Take the answers to the frame out in as they arrive (so each latency is stamped on
+        // arrival), until every process has answered it or it is time to go on without the rest:
+        // lockstep after the answer timeout (the laggards are silent), paced when the next
+        // frame's physics must start to be ready when that frame is due.
+        let go_on_at = if lockstep {
+            Instant::now() + answer_timeout
+        } else {
+            frame_due + frame_dt.saturating_sub(physics_margin)
+        };
+        body.drain(ports)?;
+        while !body.all_answered() && !bus.stop_requested() {
+            let left = go_on_at.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                if lockstep {
                     body.silence_laggards("no answer within the lockstep timeout");
-                    break;
+                } else {
+                    late_frames += 1;
                 }
-                waker.wait(left);
-                body.drain(ports)?;
+                break;
+            }
+            if waker.wait(left) == Woken::Interrupted {
+                break;
+            }
+            body.drain(ports)?;
+        }
+        if !lockstep {
+            let now_s = body.now_s();
+            let silent_after = body.config.timing.paced_silent_after_s;
+            for (i, p) in body.legs.iter_mut().enumerate() {
+                if !p.silent && now_s - p.answered_s > silent_after {
+                    p.silent = true;
+                    warn!(leg = %Leg::ALL[i], "leg-proc silent (no servo command): its motors lose drive");
+                }
             }
         }
+        // The frame's physics steps together, driven by the answers to the last frame (paced as
+        // in lockstep, so a paced run whose answers all come in time steps as a lockstep one).
+        let drives = body.drives();
         for _ in 0..steps_per_frame {
-            if !lockstep {
-                schedule += physics_dt;
-                let now = Instant::now();
-                if now > schedule + MAX_PACED_LAG {
-                    schedule = now;
-                }
-                // Paced: block on the wake-up event until the step's deadline, taking in each
-                // answer as it arrives (so its latency is stamped on arrival, not at the deadline).
-                loop {
-                    body.drain(ports)?;
-                    let left = schedule.saturating_duration_since(Instant::now());
-                    if left.is_zero() || waker.wait(left) == Woken::Interrupted {
-                        break;
-                    }
-                }
-                let now_s = body.now_s();
-                let silent_after = body.config.timing.paced_silent_after_s;
-                for (i, p) in body.legs.iter_mut().enumerate() {
-                    if !p.silent && now_s - p.answered_s > silent_after {
-                        p.silent = true;
-                        warn!(leg = %Leg::ALL[i], "leg-proc silent (no servo command): its motors lose drive");
-                    }
-                }
-            }
-            let drives = body.drives();
             body.hexapod.step(&drives);
             body.sensors.sense_analog(&body.hexapod);
             body.step += 1;
@@ -493,11 +500,28 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
             body.finished = true;
             info!(sim_s = body.now_s(), "duration reached: the physics holds");
         }
+        if !lockstep {
+            // Paced: the new frame goes out when it is due; a late answer to the last one is
+            // still taken in meanwhile (it drives the next steps).
+            frame_due += frame_dt;
+            let now = Instant::now();
+            if now > frame_due + MAX_PACED_LAG {
+                frame_due = now;
+            }
+            loop {
+                body.drain(ports)?;
+                let left = frame_due.saturating_duration_since(Instant::now());
+                if left.is_zero() || waker.wait(left) == Woken::Interrupted {
+                    break;
+                }
+            }
+        }
         body.publish(ports).context("publishing a frame")?;
     }
     info!(
         sim_s = body.now_s(),
         frames = body.seq,
+        late_frames,
         rejected = body.rejected.count(),
         findings = body.findings,
         false_findings = body.false_findings,

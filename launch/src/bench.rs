@@ -71,6 +71,8 @@ pub struct ProcessCost {
     name: String,
     cpu_percent: f64,
     peak_rss_mb: f64,
+    /// How often the process blocked and was woken again (voluntary context switches a second).
+    wake_ups_per_s: f64,
 }
 
 /// A stack path's latencies and their ratios to the floors of the same number of hops.
@@ -247,11 +249,50 @@ fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duratio
 }
 
 /// What one measured stack run gives (or several merged).
+/// What one process used over a measured time.
+#[derive(Debug, Clone)]
+struct ProcessUse {
+    name: String,
+    cpu_s: f64,
+    peak_rss_mb: f64,
+    /// Voluntary context switches: each time it blocked and was woken again.
+    wake_ups: u64,
+}
+
+impl ProcessUse {
+    fn none(name: &str) -> Self {
+        ProcessUse {
+            name: name.to_string(),
+            cpu_s: 0.0,
+            peak_rss_mb: 0.0,
+            wake_ups: 0,
+        }
+    }
+
+    /// What the process has used since it started (a figure /proc does not give counts as 0).
+    fn so_far(name: &str, pid: i32) -> Self {
+        ProcessUse {
+            name: name.to_string(),
+            cpu_s: procfs::cpu_seconds(pid).unwrap_or(0.0),
+            peak_rss_mb: procfs::peak_rss_mb(pid).unwrap_or(0.0),
+            wake_ups: procfs::voluntary_switches(pid).unwrap_or(0),
+        }
+    }
+
+    /// The use between `before` and this (the peak is a peak, not a difference).
+    fn since(self, before: &ProcessUse) -> Self {
+        ProcessUse {
+            cpu_s: (self.cpu_s - before.cpu_s).max(0.0),
+            wake_ups: self.wake_ups.saturating_sub(before.wake_ups),
+            ..self
+        }
+    }
+}
+
 struct Measured {
     sim_s: f64,
     wall_s: f64,
-    /// Per process: name, CPU seconds over the measured time, peak RSS (MB).
-    processes: Vec<(String, f64, f64)>,
+    processes: Vec<ProcessUse>,
     servo: Vec<u64>,
     upward: Vec<u64>,
 }
@@ -262,8 +303,9 @@ impl Measured {
         self.sim_s += other.sim_s;
         self.wall_s += other.wall_s;
         for (mine, theirs) in self.processes.iter_mut().zip(other.processes) {
-            mine.1 += theirs.1;
-            mine.2 = mine.2.max(theirs.2);
+            mine.cpu_s += theirs.cpu_s;
+            mine.peak_rss_mb = mine.peak_rss_mb.max(theirs.peak_rss_mb);
+            mine.wake_ups += theirs.wake_ups;
         }
         self.servo.extend(other.servo);
         self.upward.extend(other.upward);
@@ -273,10 +315,11 @@ impl Measured {
     fn costs(&self) -> Vec<ProcessCost> {
         self.processes
             .iter()
-            .map(|(name, cpu_s, rss)| ProcessCost {
-                name: name.clone(),
-                cpu_percent: round2(cpu_s / self.wall_s.max(1e-9) * 100.0),
-                peak_rss_mb: round2(*rss),
+            .map(|p| ProcessCost {
+                name: p.name.clone(),
+                cpu_percent: round2(p.cpu_s / self.wall_s.max(1e-9) * 100.0),
+                peak_rss_mb: round2(p.peak_rss_mb),
+                wake_ups_per_s: (p.wake_ups as f64 / self.wall_s.max(1e-9)).round(),
             })
             .collect()
     }
@@ -298,7 +341,7 @@ fn measure(options: StackOptions, stop: &AtomicBool) -> Result<Measured> {
     let run_dir = options.run_dir.clone();
     let _ = std::fs::remove_dir_all(&run_dir);
     let mut stack = Stack::start(options)?;
-    let mut start: Option<(f64, Instant, Vec<f64>)> = None;
+    let mut start: Option<(f64, Instant, Vec<ProcessUse>)> = None;
     let limit = Instant::now() + STACK_RUN_LIMIT;
     while !stack.finished() {
         stack.poll()?;
@@ -315,26 +358,26 @@ fn measure(options: StackOptions, stop: &AtomicBool) -> Result<Measured> {
             );
         }
         if start.is_none() && stack.sim_time_s() >= WARM_UP_S {
-            let cpu = stack
+            let so_far = stack
                 .children
                 .iter()
-                .map(|c| procfs::cpu_seconds(c.pid).unwrap_or(0.0))
+                .map(|c| ProcessUse::so_far(&c.name, c.pid))
                 .collect();
-            start = Some((stack.sim_time_s(), Instant::now(), cpu));
+            start = Some((stack.sim_time_s(), Instant::now(), so_far));
         }
         std::thread::sleep(POLL);
     }
     let (sim1, wall1) = (stack.sim_time_s(), Instant::now());
-    let (sim0, wall0, cpu0) = start.unwrap_or((0.0, wall1, vec![0.0; stack.children.len()]));
+    let (sim0, wall0, use0) = start.unwrap_or_else(|| {
+        let none = stack.children.iter().map(|c| ProcessUse::none(&c.name)).collect();
+        (0.0, wall1, none)
+    });
     let wall_s = (wall1 - wall0).as_secs_f64();
     let processes = stack
         .children
         .iter()
-        .zip(cpu0)
-        .map(|(c, c0)| {
-            let cpu_s = procfs::cpu_seconds(c.pid).unwrap_or(c0) - c0;
-            (c.name.clone(), cpu_s, procfs::peak_rss_mb(c.pid).unwrap_or(0.0))
-        })
+        .zip(use0)
+        .map(|(c, before)| ProcessUse::so_far(&c.name, c.pid).since(&before))
         .collect();
     // The processes write their latency logs as they exit.
     stack.stop();
@@ -694,15 +737,19 @@ fn render(report: &BenchReport) -> String {
     let _ = writeln!(out);
     let _ = writeln!(
         out,
-        "Throughput and cost, six leg-procs (CPU: user + system time over wall time of the paced run, % of one core):"
+        "Throughput and cost, six leg-procs (CPU: user + system time over wall time of the paced run, % of one core; wake-ups: voluntary context switches a second, paced):"
     );
     let _ = writeln!(out);
     let six: Vec<&RunFigures> = report.runs.iter().filter(|r| r.leg_procs == LEG_COUNT).collect();
     let mut header = "| process |".to_string();
     let mut rule = "|---|".to_string();
     for r in &six {
-        let _ = write!(header, " {} CPU % | {} peak RSS MB |", r.transport, r.transport);
-        rule.push_str("---|---|");
+        let _ = write!(
+            header,
+            " {} CPU % | {} wake-ups/s | {} peak RSS MB |",
+            r.transport, r.transport, r.transport
+        );
+        rule.push_str("---|---|---|");
     }
     let _ = writeln!(out, "{header}");
     let _ = writeln!(out, "{rule}");
@@ -712,9 +759,13 @@ fn render(report: &BenchReport) -> String {
             for r in &six {
                 match r.paced.processes.get(i) {
                     Some(q) => {
-                        let _ = write!(line, " {:.2} | {:.1} |", q.cpu_percent, q.peak_rss_mb);
+                        let _ = write!(
+                            line,
+                            " {:.2} | {:.0} | {:.1} |",
+                            q.cpu_percent, q.wake_ups_per_s, q.peak_rss_mb
+                        );
                     }
-                    None => line.push_str(" - | - |"),
+                    None => line.push_str(" - | - | - |"),
                 }
             }
             let _ = writeln!(out, "{line}");
@@ -725,10 +776,12 @@ fn render(report: &BenchReport) -> String {
     for r in &six {
         let _ = write!(
             total,
-            " {:.2} | {:.1} (largest) |",
-            r.paced.total_cpu_percent, r.paced.largest_peak_rss_mb
+            " {:.2} | {:.0} | {:.1} (largest) |",
+            r.paced.total_cpu_percent,
+            r.paced.processes.iter().map(|p| p.wake_ups_per_s).sum::<f64>(),
+            r.paced.largest_peak_rss_mb
         );
-        let _ = write!(speed, " {:.2} | |", r.lockstep.real_time_factor);
+        let _ = write!(speed, " {:.2} | | |", r.lockstep.real_time_factor);
     }
     let _ = writeln!(out, "{total}");
     let _ = writeln!(out, "{speed}");
@@ -899,6 +952,7 @@ mod tests {
                 name,
                 cpu_percent: cpu / (legs + 2) as f64,
                 peak_rss_mb: 8.0,
+                wake_ups_per_s: 400.0,
             })
             .collect();
         RunFigures {
@@ -928,7 +982,20 @@ mod tests {
         let half = |sim: f64, wall: f64, cpu: f64, rss: f64, lat: u64| Measured {
             sim_s: sim,
             wall_s: wall,
-            processes: vec![("body".into(), cpu, rss), ("main".into(), cpu / 10.0, 5.0)],
+            processes: vec![
+                ProcessUse {
+                    name: "body".into(),
+                    cpu_s: cpu,
+                    peak_rss_mb: rss,
+                    wake_ups: 1000,
+                },
+                ProcessUse {
+                    name: "main".into(),
+                    cpu_s: cpu / 10.0,
+                    peak_rss_mb: 5.0,
+                    wake_ups: 200,
+                },
+            ],
             servo: vec![lat; 3],
             upward: vec![lat; 2],
         };
@@ -940,6 +1007,7 @@ mod tests {
         assert_eq!(costs[0].cpu_percent, 5.0, "0.2 CPU s over 4 wall s");
         assert_eq!(costs[0].peak_rss_mb, 11.0);
         assert_eq!(costs[1].cpu_percent, 0.5);
+        assert_eq!(costs[0].wake_ups_per_s, 500.0, "2000 wake-ups over 4 wall s");
     }
 
     #[test]

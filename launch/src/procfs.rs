@@ -43,6 +43,13 @@ pub fn peak_rss_mb(pid: i32) -> Option<f64> {
     Some(kb / 1024.0)
 }
 
+/// Voluntary context switches so far: how often the process blocked and was woken again.
+pub fn voluntary_switches(pid: i32) -> Option<u64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = text.lines().find(|l| l.starts_with("voluntary_ctxt_switches:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -53,6 +60,9 @@ mod tests {
         assert!(matches!(state(me), "running" | "sleeping"), "{}", state(me));
         assert!(cpu_seconds(me).is_some());
         assert!(peak_rss_mb(me).unwrap() > 0.1);
+        let before = voluntary_switches(me).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(2));
+        assert!(voluntary_switches(me).unwrap() > before, "a sleep blocks");
         assert_eq!(state(i32::MAX), "gone");
     }
 }

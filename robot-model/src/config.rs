@@ -63,6 +63,13 @@ impl StackConfig {
                 r.physics_hz, r.sensor_hz
             )));
         }
+        let margin = self.timing.paced_physics_margin_ms;
+        if !(margin.is_finite() && margin >= 0.0 && margin < 1e3 * r.frame_dt()) {
+            return Err(ConfigError::Invalid(format!(
+                "timing.paced_physics_margin_ms must be at least 0 and shorter than a frame ({} ms); it is {margin}",
+                1e3 * r.frame_dt()
+            )));
+        }
         let g = &self.gait;
         let split = g.lift_fraction + g.swing_fraction + g.step_down_fraction;
         if (split - 1.0).abs() > 1e-4 {
@@ -144,6 +151,11 @@ pub struct Timing {
     pub paced_silent_after_s: f64,
     /// How often a blocked process wakes to check for a stop signal (ms).
     pub idle_wake_ms: u64,
+    /// Paced: body-sim computes a frame's physics steps together, as soon as every process has
+    /// answered the last frame, or this long before the next frame is due, whichever is first
+    /// (ms of wall time). Its five steps take about 0.3 ms here; the margin leaves room for a
+    /// machine that is busy. An answer that comes later drives the next frame's steps.
+    pub paced_physics_margin_ms: f64,
 }
 
 impl Default for Timing {
@@ -154,6 +166,7 @@ impl Default for Timing {
             paced_status_timeout_ms: 3,
             paced_silent_after_s: 0.05,
             idle_wake_ms: 100,
+            paced_physics_margin_ms: 1.0,
         }
     }
 }
@@ -566,5 +579,18 @@ mod tests {
                 .to_string()
                 .contains("gait.known_hole_keep_out_m")
         );
+    }
+
+    #[test]
+    fn a_physics_margin_that_is_not_within_a_frame_is_rejected() {
+        for bad in [f64::NAN, -1.0, 5.0, 7.5] {
+            let mut c = StackConfig::default();
+            c.timing.paced_physics_margin_ms = bad;
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains("timing.paced_physics_margin_ms"), "{bad}: {e}");
+        }
+        let mut c = StackConfig::default();
+        c.timing.paced_physics_margin_ms = 4.9;
+        c.validate().unwrap();
     }
 }
