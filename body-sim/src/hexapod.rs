@@ -355,6 +355,15 @@ impl Hexapod {
         [roll, pitch, yaw]
     }
 
+    /// How many collider pairs touch (feet on the ground, the body on it): the contacts the
+    /// solver handles this step.
+    pub fn contact_pairs(&self) -> usize {
+        self.narrow_phase
+            .contact_pairs()
+            .filter(|p| p.has_any_active_contact())
+            .count()
+    }
+
     /// True if the body box touches the terrain.
     pub fn body_touches_ground(&self) -> bool {
         self.narrow_phase

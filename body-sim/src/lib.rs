@@ -5,8 +5,11 @@
 //! - [`motor`]: the geared DC motor of each joint, driven by a duty cycle;
 //! - [`sensors`]: the one sensor pipeline every reading goes through: physical value → gain,
 //!   offset, noise → 8-bit count (the place faults are applied);
-//! - [`truth`]: ground truth for evaluation (distance, tilt, falls, feet in holes).
+//! - [`truth`]: ground truth for evaluation (distance, tilt, falls, feet in holes);
+//! - [`drive_log`]: a run's drives frame by frame, and their replay with no other process (the
+//!   physics bound of the benchmark).
 
+pub mod drive_log;
 pub mod hexapod;
 pub mod motor;
 pub mod sensors;

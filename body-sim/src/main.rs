@@ -23,6 +23,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
+use body_sim::drive_log::{self, DriveLog, DriveRecorder};
 use body_sim::hexapod::Hexapod;
 use body_sim::motor::JointDrive;
 use body_sim::sensors::SensorPipeline;
@@ -60,6 +61,13 @@ struct Args {
     /// Write the servo-loop latency of every servo command to this CSV file at exit.
     #[arg(long)]
     latency_log: Option<std::path::PathBuf>,
+    /// Record every frame's joint drives to this file at exit (for `--replay-drives`).
+    #[arg(long)]
+    record_drives: Option<PathBuf>,
+    /// Talk to no other process: step the world with the drives recorded in this file, time it,
+    /// print the figures as JSON and exit (the physics bound of `hannibal bench`).
+    #[arg(long, conflicts_with = "record_drives")]
+    replay_drives: Option<PathBuf>,
 }
 
 /// How long body-sim waits at start-up for every process to answer its first frame.
@@ -82,7 +90,32 @@ fn main() -> ExitCode {
         Ok(c) => c,
         Err(e) => return bad_input("body-sim", &e),
     };
+    if let Some(path) = &args.replay_drives {
+        return replay(path, &world, &config, args.seed);
+    }
     exit_status(run(&args, world, config))
+}
+
+/// `--replay-drives`: the physics bound, printed as one JSON object.
+fn replay(path: &std::path::Path, world: &World, config: &StackConfig, seed: u64) -> ExitCode {
+    let log = match DriveLog::read(path).and_then(|log| drive_log::check_world(&log, world, path).map(|()| log)) {
+        Ok(log) => log,
+        Err(e) => return bad_input("body-sim", &e),
+    };
+    let figures = drive_log::replay(world, config, seed, &log);
+    info!(
+        frames = figures.frames,
+        real_time_factor = figures.real_time_factor,
+        physics_step_us = figures.physics_step_us,
+        "replayed"
+    );
+    match serde_json::to_string(&figures) {
+        Ok(json) => {
+            println!("{json}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => exit_status(Err(anyhow::Error::from(e))),
+    }
 }
 
 /// What body-sim knows of one process that answers its frames.
@@ -143,6 +176,8 @@ struct Body {
     /// Walk findings judged, and how many of them truth disagreed with.
     findings: u64,
     false_findings: u64,
+    /// Every frame's drives, with `--record-drives`.
+    recorder: Option<DriveRecorder>,
 }
 
 struct Ports {
@@ -384,7 +419,9 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
         }
     }
     let expected_samples = LatencyLog::expected_samples(args.duration, config.rates.sensor_hz, started.len());
+    let recorder = args.record_drives.clone().map(|path| DriveRecorder::new(path, &world));
     let mut body = Body {
+        recorder,
         hexapod: Hexapod::new(&world, &config),
         sensors: SensorPipeline::new(&config.sensors, &config.rates, args.seed),
         truth: TruthTracker::default(),
@@ -405,6 +442,11 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
     let result = simulate(args, &bus, &ports, &waker, &mut body);
     // Whatever ended the run, what was measured is kept.
     if let Err(e) = body.servo_latency.write() {
+        warn!("{e}");
+    }
+    if let Some(recorder) = body.recorder.take()
+        && let Err(e) = recorder.finish(body.hexapod.body_pose().0)
+    {
         warn!("{e}");
     }
     result
@@ -488,6 +530,9 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
         // The frame's physics steps together, driven by the answers to the last frame (paced as
         // in lockstep, so a paced run whose answers all come in time steps as a lockstep one).
         let drives = body.drives();
+        if let Some(recorder) = &mut body.recorder {
+            recorder.record(&drives);
+        }
         for _ in 0..steps_per_frame {
             body.hexapod.step(&drives);
             body.sensors.sense_analog(&body.hexapod);

@@ -32,6 +32,7 @@ use serde::Serialize;
 
 use crate::figures::{LatencyFigures, Ratios, cell};
 use crate::floor::{self, FloorFigures, FloorMode};
+use crate::physics_bound::{self, PhysicsBound};
 use crate::procfs;
 use crate::stack::{SERVO_LATENCY_LOG, Stack, StackOptions, UPWARD_LATENCY_LOG};
 
@@ -59,12 +60,14 @@ const POLL: Duration = Duration::from_millis(5);
 /// Hops of each measured stack path (both go through one process and back out).
 const PATH_HOPS: u32 = 2;
 
-/// Targets (issue 3): servo-loop p99 at most this many times the two-hop event floor's p99.
+/// Target: servo-loop p99 at most this many times the two-hop event floor's p99.
 const SERVO_P99_FLOOR_RATIO_TARGET: f64 = 2.0;
-/// Lockstep: at least this many simulated seconds per wall second.
-const LOCKSTEP_REAL_TIME_TARGET: f64 = 8.0;
-/// Paced: every process together at most this share of one core (%).
-const PACED_CPU_TARGET_PERCENT: f64 = 20.0;
+/// Target: lockstep at least this many simulated seconds per wall second (six leg-procs)...
+const LOCKSTEP_REAL_TIME_TARGET: f64 = 15.0;
+/// ... and at least this share of the physics bound (body-sim alone replaying the same drives).
+const LOCKSTEP_BOUND_SHARE_TARGET: f64 = 0.8;
+/// Target: paced, every process together at most this share of one core (%).
+const PACED_CPU_TARGET_PERCENT: f64 = 12.0;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct ProcessCost {
@@ -167,6 +170,7 @@ struct BenchReport {
     /// The six-leg runs of every transport, then the scaling runs.
     runs: Vec<RunFigures>,
     scaling: Vec<ScalingRow>,
+    physics_bound: PhysicsBound,
     targets: Vec<TargetCheck>,
 }
 
@@ -245,6 +249,7 @@ fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duratio
         legs: Leg::ALL.iter().copied().take(legs).collect(),
         transport,
         latency_logs: true,
+        record_drives: None,
     })
 }
 
@@ -546,7 +551,7 @@ fn scaling(runs: &[RunFigures]) -> Vec<ScalingRow> {
     rows
 }
 
-fn targets(floors: &Floors, runs: &[RunFigures], peers: &[Transport]) -> Vec<TargetCheck> {
+fn targets(floors: &Floors, runs: &[RunFigures], peers: &[Transport], bound: &PhysicsBound) -> Vec<TargetCheck> {
     let mut checks = Vec::new();
     let six = |t: Transport| runs.iter().find(|r| r.transport == t && r.leg_procs == LEG_COUNT);
     let Some(ice) = six(Transport::Iceoryx2) else {
@@ -622,6 +627,19 @@ fn targets(floors: &Floors, runs: &[RunFigures], peers: &[Transport]) -> Vec<Tar
         target: format!("lockstep ≥ {LOCKSTEP_REAL_TIME_TARGET} × real time (iceoryx2, six leg-procs)"),
         measured: format!("{rtf:.2} × real time"),
         met: rtf >= LOCKSTEP_REAL_TIME_TARGET,
+    });
+    let share = rtf / bound.bound.real_time_factor.max(1e-9);
+    checks.push(TargetCheck {
+        target: format!(
+            "lockstep ≥ {:.0} % of the physics bound (iceoryx2, six leg-procs)",
+            LOCKSTEP_BOUND_SHARE_TARGET * 100.0
+        ),
+        measured: format!(
+            "{rtf:.2} of {:.2} × real time ({:.0} %)",
+            bound.bound.real_time_factor,
+            share * 100.0
+        ),
+        met: share >= LOCKSTEP_BOUND_SHARE_TARGET,
     });
     let cpu = ice.paced.total_cpu_percent;
     checks.push(TargetCheck {
@@ -786,6 +804,11 @@ fn render(report: &BenchReport) -> String {
     let _ = writeln!(out, "{total}");
     let _ = writeln!(out, "{speed}");
     let _ = writeln!(out);
+    let lockstep_rtf = six
+        .iter()
+        .find(|r| r.transport == Transport::Iceoryx2)
+        .map(|r| r.lockstep.real_time_factor);
+    physics_bound::render(&mut out, &report.physics_bound, lockstep_rtf);
     let _ = writeln!(out, "Scaling over iceoryx2 (latency paced, µs):");
     let _ = writeln!(out);
     let _ = writeln!(
@@ -849,6 +872,23 @@ fn measure_floors(samples: u64, stop: &AtomicBool) -> Result<Vec<FloorFigures>> 
         .collect()
 }
 
+/// A lockstep run over iceoryx2 with six leg-procs for `seconds` measured simulated seconds that
+/// records its drives, then body-sim alone replaying them ([`physics_bound`]).
+fn measure_physics_bound(seconds: f64, stop: &AtomicBool) -> Result<PhysicsBound> {
+    let scratch = std::env::temp_dir().join(format!("hannibal-bench-{}-drives", std::process::id()));
+    std::fs::create_dir_all(&scratch).with_context(|| format!("cannot create {}", scratch.display()))?;
+    let log = scratch.join("drives.csv");
+    let mut recording = options("record", Transport::Iceoryx2, LEG_COUNT, true, WARM_UP_S + seconds)?;
+    recording.record_drives = Some(log.clone());
+    eprintln!("physics bound: iceoryx2, {LEG_COUNT} leg-procs, lockstep, recording the drives ...");
+    let result = measure(recording, stop).and_then(|recorded| {
+        let rtf = recorded.sim_s / recorded.wall_s.max(1e-9);
+        physics_bound::measure(&log, recorded.sim_s, rtf, &scratch)
+    });
+    let _ = std::fs::remove_dir_all(&scratch);
+    result
+}
+
 /// `hannibal bench [--quick]`.
 pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
     let stop = stop_flag()?;
@@ -869,6 +909,7 @@ pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
     for legs in SCALING_LEGS.into_iter().filter(|n| *n != LEG_COUNT) {
         runs.extend(run_set(&[Transport::Iceoryx2], legs, fewer, &floors, &stop)?);
     }
+    let physics_bound = measure_physics_bound(six.0 / 2.0, &stop)?;
     let report = BenchReport {
         quick,
         machine,
@@ -876,7 +917,8 @@ pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
         wall_seconds: round2(started.elapsed().as_secs_f64()),
         floor_rate_hz: frame_rate_hz(),
         scaling: scaling(&runs),
-        targets: targets(&floors, &runs, peers),
+        targets: targets(&floors, &runs, peers, &physics_bound),
+        physics_bound,
         floor: floor.clone(),
         runs,
     };
@@ -1018,14 +1060,16 @@ mod tests {
         ];
         let floors = Floors { all: &all };
         let runs = vec![
-            run(Transport::Iceoryx2, 6, &floors, lat(120.0, 190.0), 18.0, 9.0),
+            run(Transport::Iceoryx2, 6, &floors, lat(120.0, 190.0), 10.0, 16.0),
             run(Transport::Udp, 6, &floors, lat(150.0, 400.0), 25.0, 7.0),
             run(Transport::Iceoryx2, 1, &floors, lat(60.0, 90.0), 8.0, 12.0),
         ];
-        let checks = targets(&floors, &runs, &[Transport::Udp]);
+        let bound = physics_bound::example(18.0);
+        let checks = targets(&floors, &runs, &[Transport::Udp], &bound);
         let met: Vec<bool> = checks.iter().map(|c| c.met).collect();
-        // servo p99 190 ≤ 2 × 100 (paced, lockstep); below udp (paced, lockstep); 9 ≥ 8; 18 ≤ 20.
-        assert_eq!(met, vec![true, true, true, true, true, true], "{checks:?}");
+        // servo p99 190 ≤ 2 × 100 (paced, lockstep); below udp (paced, lockstep); 16 ≥ 15;
+        // 16 of 18 is 89 % of the bound; 10 ≤ 12.
+        assert_eq!(met, vec![true; 7], "{checks:?}");
         let s = &runs[0].paced.servo_loop.as_ref().unwrap();
         assert_eq!(s.to_event_floor.p50, 2.4);
         assert_eq!(s.to_transport_floor.p50, 2.4, "iceoryx2's own floor is the event floor");
@@ -1036,15 +1080,15 @@ mod tests {
             run(Transport::Iceoryx2, 6, &floors, lat(120.0, 250.0), 30.0, 5.0),
             run(Transport::Udp, 6, &floors, lat(100.0, 400.0), 25.0, 7.0),
         ];
-        let met: Vec<bool> = targets(&floors, &slow, &[Transport::Udp])
+        let met: Vec<bool> = targets(&floors, &slow, &[Transport::Udp], &bound)
             .iter()
             .map(|c| c.met)
             .collect();
-        assert_eq!(met, vec![false, false, false, false, false, false]);
+        assert_eq!(met, vec![false; 7]);
 
         let rows = scaling(&runs);
         assert_eq!(rows.iter().map(|r| r.leg_procs).collect::<Vec<_>>(), vec![1, 6]);
-        assert_eq!(rows[1].added_cpu_per_added_leg_proc_percent, Some(2.0));
+        assert_eq!(rows[1].added_cpu_per_added_leg_proc_percent, Some(0.4));
         assert_eq!(rows[0].added_cpu_per_added_leg_proc_percent, None);
 
         let report = BenchReport {
@@ -1056,15 +1100,17 @@ mod tests {
             floor: all.to_vec(),
             scaling: rows,
             targets: checks,
+            physics_bound: bound,
             runs,
         };
         let text = render(&report);
         for needle in [
             "| iceoryx2-event round trip | 2 |",
             "| stack servo loop, iceoryx2, paced | 2 | 100 |",
-            "| **total paced** | 18.00 |",
-            "| 6 | 9.00 | 18.00 |",
-            "| lockstep ≥ 8 × real time (iceoryx2, six leg-procs) | 9.00 × real time | yes |",
+            "| **total paced** | 10.00 |",
+            "| 6 | 16.00 | 10.00 |",
+            "| lockstep ≥ 15 × real time (iceoryx2, six leg-procs) | 16.00 × real time | yes |",
+            "| lockstep, iceoryx2, six leg-procs (above) | 16.00 | 0.89 |",
         ] {
             assert!(text.contains(needle), "missing `{needle}` in:\n{text}");
         }

@@ -10,6 +10,7 @@
 mod bench;
 mod figures;
 mod floor;
+mod physics_bound;
 mod procfs;
 mod stack;
 mod summary;
@@ -31,7 +32,7 @@ use ipc_types::service::DEFAULT_NAMESPACE;
 use ipc_types::{Leg, Namespace, Transport};
 use robot_model::{StackConfig, World};
 
-use crate::stack::{Stack, StackOptions};
+use crate::stack::{DRIVE_LOG, Stack, StackOptions};
 use crate::summary::Summary;
 
 /// How often the launcher looks at its children and the bus.
@@ -130,6 +131,10 @@ pub struct RunArgs {
     /// (servo-latency.csv, upward-latency.csv).
     #[arg(long)]
     latency_logs: bool,
+    /// Record every frame's joint drives into the run folder (drives.csv); `body-sim
+    /// --replay-drives` steps the same physics from it with no other process.
+    #[arg(long)]
+    record_drives: bool,
 }
 
 /// An error in the user's input: exit status 2.
@@ -192,11 +197,12 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         lockstep: args.lockstep,
         duration: args.duration,
         seed: args.seed,
-        run_dir,
         respawn: args.respawn && !args.no_respawn,
         legs: args.legs.clone().unwrap_or_else(|| Leg::ALL.to_vec()),
         transport: args.transport,
         latency_logs: args.latency_logs,
+        record_drives: args.record_drives.then(|| run_dir.join(DRIVE_LOG)),
+        run_dir,
     })
 }
 

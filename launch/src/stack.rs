@@ -26,6 +26,8 @@ pub const STOP_GRACE: Duration = Duration::from_secs(2);
 pub const SERVO_LATENCY_LOG: &str = "servo-latency.csv";
 /// The upward-path latency log main-proc writes in the run folder (with `latency_logs`).
 pub const UPWARD_LATENCY_LOG: &str = "upward-latency.csv";
+/// The drive log body-sim writes in the run folder (`hannibal run --record-drives`).
+pub const DRIVE_LOG: &str = "drives.csv";
 
 /// What to start.
 #[derive(Debug, Clone)]
@@ -44,6 +46,8 @@ pub struct StackOptions {
     pub transport: Transport,
     /// body-sim and main-proc write their latency samples into the run folder at exit.
     pub latency_logs: bool,
+    /// body-sim records every frame's joint drives to this file at exit (`--record-drives`).
+    pub record_drives: Option<PathBuf>,
 }
 
 /// How a process ended.
@@ -208,7 +212,7 @@ pub struct Stack {
 }
 
 /// The directory of the stack's executables: the launcher's own.
-fn bin_dir() -> Result<PathBuf> {
+pub fn bin_dir() -> Result<PathBuf> {
     let exe = std::env::current_exe().context("cannot find the launcher's own executable")?;
     Ok(exe.parent().map(Path::to_path_buf).unwrap_or_default())
 }
@@ -260,6 +264,10 @@ impl Stack {
             let log = |name: &str| run_dir.join(name).display().to_string();
             body_args.extend(["--latency-log".into(), log(SERVO_LATENCY_LOG)]);
             main_args.extend(["--latency-log".into(), log(UPWARD_LATENCY_LOG)]);
+        }
+        if let Some(path) = &options.record_drives {
+            let path = std::path::absolute(path).unwrap_or_else(|_| path.clone());
+            body_args.extend(["--record-drives".into(), path.display().to_string()]);
         }
         let mut specs = vec![("body".to_string(), "body-sim", body_args)];
         for leg in &options.legs {

@@ -88,6 +88,7 @@ fn run_args(args: &SweepArgs, seed: u64, dir: &Path) -> Result<RunArgs> {
         legs: Some(Leg::ALL.to_vec()),
         transport: Transport::Iceoryx2,
         latency_logs: false,
+        record_drives: false,
     })
 }
 

@@ -219,7 +219,13 @@ fn the_stack_and_the_closed_loop_in_one_process_walk_the_same() {
     let ns = namespace("same");
     let dir = run_dir(&ns);
     let seconds = 8.0;
-    let out = run_lockstep_with(&ns, &dir, Some("worlds/default.toml"), seconds, &["--seed", "3"]);
+    let out = run_lockstep_with(
+        &ns,
+        &dir,
+        Some("worlds/default.toml"),
+        seconds,
+        &["--seed", "3", "--record-drives"],
+    );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s = summary(&dir);
     let world = robot_model::World::load_or_default(Some(&repo().join("worlds/default.toml"))).unwrap();
@@ -248,6 +254,22 @@ fn the_stack_and_the_closed_loop_in_one_process_walk_the_same() {
         "summary {heading}°, one process {}°",
         o.yaw_deg
     );
+    // body-sim alone, replaying the run's drives (the benchmark's physics bound), steps the
+    // same physics: it ends where the stack ended.
+    let replay = Command::new(bin("body-sim"))
+        .args(["--world", "worlds/default.toml", "--replay-drives"])
+        .arg(dir.join("drives.csv"))
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    assert!(replay.status.success(), "{}", String::from_utf8_lossy(&replay.stderr));
+    let r: Value = serde_json::from_slice(&replay.stdout).unwrap();
+    assert_eq!(r["distance_from_recorded_m"].as_f64(), Some(0.0), "{r}");
+    assert_eq!(r["sim_seconds"].as_f64(), Some(seconds), "{r}");
+    for k in 0..3 {
+        let replayed = r["final_position"][k].as_f64().unwrap();
+        assert!((replayed - stack[k]).abs() < 1e-6, "replay {r} vs stack {stack:?}");
+    }
     assert_clean(&ns);
 }
 
