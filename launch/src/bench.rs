@@ -33,6 +33,7 @@ use serde::Serialize;
 use crate::figures::{LatencyFigures, Ratios, cell};
 use crate::floor::{self, FloorFigures, FloorMode};
 use crate::physics_bound::{self, PhysicsBound};
+use crate::placement::Placement;
 use crate::procfs;
 use crate::stack::{SERVO_LATENCY_LOG, Stack, StackOptions, UPWARD_LATENCY_LOG};
 
@@ -57,6 +58,15 @@ const QUICK_PEERS: [Transport; 1] = [Transport::Udp];
 const STACK_RUN_LIMIT: Duration = Duration::from_secs(600);
 /// How often the benchmark looks at a running stack.
 const POLL: Duration = Duration::from_millis(5);
+/// The CPU placements the bench compares, paced with six leg-procs, beside the scheduler's own
+/// choice: body-sim with three leg-procs on CPU 0, main-proc with the other three on CPU 1 (on a
+/// machine with at least two CPUs).
+const SPLIT_PLACEMENT: &str = "body=0,L1=0,L2=0,L3=0,main=1,R1=1,R2=1,R3=1";
+/// The SCHED_FIFO priority of the real-time setups.
+const REALTIME_PRIORITY: i32 = 10;
+/// Measured paced simulated seconds per setup of the placement comparison (full, quick).
+const PLACEMENT_S: f64 = 10.0;
+const QUICK_PLACEMENT_S: f64 = 4.0;
 /// Hops of each measured stack path (both go through one process and back out).
 const PATH_HOPS: u32 = 2;
 
@@ -139,6 +149,22 @@ struct ScalingRow {
     upward_lockstep: Option<LatencyFigures>,
 }
 
+/// One setup of the placement comparison (paced, six leg-procs).
+#[derive(Debug, Clone, Serialize)]
+struct SetupFigures {
+    #[serde(serialize_with = "transport_name")]
+    transport: Transport,
+    placement: String,
+    /// A real-time priority was asked for and the system refused it.
+    realtime_refused: bool,
+    sim_seconds: f64,
+    wall_seconds: f64,
+    servo_loop: Option<LatencyFigures>,
+    upward: Option<LatencyFigures>,
+    total_cpu_percent: f64,
+    total_wake_ups_per_s: f64,
+}
+
 #[derive(Debug, Clone, Serialize)]
 struct TargetCheck {
     target: String,
@@ -171,6 +197,8 @@ struct BenchReport {
     runs: Vec<RunFigures>,
     scaling: Vec<ScalingRow>,
     physics_bound: PhysicsBound,
+    /// Paced, six leg-procs: each transport with each CPU placement and priority.
+    placements: Vec<SetupFigures>,
     targets: Vec<TargetCheck>,
 }
 
@@ -250,6 +278,7 @@ fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duratio
         transport,
         latency_logs: true,
         record_drives: None,
+        placement: Placement::default(),
     })
 }
 
@@ -297,6 +326,8 @@ impl ProcessUse {
 struct Measured {
     sim_s: f64,
     wall_s: f64,
+    /// A real-time priority was asked for and the system refused it for some process.
+    realtime_refused: bool,
     processes: Vec<ProcessUse>,
     servo: Vec<u64>,
     upward: Vec<u64>,
@@ -307,6 +338,7 @@ impl Measured {
     fn merge(mut self, other: Measured) -> Measured {
         self.sim_s += other.sim_s;
         self.wall_s += other.wall_s;
+        self.realtime_refused |= other.realtime_refused;
         for (mine, theirs) in self.processes.iter_mut().zip(other.processes) {
             mine.cpu_s += theirs.cpu_s;
             mine.peak_rss_mb = mine.peak_rss_mb.max(theirs.peak_rss_mb);
@@ -345,7 +377,14 @@ fn read_latencies(path: &Path) -> Result<Vec<u64>> {
 fn measure(options: StackOptions, stop: &AtomicBool) -> Result<Measured> {
     let run_dir = options.run_dir.clone();
     let _ = std::fs::remove_dir_all(&run_dir);
+    let realtime = options.placement.realtime.is_some();
     let mut stack = Stack::start(options)?;
+    // SAFETY: sched_getscheduler(2) on the pids of children the stack has started.
+    let realtime_refused = realtime
+        && stack
+            .children
+            .iter()
+            .any(|c| unsafe { libc::sched_getscheduler(c.pid) } != libc::SCHED_FIFO);
     let mut start: Option<(f64, Instant, Vec<ProcessUse>)> = None;
     let limit = Instant::now() + STACK_RUN_LIMIT;
     while !stack.finished() {
@@ -398,6 +437,7 @@ fn measure(options: StackOptions, stop: &AtomicBool) -> Result<Measured> {
     Ok(Measured {
         sim_s: sim1 - sim0,
         wall_s,
+        realtime_refused,
         processes,
         servo,
         upward,
@@ -437,9 +477,24 @@ impl Floors<'_> {
     }
 }
 
-/// Measures every transport of `transports` for `seconds` measured simulated seconds each, in two
-/// halves in ABBA order (A B C, then C B A), each half after its own warm-up, and merges the
-/// halves: so a change of load on the machine during the run weighs on every transport alike.
+/// One way to run the stack: what carries its topics and where its processes run.
+#[derive(Debug, Clone)]
+struct Setup {
+    transport: Transport,
+    placement: Placement,
+}
+
+impl Setup {
+    fn plain(transport: Transport) -> Self {
+        Setup {
+            transport,
+            placement: Placement::default(),
+        }
+    }
+}
+
+/// Measures every transport of `transports` for `seconds` measured simulated seconds each (see
+/// [`measure_setups`]).
 fn measure_interleaved(
     transports: &[Transport],
     legs: usize,
@@ -447,15 +502,34 @@ fn measure_interleaved(
     seconds: f64,
     stop: &AtomicBool,
 ) -> Result<Vec<Measured>> {
+    let setups: Vec<Setup> = transports.iter().copied().map(Setup::plain).collect();
+    measure_setups(&setups, legs, lockstep, seconds, stop)
+}
+
+/// Measures every setup for `seconds` measured simulated seconds each, in two halves in ABBA
+/// order (A B C, then C B A), each half after its own warm-up, and merges the halves: so a change
+/// of load on the machine during the run weighs on every setup alike.
+fn measure_setups(
+    setups: &[Setup],
+    legs: usize,
+    lockstep: bool,
+    seconds: f64,
+    stop: &AtomicBool,
+) -> Result<Vec<Measured>> {
     let half = WARM_UP_S + seconds / 2.0;
-    let order: Vec<usize> = (0..transports.len()).chain((0..transports.len()).rev()).collect();
-    let mut merged: Vec<Option<Measured>> = transports.iter().map(|_| None).collect();
+    let order: Vec<usize> = (0..setups.len()).chain((0..setups.len()).rev()).collect();
+    let mut merged: Vec<Option<Measured>> = setups.iter().map(|_| None).collect();
     for (pass, i) in order.into_iter().enumerate() {
-        let t = transports[i];
+        let Setup {
+            transport: t,
+            placement,
+        } = &setups[i];
         let mode = if lockstep { "lockstep" } else { "paced to real time" };
-        eprintln!("{t}, {legs} leg-procs, {mode}: {half} simulated s ...");
+        eprintln!("{t} ({placement}), {legs} leg-procs, {mode}: {half} simulated s ...");
         let tag = format!("{}-{legs}-{}{pass}", t.name(), if lockstep { "ls" } else { "pc" });
-        let m = measure(options(&tag, t, legs, lockstep, half)?, stop)?;
+        let mut o = options(&tag, *t, legs, lockstep, half)?;
+        o.placement = placement.clone();
+        let m = measure(o, stop)?;
         merged[i] = Some(match merged[i].take() {
             Some(first) => first.merge(m),
             None => m,
@@ -809,6 +883,7 @@ fn render(report: &BenchReport) -> String {
         .find(|r| r.transport == Transport::Iceoryx2)
         .map(|r| r.lockstep.real_time_factor);
     physics_bound::render(&mut out, &report.physics_bound, lockstep_rtf);
+    placement_table(&mut out, &report.placements);
     let _ = writeln!(out, "Scaling over iceoryx2 (latency paced, µs):");
     let _ = writeln!(out);
     let _ = writeln!(
@@ -872,6 +947,86 @@ fn measure_floors(samples: u64, stop: &AtomicBool) -> Result<Vec<FloorFigures>> 
         .collect()
 }
 
+/// Every transport of `transports` with each placement (the scheduler's choice and
+/// [`SPLIT_PLACEMENT`], each at normal and at real-time priority), paced with six leg-procs.
+fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool) -> Result<Vec<SetupFigures>> {
+    let cpus = crate::placement::available_cpus();
+    let mut maps = vec![("", "")];
+    if cpus >= 2 {
+        maps.push(("split", SPLIT_PLACEMENT));
+    }
+    let mut setups = Vec::new();
+    for t in transports {
+        for (name, map) in &maps {
+            for realtime in [None, Some(REALTIME_PRIORITY)] {
+                let placement = Placement::parse(map, realtime, cpus).map_err(anyhow::Error::msg)?;
+                let placement = if name.is_empty() {
+                    placement
+                } else {
+                    placement.named(name)
+                };
+                setups.push(Setup {
+                    transport: *t,
+                    placement,
+                });
+            }
+        }
+    }
+    let measured = measure_setups(&setups, LEG_COUNT, false, seconds, stop)?;
+    Ok(setups
+        .into_iter()
+        .zip(measured)
+        .map(|(setup, mut m)| {
+            let costs = m.costs();
+            SetupFigures {
+                transport: setup.transport,
+                placement: setup.placement.to_string(),
+                realtime_refused: m.realtime_refused,
+                sim_seconds: round2(m.sim_s),
+                wall_seconds: round2(m.wall_s),
+                servo_loop: LatencyFigures::of(&mut m.servo),
+                upward: LatencyFigures::of(&mut m.upward),
+                total_cpu_percent: round2(costs.iter().map(|c| c.cpu_percent).sum()),
+                total_wake_ups_per_s: costs.iter().map(|c| c.wake_ups_per_s).sum(),
+            }
+        })
+        .collect())
+}
+
+fn placement_table(out: &mut String, setups: &[SetupFigures]) {
+    use std::fmt::Write;
+    let _ = writeln!(
+        out,
+        "CPU placement and priority, paced, six leg-procs (latency in µs; split: `{SPLIT_PLACEMENT}`):"
+    );
+    let _ = writeln!(out);
+    let _ = writeln!(
+        out,
+        "| transport | placement | servo p50 | servo p99 | upward p50 | upward p99 | CPU total % | wake-ups/s |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|");
+    for f in setups {
+        let _ = writeln!(
+            out,
+            "| {} | {}{} | {} | {} | {} | {} | {:.2} | {:.0} |",
+            f.transport,
+            f.placement,
+            if f.realtime_refused {
+                " (refused: normal priority)"
+            } else {
+                ""
+            },
+            cell(f.servo_loop.map(|l| l.p50_us)),
+            cell(f.servo_loop.map(|l| l.p99_us)),
+            cell(f.upward.map(|l| l.p50_us)),
+            cell(f.upward.map(|l| l.p99_us)),
+            f.total_cpu_percent,
+            f.total_wake_ups_per_s
+        );
+    }
+    let _ = writeln!(out);
+}
+
 /// A lockstep run over iceoryx2 with six leg-procs for `seconds` measured simulated seconds that
 /// records its drives, then body-sim alone replaying them ([`physics_bound`]).
 fn measure_physics_bound(seconds: f64, stop: &AtomicBool) -> Result<PhysicsBound> {
@@ -910,6 +1065,8 @@ pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
         runs.extend(run_set(&[Transport::Iceoryx2], legs, fewer, &floors, &stop)?);
     }
     let physics_bound = measure_physics_bound(six.0 / 2.0, &stop)?;
+    let placement_s = if quick { QUICK_PLACEMENT_S } else { PLACEMENT_S };
+    let placements = measure_placements(&transports, placement_s, &stop)?;
     let report = BenchReport {
         quick,
         machine,
@@ -919,6 +1076,7 @@ pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
         scaling: scaling(&runs),
         targets: targets(&floors, &runs, peers, &physics_bound),
         physics_bound,
+        placements,
         floor: floor.clone(),
         runs,
     };
@@ -1024,6 +1182,7 @@ mod tests {
         let half = |sim: f64, wall: f64, cpu: f64, rss: f64, lat: u64| Measured {
             sim_s: sim,
             wall_s: wall,
+            realtime_refused: false,
             processes: vec![
                 ProcessUse {
                     name: "body".into(),
@@ -1101,6 +1260,17 @@ mod tests {
             scaling: rows,
             targets: checks,
             physics_bound: bound,
+            placements: vec![SetupFigures {
+                transport: Transport::Iceoryx2,
+                placement: "body=0, SCHED_FIFO 10".into(),
+                realtime_refused: true,
+                sim_seconds: 4.0,
+                wall_seconds: 4.0,
+                servo_loop: Some(lat(100.0, 200.0)),
+                upward: None,
+                total_cpu_percent: 15.0,
+                total_wake_ups_per_s: 2000.0,
+            }],
             runs,
         };
         let text = render(&report);
@@ -1111,6 +1281,7 @@ mod tests {
             "| 6 | 16.00 | 10.00 |",
             "| lockstep ≥ 15 × real time (iceoryx2, six leg-procs) | 16.00 × real time | yes |",
             "| lockstep, iceoryx2, six leg-procs (above) | 16.00 | 0.89 |",
+            "| iceoryx2 | body=0, SCHED_FIFO 10 (refused: normal priority) | 100.0 | 200.0 | - | - | 15.00 | 2000 |",
         ] {
             assert!(text.contains(needle), "missing `{needle}` in:\n{text}");
         }

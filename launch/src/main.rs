@@ -11,6 +11,7 @@ mod bench;
 mod figures;
 mod floor;
 mod physics_bound;
+mod placement;
 mod procfs;
 mod stack;
 mod summary;
@@ -32,6 +33,7 @@ use ipc_types::service::DEFAULT_NAMESPACE;
 use ipc_types::{Leg, Namespace, Transport};
 use robot_model::{StackConfig, World};
 
+use crate::placement::Placement;
 use crate::stack::{DRIVE_LOG, Stack, StackOptions};
 use crate::summary::Summary;
 
@@ -135,6 +137,12 @@ pub struct RunArgs {
     /// --replay-drives` steps the same physics from it with no other process.
     #[arg(long)]
     record_drives: bool,
+    /// CPU placement of the processes, e.g. `body=0,main=1,legs=0-1` (see the README).
+    #[arg(long, default_value = "")]
+    cpus: String,
+    /// Run every process at this SCHED_FIFO real-time priority (1-99) where the system allows it.
+    #[arg(long)]
+    realtime: Option<i32>,
 }
 
 /// An error in the user's input: exit status 2.
@@ -202,6 +210,7 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         transport: args.transport,
         latency_logs: args.latency_logs,
         record_drives: args.record_drives.then(|| run_dir.join(DRIVE_LOG)),
+        placement: Placement::parse(&args.cpus, args.realtime, placement::available_cpus()).map_err(BadInput)?,
         run_dir,
     })
 }

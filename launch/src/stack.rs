@@ -20,6 +20,8 @@ use ipc_types::process::RejectLog;
 use ipc_types::{Finding, LEG_COUNT, Leg, Namespace, Topic, Transport};
 use serde::Serialize;
 
+use crate::placement::Placement;
+
 /// How long stopping waits for the processes to exit after SIGTERM.
 pub const STOP_GRACE: Duration = Duration::from_secs(2);
 /// The servo-loop latency log body-sim writes in the run folder (with `latency_logs`).
@@ -48,6 +50,8 @@ pub struct StackOptions {
     pub latency_logs: bool,
     /// body-sim records every frame's joint drives to this file at exit (`--record-drives`).
     pub record_drives: Option<PathBuf>,
+    /// The CPUs and priority of each process.
+    pub placement: Placement,
 }
 
 /// How a process ended.
@@ -95,7 +99,8 @@ pub struct ChildProcess {
 }
 
 impl ChildProcess {
-    fn spawn(&mut self) -> Result<()> {
+    /// Starts the process and places it as `placement` says.
+    fn spawn(&mut self, placement: &Placement) -> Result<()> {
         let log = File::options()
             .create(true)
             .append(true)
@@ -112,6 +117,9 @@ impl ChildProcess {
         self.pid = child.id() as i32;
         self.process = Some(child);
         self.exit = None;
+        for warning in placement.apply(&self.name, self.pid) {
+            tracing::warn!(process = %self.name, "{warning}");
+        }
         Ok(())
     }
 
@@ -309,7 +317,7 @@ impl Stack {
                 restarts: 0,
                 exit: None,
             };
-            if let Err(e) = child.spawn() {
+            if let Err(e) = child.spawn(&stack.options.placement) {
                 stack.children.push(child);
                 stack.stop_processes();
                 return Err(e);
@@ -369,7 +377,7 @@ impl Stack {
             if self.options.respawn {
                 let child = &mut self.children[i];
                 child.restarts += 1;
-                child.spawn()?;
+                child.spawn(&self.options.placement)?;
                 self.events.push(Event::of_process(
                     now,
                     "process-restarted",

@@ -89,6 +89,8 @@ fn run_args(args: &SweepArgs, seed: u64, dir: &Path) -> Result<RunArgs> {
         transport: Transport::Iceoryx2,
         latency_logs: false,
         record_drives: false,
+        cpus: String::new(),
+        realtime: None,
     })
 }
 

@@ -145,3 +145,19 @@ fn bad_sweep_input_is_named_and_exits_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("world.toml"));
 }
+
+#[test]
+fn a_bad_cpu_map_or_priority_is_named_exits_2_and_starts_nothing() {
+    for (args, what) in [
+        (&["--cpus", "body=99"][..], "CPU 99 does not exist"),
+        (&["--cpus", "arm=0"][..], "no process `arm`"),
+        (&["--realtime", "120"][..], "priority from 1 to 99"),
+    ] {
+        let mut all = vec!["run", "--headless", "--duration", "1", "--ns", "cli-bad-cpus"];
+        all.extend(args);
+        let out = hannibal(&all);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(what), "{args:?}: {err}");
+    }
+}

@@ -274,6 +274,27 @@ fn the_stack_and_the_closed_loop_in_one_process_walk_the_same() {
 }
 
 #[test]
+fn a_stack_placed_on_cpus_walks_as_one_left_to_the_scheduler() {
+    let _one = serial();
+    let ns = namespace("placed");
+    let seconds = 3.0;
+    let mut ends = Vec::new();
+    for cpus in ["", "all=1,body=0"] {
+        let dir = run_dir(&ns);
+        let out = run_lockstep_with(&ns, &dir, None, seconds, &["--cpus", cpus]);
+        assert!(out.status.success(), "{cpus}: {}", String::from_utf8_lossy(&out.stderr));
+        ends.push(summary(&dir)["final_body_position"].clone());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    assert!(ends[0].is_array(), "{ends:?}");
+    assert_eq!(
+        ends[0], ends[1],
+        "lockstep is the same physics wherever the processes run"
+    );
+    assert_clean(&ns);
+}
+
+#[test]
 fn the_default_world_holes_are_left_and_the_cliff_stops_the_walk() {
     let _one = serial();
     let ns = namespace("world");
