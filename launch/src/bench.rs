@@ -62,8 +62,10 @@ const POLL: Duration = Duration::from_millis(5);
 /// choice: body-sim with three leg-procs on CPU 0, main-proc with the other three on CPU 1 (on a
 /// machine with at least two CPUs).
 const SPLIT_PLACEMENT: &str = "body=0,L1=0,L2=0,L3=0,main=1,R1=1,R2=1,R3=1";
-/// The SCHED_FIFO priority of the real-time setups.
-const REALTIME_PRIORITY: i32 = 10;
+/// The SCHED_FIFO priorities of the real-time setups, graded along the frame's path: a leg-proc
+/// woken by its sensor frame runs before body-sim sends the next leg's, and main-proc's gait
+/// command waits for no frame.
+const GRADED_PRIORITIES: &str = "body=10,main=15,legs=20";
 /// Measured paced simulated seconds per setup of the placement comparison (full, quick).
 const PLACEMENT_S: f64 = 10.0;
 const QUICK_PLACEMENT_S: f64 = 4.0;
@@ -377,13 +379,14 @@ fn read_latencies(path: &Path) -> Result<Vec<u64>> {
 fn measure(options: StackOptions, stop: &AtomicBool) -> Result<Measured> {
     let run_dir = options.run_dir.clone();
     let _ = std::fs::remove_dir_all(&run_dir);
-    let realtime = options.placement.realtime.is_some();
+    let realtime = options.placement.realtime();
     let mut stack = Stack::start(options)?;
     // SAFETY: sched_getscheduler(2) on the pids of children the stack has started.
     let realtime_refused = realtime
         && stack
             .children
             .iter()
+            .filter(|c| stack.options.placement.priority_of(&c.name).is_some())
             .any(|c| unsafe { libc::sched_getscheduler(c.pid) } != libc::SCHED_FIFO);
     let mut start: Option<(f64, Instant, Vec<ProcessUse>)> = None;
     let limit = Instant::now() + STACK_RUN_LIMIT;
@@ -948,23 +951,21 @@ fn measure_floors(samples: u64, stop: &AtomicBool) -> Result<Vec<FloorFigures>> 
 }
 
 /// Every transport of `transports` with each placement (the scheduler's choice and
-/// [`SPLIT_PLACEMENT`], each at normal and at real-time priority), paced with six leg-procs.
+/// [`SPLIT_PLACEMENT`], each at normal priority and at [`GRADED_PRIORITIES`]), paced with six
+/// leg-procs.
 fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool) -> Result<Vec<SetupFigures>> {
     let cpus = crate::placement::available_cpus();
-    let mut maps = vec![("", "")];
+    let mut maps = vec![("any CPU", "")];
     if cpus >= 2 {
         maps.push(("split", SPLIT_PLACEMENT));
     }
     let mut setups = Vec::new();
     for t in transports {
         for (name, map) in &maps {
-            for realtime in [None, Some(REALTIME_PRIORITY)] {
-                let placement = Placement::parse(map, realtime, cpus).map_err(anyhow::Error::msg)?;
-                let placement = if name.is_empty() {
-                    placement
-                } else {
-                    placement.named(name)
-                };
+            for (realtime, label) in [("", ""), (GRADED_PRIORITIES, ", graded SCHED_FIFO")] {
+                let placement = Placement::parse(map, realtime, cpus)
+                    .map_err(anyhow::Error::msg)?
+                    .named(&format!("{name}{label}"));
                 setups.push(Setup {
                     transport: *t,
                     placement,
@@ -997,7 +998,8 @@ fn placement_table(out: &mut String, setups: &[SetupFigures]) {
     use std::fmt::Write;
     let _ = writeln!(
         out,
-        "CPU placement and priority, paced, six leg-procs (latency in µs; split: `{SPLIT_PLACEMENT}`):"
+        "CPU placement and priority, paced, six leg-procs (latency in µs; split: `{SPLIT_PLACEMENT}`; \
+         graded SCHED_FIFO: `{GRADED_PRIORITIES}`):"
     );
     let _ = writeln!(out);
     let _ = writeln!(

@@ -140,9 +140,10 @@ pub struct RunArgs {
     /// CPU placement of the processes, e.g. `body=0,main=1,legs=0-1` (see the README).
     #[arg(long, default_value = "")]
     cpus: String,
-    /// Run every process at this SCHED_FIFO real-time priority (1-99) where the system allows it.
-    #[arg(long)]
-    realtime: Option<i32>,
+    /// SCHED_FIFO real-time priorities (1-99), where the system allows them: one for every
+    /// process (`10`) or a map (`body=10,main=15,legs=20`, see the README).
+    #[arg(long, default_value = "")]
+    realtime: String,
 }
 
 /// An error in the user's input: exit status 2.
@@ -210,7 +211,7 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         transport: args.transport,
         latency_logs: args.latency_logs,
         record_drives: args.record_drives.then(|| run_dir.join(DRIVE_LOG)),
-        placement: Placement::parse(&args.cpus, args.realtime, placement::available_cpus()).map_err(BadInput)?,
+        placement: Placement::parse(&args.cpus, &args.realtime, placement::available_cpus()).map_err(BadInput)?,
         run_dir,
     })
 }

@@ -1,11 +1,13 @@
 //! Where and how the stack's processes are scheduled: a CPU placement per process
-//! (`sched_setaffinity(2)`) and an optional real-time priority (`SCHED_FIFO`), applied by the
-//! launcher to each process it starts (`hannibal run --cpus MAP --realtime PRIO`).
+//! (`sched_setaffinity(2)`) and an optional real-time priority per process (`SCHED_FIFO`), applied
+//! by the launcher to each process it starts (`hannibal run --cpus MAP --realtime MAP`).
 //!
-//! A map is a comma-separated list of `PROCESS=CPUS`: the process is `body`, `main`, `legs` (every
-//! leg-proc), one leg-proc (`L1` or `leg-L1`) or `all`; the CPUs are one CPU (`1`), a range
-//! (`0-1`) or several joined by `+` (`0+1`). A later entry overrides an earlier one for the
-//! processes it names, so `all=1,body=0` puts body-sim on CPU 0 and everything else on CPU 1.
+//! A map is a comma-separated list of `PROCESS=VALUE`: the process is `body`, `main`, `legs` (every
+//! leg-proc), one leg-proc (`L1` or `leg-L1`) or `all`. For `--cpus` the value is one CPU (`1`), a
+//! range (`0-1`) or several joined by `+` (`0+1`); for `--realtime` a `SCHED_FIFO` priority from 1
+//! to 99, and a bare priority (`--realtime 10`) is `all=10`. A later entry overrides an earlier one
+//! for the processes it names, so `all=1,body=0` puts body-sim on CPU 0 and everything else on
+//! CPU 1.
 
 use std::fmt;
 
@@ -26,6 +28,21 @@ enum Target {
 }
 
 impl Target {
+    fn parse(who: &str, entry: &str) -> Result<Self, String> {
+        Ok(match who {
+            "all" => Target::All,
+            "legs" => Target::Legs,
+            "body" | "main" => Target::Process(who.to_string()),
+            other => {
+                let leg = other.strip_prefix("leg-").unwrap_or(other);
+                let leg: Leg = leg.parse().map_err(|_| {
+                    format!("entry `{entry}`: no process `{other}` (body, main, legs, all, or a leg L1..R3)")
+                })?;
+                Target::Process(format!("leg-{leg}"))
+            }
+        })
+    }
+
     fn matches(&self, process: &str) -> bool {
         match self {
             Target::All => true,
@@ -35,79 +52,96 @@ impl Target {
     }
 }
 
-/// A CPU placement and real-time priority for the set.
+/// A map of `PROCESS=VALUE` entries; the last entry that names a process holds for it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Map<V> {
+    entries: Vec<(Target, V)>,
+}
+
+impl<V> Default for Map<V> {
+    fn default() -> Self {
+        Map { entries: Vec::new() }
+    }
+}
+
+impl<V> Map<V> {
+    /// Parses `spec`; a bare value (no `=`) is `all=VALUE` if `bare` allows it.
+    fn parse(spec: &str, what: &str, bare: bool, value: impl Fn(&str) -> Result<V, String>) -> Result<Self, String> {
+        let mut entries = Vec::new();
+        for entry in spec.split(',').map(str::trim).filter(|e| !e.is_empty()) {
+            let (who, which) = match entry.split_once('=') {
+                Some((w, v)) => (w.trim(), v.trim()),
+                None if bare => ("all", entry),
+                None => return Err(format!("{what} entry `{entry}` is not PROCESS=VALUE")),
+            };
+            let target = Target::parse(who, entry).map_err(|e| format!("{what} {e}"))?;
+            let v = value(which).map_err(|e| format!("{what} entry `{entry}`: {e}"))?;
+            entries.push((target, v));
+        }
+        Ok(Map { entries })
+    }
+
+    fn of(&self, process: &str) -> Option<&V> {
+        self.entries
+            .iter()
+            .rev()
+            .find(|(t, _)| t.matches(process))
+            .map(|(_, v)| v)
+    }
+}
+
+/// A CPU placement and real-time priorities for the set.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Placement {
-    rules: Vec<(Target, Vec<usize>)>,
-    /// `SCHED_FIFO` priority (1 to 99) of every process, if any.
-    pub realtime: Option<i32>,
-    /// The map as given, or the name it was given (for reports).
+    cpus: Map<Vec<usize>>,
+    realtime: Map<i32>,
+    /// The maps as given, or the name they were given (for reports).
     spec: String,
 }
 
 impl fmt::Display for Placement {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let spec = if self.spec.is_empty() { "any CPU" } else { &self.spec };
-        match self.realtime {
-            Some(p) => write!(f, "{spec}, SCHED_FIFO {p}"),
-            None => f.write_str(spec),
-        }
+        f.write_str(if self.spec.is_empty() { "any CPU" } else { &self.spec })
     }
 }
 
 impl Placement {
-    /// Parses a map (empty: no placement) for a machine with `cpus` CPUs, and a real-time
-    /// priority. An error names the entry that is wrong.
-    pub fn parse(spec: &str, realtime: Option<i32>, cpus: usize) -> Result<Self, String> {
-        if let Some(p) = realtime
-            && !(1..=99).contains(&p)
-        {
-            return Err(format!("--realtime takes a SCHED_FIFO priority from 1 to 99, not {p}"));
-        }
-        let mut rules = Vec::new();
-        for entry in spec.split(',').map(str::trim).filter(|e| !e.is_empty()) {
-            let (who, which) = entry
-                .split_once('=')
-                .ok_or_else(|| format!("CPU map entry `{entry}` is not PROCESS=CPUS"))?;
-            let target = match who.trim() {
-                "all" => Target::All,
-                "legs" => Target::Legs,
-                "body" | "main" => Target::Process(who.trim().to_string()),
-                other => {
-                    let leg = other.strip_prefix("leg-").unwrap_or(other);
-                    let leg: Leg = leg.parse().map_err(|_| {
-                        format!(
-                            "CPU map entry `{entry}`: no process `{other}` (body, main, legs, all, or a leg L1..R3)"
-                        )
-                    })?;
-                    Target::Process(format!("leg-{leg}"))
-                }
-            };
-            rules.push((
-                target,
-                parse_cpus(which.trim(), cpus).map_err(|e| format!("CPU map entry `{entry}`: {e}"))?,
-            ));
-        }
+    /// Parses a CPU map for a machine with `cpus` CPUs and a priority map (either empty: none).
+    /// An error names the entry that is wrong.
+    pub fn parse(cpu_map: &str, realtime_map: &str, cpus: usize) -> Result<Self, String> {
+        let cpu_map = cpu_map.trim();
+        let realtime_map = realtime_map.trim();
+        let spec = match (cpu_map.is_empty(), realtime_map.is_empty()) {
+            (_, true) => cpu_map.to_string(),
+            (true, false) => format!("SCHED_FIFO {realtime_map}"),
+            (false, false) => format!("{cpu_map}, SCHED_FIFO {realtime_map}"),
+        };
         Ok(Placement {
-            rules,
-            realtime,
-            spec: spec.trim().to_string(),
+            cpus: Map::parse(cpu_map, "CPU map", false, |v| parse_cpus(v, cpus))?,
+            realtime: Map::parse(realtime_map, "--realtime", true, parse_priority)?,
+            spec,
         })
     }
 
-    /// The same placement, reported as `name` instead of its map.
+    /// The same placement, reported as `name` instead of its maps.
     pub fn named(mut self, name: &str) -> Self {
         self.spec = name.to_string();
         self
     }
 
+    /// True if any process gets a real-time priority.
+    pub fn realtime(&self) -> bool {
+        !self.realtime.entries.is_empty()
+    }
+
     /// The CPUs `process` is placed on, if the map names it.
     pub fn cpus_of(&self, process: &str) -> Option<&[usize]> {
-        self.rules
-            .iter()
-            .rev()
-            .find(|(t, _)| t.matches(process))
-            .map(|(_, c)| c.as_slice())
+        self.cpus.of(process).map(Vec::as_slice)
+    }
+
+    /// The `SCHED_FIFO` priority of `process`, if the map names it.
+    pub fn priority_of(&self, process: &str) -> Option<i32> {
+        self.realtime.of(process).copied()
     }
 
     /// Places process `name` (pid `pid`) and gives it its priority. What the system refuses is
@@ -129,7 +163,7 @@ impl Placement {
                 warnings.push(format!("cannot place {name} on CPU {cpus:?}: {e}; it runs on any CPU"));
             }
         }
-        if let Some(priority) = self.realtime {
+        if let Some(priority) = self.priority_of(name) {
             let param = libc::sched_param {
                 sched_priority: priority,
             };
@@ -143,6 +177,13 @@ impl Placement {
             }
         }
         warnings
+    }
+}
+
+fn parse_priority(text: &str) -> Result<i32, String> {
+    match text.parse::<i32>() {
+        Ok(p) if (1..=99).contains(&p) => Ok(p),
+        _ => Err(format!("a SCHED_FIFO priority is from 1 to 99, not `{text}`")),
     }
 }
 
@@ -181,33 +222,49 @@ mod tests {
 
     #[test]
     fn later_entries_override_earlier_ones_for_the_processes_they_name() {
-        let p = Placement::parse("all=1, body=0, legs=0-1, leg-R3=1, L1=0+1", None, 2).unwrap();
+        let p = Placement::parse("all=1, body=0, legs=0-1, leg-R3=1, L1=0+1", "", 2).unwrap();
         assert_eq!(p.cpus_of("body"), Some(&[0][..]));
         assert_eq!(p.cpus_of("main"), Some(&[1][..]));
         assert_eq!(p.cpus_of("leg-L2"), Some(&[0, 1][..]));
         assert_eq!(p.cpus_of("leg-R3"), Some(&[1][..]));
         assert_eq!(p.cpus_of("leg-L1"), Some(&[0, 1][..]));
-        assert_eq!(Placement::parse("", None, 2).unwrap().cpus_of("body"), None);
+        assert_eq!(p.priority_of("body"), None);
+        assert!(!p.realtime());
         assert_eq!(p.to_string(), "all=1, body=0, legs=0-1, leg-R3=1, L1=0+1");
-        let named = Placement::parse("body=0", Some(5), 2).unwrap().named("split");
-        assert_eq!(named.to_string(), "split, SCHED_FIFO 5");
-        assert_eq!(named.cpus_of("body"), Some(&[0][..]));
+        assert_eq!(Placement::parse("", "", 2).unwrap().cpus_of("body"), None);
+        assert_eq!(Placement::parse("", "", 2).unwrap().to_string(), "any CPU");
+
+        let graded = Placement::parse("", "body=10,main=15,legs=20,R3=30", 2).unwrap();
+        assert_eq!(graded.priority_of("body"), Some(10));
+        assert_eq!(graded.priority_of("main"), Some(15));
+        assert_eq!(graded.priority_of("leg-L1"), Some(20));
+        assert_eq!(graded.priority_of("leg-R3"), Some(30));
+        assert!(graded.realtime());
+        let all = Placement::parse("body=0", "12", 2).unwrap();
+        assert_eq!(
+            all.priority_of("leg-L2"),
+            Some(12),
+            "a bare priority is every process's"
+        );
+        assert_eq!(all.to_string(), "body=0, SCHED_FIFO 12");
+        assert_eq!(all.named("split").to_string(), "split");
     }
 
     #[test]
     fn a_bad_map_or_priority_names_what_is_wrong() {
-        for (spec, rt, what) in [
-            ("body", None, "`body` is not PROCESS=CPUS"),
-            ("leg-L4=0", None, "no process `leg-L4`"),
-            ("tail=0", None, "no process `tail`"),
-            ("body=2", None, "CPU 2 does not exist (this machine has CPUs 0 to 1)"),
-            ("body=x", None, "`x` is not a CPU number"),
-            ("body=1-0", None, "the CPU range `1-0` is empty"),
-            ("", Some(0), "priority from 1 to 99, not 0"),
-            ("", Some(100), "not 100"),
+        for (cpus, rt, what) in [
+            ("body", "", "CPU map entry `body` is not PROCESS=VALUE"),
+            ("leg-L4=0", "", "no process `leg-L4`"),
+            ("tail=0", "", "no process `tail`"),
+            ("body=2", "", "CPU 2 does not exist (this machine has CPUs 0 to 1)"),
+            ("body=x", "", "`x` is not a CPU number"),
+            ("body=1-0", "", "the CPU range `1-0` is empty"),
+            ("", "0", "priority is from 1 to 99, not `0`"),
+            ("", "legs=100", "--realtime entry `legs=100`"),
+            ("", "arm=5", "--realtime entry `arm=5`: no process `arm`"),
         ] {
-            let e = Placement::parse(spec, rt, 2).unwrap_err();
-            assert!(e.contains(what), "{spec}: {e}");
+            let e = Placement::parse(cpus, rt, 2).unwrap_err();
+            assert!(e.contains(what), "{cpus} / {rt}: {e}");
         }
     }
 
@@ -215,13 +272,13 @@ mod tests {
     fn a_placed_process_runs_on_its_cpu() {
         // This process's own thread, placed on CPU 0 (every machine has it) and back.
         let me = 0;
-        let p = Placement::parse("all=0", None, available_cpus()).unwrap();
+        let p = Placement::parse("all=0", "", available_cpus()).unwrap();
         assert!(p.apply("body", me).is_empty());
         // SAFETY: sched_getcpu has no preconditions.
         assert_eq!(unsafe { libc::sched_getcpu() }, 0);
         let anywhere = format!("all=0-{}", available_cpus() - 1);
         assert!(
-            Placement::parse(&anywhere, None, available_cpus())
+            Placement::parse(&anywhere, "", available_cpus())
                 .unwrap()
                 .apply("body", me)
                 .is_empty()

@@ -90,7 +90,7 @@ fn run_args(args: &SweepArgs, seed: u64, dir: &Path) -> Result<RunArgs> {
         latency_logs: false,
         record_drives: false,
         cpus: String::new(),
-        realtime: None,
+        realtime: String::new(),
     })
 }
 

@@ -151,7 +151,8 @@ fn a_bad_cpu_map_or_priority_is_named_exits_2_and_starts_nothing() {
     for (args, what) in [
         (&["--cpus", "body=99"][..], "CPU 99 does not exist"),
         (&["--cpus", "arm=0"][..], "no process `arm`"),
-        (&["--realtime", "120"][..], "priority from 1 to 99"),
+        (&["--realtime", "120"][..], "priority is from 1 to 99, not `120`"),
+        (&["--realtime", "legs=20,wing=5"][..], "no process `wing`"),
     ] {
         let mut all = vec!["run", "--headless", "--duration", "1", "--ns", "cli-bad-cpus"];
         all.extend(args);
