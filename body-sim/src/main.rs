@@ -10,10 +10,11 @@
 //! then it steps the physics and sends the new frame when it is due. So it wakes about twice a
 //! frame, not at every physics step, and a paced run whose answers come in time steps exactly as a
 //! lockstep one. A leg whose servo commands stop for `paced_silent_after_s` of simulated time goes
-//! limp. Lockstep (`--lockstep`):
-//! the next frame is simulated only when every live leg-proc has answered the last one (and
-//! main-proc has answered its body frame); a process that has not answered within the wall-clock
-//! timeout is silent, and a silent leg goes limp, until it answers again.
+//! limp. Lockstep (`--lockstep`): the next frame is simulated only when every live leg-proc has
+//! answered the last one, and sent only when main-proc has answered its body frame too (the
+//! physics runs while main-proc computes its gait command); a process that has not answered
+//! within the wall-clock timeout is silent, and a silent leg goes limp, until it answers again.
+//! A walk finding is judged against the true feet of the frame it was made on.
 //!
 //! With `--latency-log FILE`, the servo loop of every servo command (its receipt here minus the
 //! CLOCK_MONOTONIC stamp of the sensor frame it answers) is written to FILE at exit.
@@ -118,6 +119,16 @@ fn replay(path: &std::path::Path, world: &World, config: &StackConfig, seed: u64
     }
 }
 
+/// Whose answers to a frame body-sim waits for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Awaited {
+    /// The leg-procs' servo commands (they drive the physics).
+    Legs,
+    /// main-proc's gait command (the leg-procs need it before the next frame).
+    Main,
+    Everyone,
+}
+
 /// What body-sim knows of one process that answers its frames.
 #[derive(Debug, Clone, Copy)]
 struct Peer {
@@ -178,6 +189,8 @@ struct Body {
     false_findings: u64,
     /// Every frame's drives, with `--record-drives`.
     recorder: Option<DriveRecorder>,
+    /// The true feet of the frame out, against which the findings made on it are judged.
+    published_feet: [[f32; 3]; LEG_COUNT],
 }
 
 struct Ports {
@@ -228,6 +241,7 @@ impl Body {
             ..Default::default()
         };
         self.last_frames = Some((frames, body));
+        self.published_feet = std::array::from_fn(|i| self.hexapod.foot_world(Leg::ALL[i]));
         // Ground truth (evaluation only) first: nothing stands between the frames going out and
         // body-sim taking the answers in.
         ports.truth_out.publish(self.ground_truth())?;
@@ -325,11 +339,11 @@ impl Body {
         Ok(())
     }
 
-    /// Judges a walk finding against ground truth with the foot where it truly is now (in
-    /// lockstep the physics is still at the frame the finding was made on), and publishes the
-    /// verdict for the evaluators.
+    /// Judges a walk finding against ground truth with the foot where it truly was in the frame
+    /// out (the one the finding was made on, even if the physics has gone on since), and
+    /// publishes the verdict for the evaluators.
     fn judge(&mut self, ports: &Ports, finding: &WalkFinding, kind: Finding, leg: Leg) -> Result<()> {
-        let foot = self.hexapod.foot_world(leg);
+        let foot = self.published_feet[leg.index()];
         let real = judge_finding(&self.world, kind, foot, self.config.body.foot_radius_m);
         let distance = finding_distance_m(&self.world, kind, foot);
         let sim_s = finding.stamp.sim_seconds();
@@ -359,25 +373,60 @@ impl Body {
     }
 
     fn all_answered(&self) -> bool {
-        let seq = self.seq;
-        self.legs
-            .iter()
-            .chain(std::iter::once(&self.main))
-            .all(|p| !p.lags(seq))
+        self.answered(Awaited::Everyone)
     }
 
-    /// Declares silent every peer that has not answered the current frame.
-    fn silence_laggards(&mut self, why: &str) {
+    /// True if every live process of `who` has answered the frame out.
+    fn answered(&self, who: Awaited) -> bool {
         let seq = self.seq;
-        for (i, p) in self.legs.iter_mut().enumerate() {
-            if p.lags(seq) {
-                p.silent = true;
-                warn!(leg = %Leg::ALL[i], frame = seq, "leg-proc silent ({why}): its motors lose drive");
+        let legs = who != Awaited::Main && self.legs.iter().any(|p| p.lags(seq));
+        let main = who != Awaited::Legs && self.main.lags(seq);
+        !legs && !main
+    }
+
+    /// Declares silent every peer of `who` that has not answered the frame out.
+    fn silence_laggards(&mut self, who: Awaited, why: &str) {
+        let seq = self.seq;
+        if who != Awaited::Main {
+            for (i, p) in self.legs.iter_mut().enumerate() {
+                if p.lags(seq) {
+                    p.silent = true;
+                    warn!(leg = %Leg::ALL[i], frame = seq, "leg-proc silent ({why}): its motors lose drive");
+                }
             }
         }
-        if self.main.lags(seq) {
+        if who != Awaited::Legs && self.main.lags(seq) {
             self.main.silent = true;
             warn!(frame = seq, "main-proc silent ({why})");
+        }
+    }
+
+    /// Takes the answers to the frame out in as they arrive (so each latency is stamped on
+    /// arrival) until every live process of `who` has answered, `until`, or a stop; true if
+    /// they all answered.
+    fn await_answers(&mut self, ports: &Ports, waker: &Waker, bus: &Bus, who: Awaited, until: Instant) -> Result<bool> {
+        self.drain(ports)?;
+        while !self.answered(who) {
+            let left = until.saturating_duration_since(Instant::now());
+            if left.is_zero() || bus.stop_requested() || waker.wait(left) == Woken::Interrupted {
+                return Ok(self.answered(who));
+            }
+            self.drain(ports)?;
+        }
+        Ok(true)
+    }
+
+    /// The frame's physics steps together, driven by the answers to the last frame (paced as in
+    /// lockstep, so a paced run whose answers all come in time steps as a lockstep one).
+    fn step_frame(&mut self, steps: u32) {
+        let drives = self.drives();
+        if let Some(recorder) = &mut self.recorder {
+            recorder.record(&drives);
+        }
+        for _ in 0..steps {
+            self.hexapod.step(&drives);
+            self.sensors.sense_analog(&self.hexapod);
+            self.step += 1;
         }
     }
 
@@ -422,6 +471,7 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
     let recorder = args.record_drives.clone().map(|path| DriveRecorder::new(path, &world));
     let mut body = Body {
         recorder,
+        published_feet: [[0.0; 3]; LEG_COUNT],
         hexapod: Hexapod::new(&world, &config),
         sensors: SensorPipeline::new(&config.sensors, &config.rates, args.seed),
         truth: TruthTracker::default(),
@@ -465,7 +515,7 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
     body.publish(ports)?;
     while !bus.stop_requested() && !body.all_answered() {
         if startup.elapsed() > STARTUP_TIMEOUT {
-            body.silence_laggards("no answer at start-up");
+            body.silence_laggards(Awaited::Everyone, "no answer at start-up");
             break;
         }
         body.resend(ports)?;
@@ -492,32 +542,25 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
             ports.truth_out.publish(body.ground_truth())?;
             continue;
         }
-        // Take the answers to the frame out in as they arrive (so each latency is stamped on
-        // arrival), until every process has answered it or it is time to go on without the rest:
-        // lockstep after the answer timeout (the laggards are silent), paced when the next
-        // frame's physics must start to be ready when that frame is due.
-        let go_on_at = if lockstep {
-            Instant::now() + answer_timeout
+        // Lockstep: the frame's physics needs only the servo commands, so it runs while
+        // main-proc computes its gait command, which must be in before the next frame goes out
+        // (the leg-procs act on it with that frame). Laggards are silent after the timeout.
+        // Paced: everyone's answers are taken in until all are in or the next frame's physics
+        // must start to be ready when that frame is due.
+        if lockstep {
+            let until = Instant::now() + answer_timeout;
+            if !body.await_answers(ports, waker, bus, Awaited::Legs, until)? {
+                body.silence_laggards(Awaited::Legs, "no answer within the lockstep timeout");
+            }
+            body.step_frame(steps_per_frame);
+            if !body.await_answers(ports, waker, bus, Awaited::Main, until)? {
+                body.silence_laggards(Awaited::Main, "no answer within the lockstep timeout");
+            }
         } else {
-            frame_due + frame_dt.saturating_sub(physics_margin)
-        };
-        body.drain(ports)?;
-        while !body.all_answered() && !bus.stop_requested() {
-            let left = go_on_at.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                if lockstep {
-                    body.silence_laggards("no answer within the lockstep timeout");
-                } else {
-                    late_frames += 1;
-                }
-                break;
+            let until = frame_due + frame_dt.saturating_sub(physics_margin);
+            if !body.await_answers(ports, waker, bus, Awaited::Everyone, until)? {
+                late_frames += 1;
             }
-            if waker.wait(left) == Woken::Interrupted {
-                break;
-            }
-            body.drain(ports)?;
-        }
-        if !lockstep {
             let now_s = body.now_s();
             let silent_after = body.config.timing.paced_silent_after_s;
             for (i, p) in body.legs.iter_mut().enumerate() {
@@ -526,17 +569,7 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
                     warn!(leg = %Leg::ALL[i], "leg-proc silent (no servo command): its motors lose drive");
                 }
             }
-        }
-        // The frame's physics steps together, driven by the answers to the last frame (paced as
-        // in lockstep, so a paced run whose answers all come in time steps as a lockstep one).
-        let drives = body.drives();
-        if let Some(recorder) = &mut body.recorder {
-            recorder.record(&drives);
-        }
-        for _ in 0..steps_per_frame {
-            body.hexapod.step(&drives);
-            body.sensors.sense_analog(&body.hexapod);
-            body.step += 1;
+            body.step_frame(steps_per_frame);
         }
         body.seq += 1;
         if let Some(d) = args.duration
