@@ -709,6 +709,39 @@ impl Waker {
         }
     }
 
+    /// Waits for an input expected at `due`, woken ahead of it: blocks until `ahead` before `due`
+    /// (a notification before then returns at once), then looks for a notification without
+    /// blocking, yielding the CPU between looks, until `window` after `due`, so that the CPU is
+    /// awake when the input comes; then blocks again until `timeout` (from now) is over.
+    pub fn wait_due(&self, due: Instant, ahead: Duration, window: Duration, timeout: Duration) -> Woken {
+        let start = Instant::now();
+        let end = start + timeout;
+        let look_from = due.checked_sub(ahead).unwrap_or(start).clamp(start, end);
+        let first = self.wait(look_from - start);
+        if first != Woken::TimedOut {
+            return first;
+        }
+        let look_until = (due + window).min(end);
+        while Instant::now() < look_until {
+            match self.look() {
+                Some(w) => return w,
+                None => std::thread::yield_now(),
+            }
+        }
+        self.wait(end.saturating_duration_since(Instant::now()))
+    }
+
+    /// One look for a notification, without blocking.
+    fn look(&self) -> Option<Woken> {
+        match &self.kind {
+            WakerKind::Listener(listener) => poll_listener(listener),
+            WakerKind::Socket(port) => match Self::wait_socket(port, Duration::ZERO) {
+                Woken::TimedOut => None,
+                woken => Some(woken),
+            },
+        }
+    }
+
     /// Drains pending notifications without blocking.
     pub fn drain(&self) {
         match &self.kind {
@@ -954,6 +987,44 @@ mod tests {
         }
         drop((body, leg));
         assert!(remove_namespace_leftovers(&ns));
+    }
+
+    #[test]
+    fn a_wait_woken_ahead_takes_a_notification_in_before_or_at_the_due_time_and_times_out() {
+        for transport in [Transport::Iceoryx2, Transport::Udp] {
+            let (ns, body, leg) = socket_pair(transport, &format!("due-{transport}"));
+            {
+                let waker = leg.waker(Wake::Leg(Leg::L1)).unwrap();
+                let sensor = body.outbox::<SensorFrame>(Topic::Sensor(Leg::L1)).unwrap();
+                let inbox = leg.inbox::<SensorFrame>(Topic::Sensor(Leg::L1)).unwrap();
+                let (ahead, window) = (Duration::from_micros(200), Duration::from_micros(300));
+                // Nothing comes: it times out, whether the due time is near or far.
+                let soon = Instant::now() + Duration::from_millis(1);
+                assert_eq!(
+                    waker.wait_due(soon, ahead, window, Duration::from_millis(3)),
+                    Woken::TimedOut
+                );
+                let far = Instant::now() + Duration::from_secs(10);
+                assert_eq!(
+                    waker.wait_due(far, ahead, window, Duration::from_millis(2)),
+                    Woken::TimedOut
+                );
+                // A frame is taken in while it blocks (the due time far off) and while it looks
+                // (the due time now).
+                for due_in_ms in [50, 0] {
+                    sensor.send(SensorFrame::default()).unwrap();
+                    let due = Instant::now() + Duration::from_millis(due_in_ms);
+                    assert_eq!(
+                        waker.wait_due(due, ahead, window, Duration::from_secs(5)),
+                        Woken::Notified,
+                        "{transport}"
+                    );
+                    assert!(inbox.latest().unwrap().is_some(), "{transport}");
+                }
+            }
+            drop((body, leg));
+            assert!(remove_namespace_leftovers(&ns));
+        }
     }
 
     #[test]

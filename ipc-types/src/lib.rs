@@ -42,3 +42,9 @@ pub fn monotonic_ns() -> u64 {
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
+
+/// The [`std::time::Instant`] of a CLOCK_MONOTONIC time in nanoseconds (as [`monotonic_ns`]
+/// gives); a time already past is now.
+pub fn instant_at_monotonic_ns(ns: u64) -> std::time::Instant {
+    std::time::Instant::now() + std::time::Duration::from_nanos(ns.saturating_sub(monotonic_ns()))
+}

@@ -66,6 +66,8 @@ const SPLIT_PLACEMENT: &str = "body=0,L1=0,L2=0,L3=0,main=1,R1=1,R2=1,R3=1";
 /// woken by its sensor frame runs before body-sim sends the next leg's, and main-proc's gait
 /// command waits for no frame.
 const GRADED_PRIORITIES: &str = "body=10,main=15,legs=20";
+/// How long before each frame is due the woken-ahead setup wakes its leg-procs and main-proc (µs).
+const WAKE_AHEAD_US: u64 = 150;
 /// Measured paced simulated seconds per setup of the placement comparison (full, quick).
 const PLACEMENT_S: f64 = 10.0;
 const QUICK_PLACEMENT_S: f64 = 4.0;
@@ -485,6 +487,9 @@ impl Floors<'_> {
 struct Setup {
     transport: Transport,
     placement: Placement,
+    /// Paced, the leg-procs and main-proc wake this long before each frame is due and look for
+    /// it until it comes (`timing.wake_ahead_us`; 0: they block until it wakes them).
+    wake_ahead_us: u64,
 }
 
 impl Setup {
@@ -492,6 +497,14 @@ impl Setup {
         Setup {
             transport,
             placement: Placement::default(),
+            wake_ahead_us: 0,
+        }
+    }
+
+    fn describe(&self) -> String {
+        match self.wake_ahead_us {
+            0 => self.placement.to_string(),
+            us => format!("{}, woken {us} µs ahead", self.placement),
         }
     }
 }
@@ -523,16 +536,27 @@ fn measure_setups(
     let order: Vec<usize> = (0..setups.len()).chain((0..setups.len()).rev()).collect();
     let mut merged: Vec<Option<Measured>> = setups.iter().map(|_| None).collect();
     for (pass, i) in order.into_iter().enumerate() {
-        let Setup {
-            transport: t,
-            placement,
-        } = &setups[i];
+        let setup = &setups[i];
+        let t = setup.transport;
         let mode = if lockstep { "lockstep" } else { "paced to real time" };
-        eprintln!("{t} ({placement}), {legs} leg-procs, {mode}: {half} simulated s ...");
+        eprintln!(
+            "{t} ({}), {legs} leg-procs, {mode}: {half} simulated s ...",
+            setup.describe()
+        );
         let tag = format!("{}-{legs}-{}{pass}", t.name(), if lockstep { "ls" } else { "pc" });
-        let mut o = options(&tag, *t, legs, lockstep, half)?;
-        o.placement = placement.clone();
-        let m = measure(o, stop)?;
+        let mut o = options(&tag, t, legs, lockstep, half)?;
+        o.placement = setup.placement.clone();
+        let config = (setup.wake_ahead_us > 0).then(|| o.run_dir.with_extension("toml"));
+        if let Some(path) = &config {
+            let text = format!("[timing]\nwake_ahead_us = {}\n", setup.wake_ahead_us);
+            std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
+            o.config = Some(path.clone());
+        }
+        let m = measure(o, stop);
+        if let Some(path) = &config {
+            let _ = std::fs::remove_file(path);
+        }
+        let m = m?;
         merged[i] = Some(match merged[i].take() {
             Some(first) => first.merge(m),
             None => m,
@@ -951,8 +975,8 @@ fn measure_floors(samples: u64, stop: &AtomicBool) -> Result<Vec<FloorFigures>> 
 }
 
 /// Every transport of `transports` with each placement (the scheduler's choice and
-/// [`SPLIT_PLACEMENT`], each at normal priority and at [`GRADED_PRIORITIES`]), paced with six
-/// leg-procs.
+/// [`SPLIT_PLACEMENT`], each at normal priority and at [`GRADED_PRIORITIES`]), and left to the
+/// scheduler but woken [`WAKE_AHEAD_US`] ahead of each frame, paced with six leg-procs.
 fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool) -> Result<Vec<SetupFigures>> {
     let cpus = crate::placement::available_cpus();
     let mut maps = vec![("any CPU", "")];
@@ -969,9 +993,14 @@ fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool)
                 setups.push(Setup {
                     transport: *t,
                     placement,
+                    wake_ahead_us: 0,
                 });
             }
         }
+        setups.push(Setup {
+            wake_ahead_us: WAKE_AHEAD_US,
+            ..Setup::plain(*t)
+        });
     }
     let measured = measure_setups(&setups, LEG_COUNT, false, seconds, stop)?;
     Ok(setups
@@ -981,7 +1010,7 @@ fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool)
             let costs = m.costs();
             SetupFigures {
                 transport: setup.transport,
-                placement: setup.placement.to_string(),
+                placement: setup.describe(),
                 realtime_refused: m.realtime_refused,
                 sim_seconds: round2(m.sim_s),
                 wall_seconds: round2(m.wall_s),
@@ -998,8 +1027,9 @@ fn placement_table(out: &mut String, setups: &[SetupFigures]) {
     use std::fmt::Write;
     let _ = writeln!(
         out,
-        "CPU placement and priority, paced, six leg-procs (latency in µs; split: `{SPLIT_PLACEMENT}`; \
-         graded SCHED_FIFO: `{GRADED_PRIORITIES}`):"
+        "Wake-up, CPU placement and priority, paced, six leg-procs (latency in µs; split: \
+         `{SPLIT_PLACEMENT}`; graded SCHED_FIFO: `{GRADED_PRIORITIES}`; woken ahead: the leg-procs and main-proc \
+         wake before each frame is due and look for it until it comes):"
     );
     let _ = writeln!(out);
     let _ = writeln!(

@@ -70,6 +70,14 @@ impl StackConfig {
                 1e3 * r.frame_dt()
             )));
         }
+        let frame_us = (1e6 * r.frame_dt()) as u64;
+        let t = &self.timing;
+        if t.wake_ahead_us >= frame_us || t.wake_window_us >= frame_us {
+            return Err(ConfigError::Invalid(format!(
+                "timing.wake_ahead_us ({}) and timing.wake_window_us ({}) must be shorter than a frame ({frame_us} µs)",
+                t.wake_ahead_us, t.wake_window_us
+            )));
+        }
         let g = &self.gait;
         let split = g.lift_fraction + g.swing_fraction + g.step_down_fraction;
         if (split - 1.0).abs() > 1e-4 {
@@ -156,6 +164,13 @@ pub struct Timing {
     /// (ms of wall time). Its five steps take about 0.3 ms here; the margin leaves room for a
     /// machine that is busy. An answer that comes later drives the next frame's steps.
     pub paced_physics_margin_ms: f64,
+    /// Paced: a leg-proc (or main-proc) waiting for its next frame blocks until this long before
+    /// the frame is due (the last frame's stamp plus a frame period), then looks for it without
+    /// blocking until `wake_window_us` after, so that its CPU is awake when the frame comes (µs;
+    /// 0: it blocks on its event until the frame wakes it). Off by default: on the 2-core machine
+    /// of BENCHMARKS.md it did not lower the latency and cost CPU.
+    pub wake_ahead_us: u64,
+    pub wake_window_us: u64,
 }
 
 impl Default for Timing {
@@ -167,6 +182,8 @@ impl Default for Timing {
             paced_silent_after_s: 0.05,
             idle_wake_ms: 100,
             paced_physics_margin_ms: 1.0,
+            wake_ahead_us: 0,
+            wake_window_us: 300,
         }
     }
 }
@@ -592,5 +609,7 @@ mod tests {
         let mut c = StackConfig::default();
         c.timing.paced_physics_margin_ms = 4.9;
         c.validate().unwrap();
+        c.timing.wake_ahead_us = 5000;
+        assert!(c.validate().unwrap_err().to_string().contains("timing.wake_ahead_us"));
     }
 }

@@ -295,6 +295,37 @@ fn a_stack_placed_on_cpus_walks_as_one_left_to_the_scheduler() {
 }
 
 #[test]
+fn a_paced_stack_woken_ahead_of_its_frames_walks() {
+    let _one = serial();
+    let ns = namespace("ahead");
+    let dir = run_dir(&ns);
+    let config = std::env::temp_dir().join(format!("hannibal-test-{ns}.toml"));
+    std::fs::write(&config, "[timing]\nwake_ahead_us = 150\n").unwrap();
+    let dir_s = dir.display().to_string();
+    let config_s = config.display().to_string();
+    let out = hannibal(&[
+        "run",
+        "--headless",
+        "--duration",
+        "3",
+        "--ns",
+        ns.as_str(),
+        "--run-dir",
+        &dir_s,
+        "--config",
+        &config_s,
+    ])
+    .output()
+    .unwrap();
+    let _ = std::fs::remove_file(&config);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&dir);
+    assert!(s["distance_m"].as_f64().unwrap() > 0.1, "{s}");
+    assert_eq!(s["fell"].as_bool(), Some(false), "{s}");
+    assert_clean(&ns);
+}
+
+#[test]
 fn the_default_world_holes_are_left_and_the_cliff_stops_the_walk() {
     let _one = serial();
     let ns = namespace("world");
