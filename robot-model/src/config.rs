@@ -168,7 +168,7 @@ pub struct Timing {
     /// the frame is due (the last frame's stamp plus a frame period), then looks for it without
     /// blocking until `wake_window_us` after, so that its CPU is awake when the frame comes (µs;
     /// 0: it blocks on its event until the frame wakes it). Off by default: on the 2-core machine
-    /// of BENCHMARKS.md it did not lower the latency and cost CPU.
+    /// of BENCHMARKS.md it lowered the servo loop in some runs and not in others, and cost CPU.
     pub wake_ahead_us: u64,
     pub wake_window_us: u64,
 }
