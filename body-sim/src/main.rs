@@ -14,7 +14,8 @@
 //! answered the last one, and sent only when main-proc has answered its body frame too (the
 //! physics runs while main-proc computes its gait command); a process that has not answered
 //! within the wall-clock timeout is silent, and a silent leg goes limp, until it answers again.
-//! A walk finding is judged against the true feet of the frame it was made on.
+//! A walk finding is judged against the true feet of the last frame sent: the one it was made on,
+//! unless it comes after the next frame went out (a late main-proc).
 //!
 //! With `--latency-log FILE`, the servo loop of every servo command (its receipt here minus the
 //! CLOCK_MONOTONIC stamp of the sensor frame it answers) is written to FILE at exit.
@@ -340,8 +341,8 @@ impl Body {
     }
 
     /// Judges a walk finding against ground truth with the foot where it truly was in the frame
-    /// out (the one the finding was made on, even if the physics has gone on since), and
-    /// publishes the verdict for the evaluators.
+    /// out (the one the finding was made on unless it comes late, even if the physics has gone
+    /// on since), and publishes the verdict for the evaluators.
     fn judge(&mut self, ports: &Ports, finding: &WalkFinding, kind: Finding, leg: Leg) -> Result<()> {
         let foot = self.published_feet[leg.index()];
         let real = judge_finding(&self.world, kind, foot, self.config.body.foot_radius_m);
@@ -408,9 +409,11 @@ impl Body {
         self.drain(ports)?;
         while !self.answered(who) {
             let left = until.saturating_duration_since(Instant::now());
-            if left.is_zero() || bus.stop_requested() || waker.wait(left) == Woken::Interrupted {
+            if left.is_zero() || bus.stop_requested() {
                 return Ok(self.answered(who));
             }
+            // A signal that is not a stop request interrupts the wait, not the frame.
+            waker.wait(left);
             self.drain(ports)?;
         }
         Ok(true)
@@ -549,16 +552,28 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
         // must start to be ready when that frame is due.
         if lockstep {
             let until = Instant::now() + answer_timeout;
-            if !body.await_answers(ports, waker, bus, Awaited::Legs, until)? {
+            let legs_in = body.await_answers(ports, waker, bus, Awaited::Legs, until)?;
+            if bus.stop_requested() {
+                break;
+            }
+            if !legs_in {
                 body.silence_laggards(Awaited::Legs, "no answer within the lockstep timeout");
             }
             body.step_frame(steps_per_frame);
-            if !body.await_answers(ports, waker, bus, Awaited::Main, until)? {
+            let main_in = body.await_answers(ports, waker, bus, Awaited::Main, until)?;
+            if bus.stop_requested() {
+                break;
+            }
+            if !main_in {
                 body.silence_laggards(Awaited::Main, "no answer within the lockstep timeout");
             }
         } else {
             let until = frame_due + frame_dt.saturating_sub(physics_margin);
-            if !body.await_answers(ports, waker, bus, Awaited::Everyone, until)? {
+            let all_in = body.await_answers(ports, waker, bus, Awaited::Everyone, until)?;
+            if bus.stop_requested() {
+                break;
+            }
+            if !all_in {
                 late_frames += 1;
             }
             let now_s = body.now_s();

@@ -992,37 +992,47 @@ mod tests {
     #[test]
     fn a_wait_woken_ahead_takes_a_notification_in_before_or_at_the_due_time_and_times_out() {
         for transport in [Transport::Iceoryx2, Transport::Udp] {
-            let (ns, body, leg) = socket_pair(transport, &format!("due-{transport}"));
+            let ns = Namespace::new(&format!("unit-due-{transport}-{}", std::process::id())).unwrap();
             {
+                let leg = Bus::open_with(&ns, "leg-L1", Signals::Ignore, transport, Some(Wake::Leg(Leg::L1))).unwrap();
                 let waker = leg.waker(Wake::Leg(Leg::L1)).unwrap();
-                let sensor = body.outbox::<SensorFrame>(Topic::Sensor(Leg::L1)).unwrap();
                 let inbox = leg.inbox::<SensorFrame>(Topic::Sensor(Leg::L1)).unwrap();
-                let (ahead, window) = (Duration::from_micros(200), Duration::from_micros(300));
+                let ms = Duration::from_millis;
                 // Nothing comes: it times out, whether the due time is near or far.
-                let soon = Instant::now() + Duration::from_millis(1);
-                assert_eq!(
-                    waker.wait_due(soon, ahead, window, Duration::from_millis(3)),
-                    Woken::TimedOut
-                );
+                let (ahead, window) = (Duration::from_micros(200), Duration::from_micros(300));
+                let soon = Instant::now() + ms(1);
+                assert_eq!(waker.wait_due(soon, ahead, window, ms(3)), Woken::TimedOut);
                 let far = Instant::now() + Duration::from_secs(10);
-                assert_eq!(
-                    waker.wait_due(far, ahead, window, Duration::from_millis(2)),
-                    Woken::TimedOut
-                );
-                // A frame is taken in while it blocks (the due time far off) and while it looks
-                // (the due time now).
-                for due_in_ms in [50, 0] {
-                    sensor.send(SensorFrame::default()).unwrap();
-                    let due = Instant::now() + Duration::from_millis(due_in_ms);
-                    assert_eq!(
-                        waker.wait_due(due, ahead, window, Duration::from_secs(5)),
-                        Woken::Notified,
-                        "{transport}"
-                    );
-                    assert!(inbox.latest().unwrap().is_some(), "{transport}");
+                assert_eq!(waker.wait_due(far, ahead, window, ms(2)), Woken::TimedOut);
+                // A frame sent 20 ms from now by another process's bus wakes it while it blocks
+                // (due in 100 ms, looked for from 99.8 ms) and while it looks (due in 30 ms,
+                // looked for from 5 ms).
+                for (due_in, ahead) in [(ms(100), Duration::from_micros(200)), (ms(30), ms(25))] {
+                    // The sender's bus stays open until the frame is read (a sample goes with its
+                    // publisher).
+                    let (done, finished) = std::sync::mpsc::channel::<()>();
+                    let sender = {
+                        let ns = ns.clone();
+                        std::thread::spawn(move || {
+                            let body =
+                                Bus::open_with(&ns, "body", Signals::Ignore, transport, Some(Wake::BodySim)).unwrap();
+                            let out = body.outbox::<SensorFrame>(Topic::Sensor(Leg::L1)).unwrap();
+                            std::thread::sleep(Duration::from_millis(20));
+                            out.send(SensorFrame::default()).unwrap();
+                            let _ = finished.recv();
+                        })
+                    };
+                    let start = Instant::now();
+                    let woken = waker.wait_due(start + due_in, ahead, ms(100), Duration::from_secs(5));
+                    let elapsed = start.elapsed();
+                    let frame = inbox.latest().unwrap();
+                    done.send(()).unwrap();
+                    sender.join().unwrap();
+                    assert_eq!(woken, Woken::Notified, "{transport}");
+                    assert!(elapsed >= ms(15), "not before the frame was sent: {elapsed:?}");
+                    assert!(frame.is_some(), "{transport}");
                 }
             }
-            drop((body, leg));
             assert!(remove_namespace_leftovers(&ns));
         }
     }

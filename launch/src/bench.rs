@@ -59,8 +59,8 @@ const STACK_RUN_LIMIT: Duration = Duration::from_secs(600);
 /// How often the benchmark looks at a running stack.
 const POLL: Duration = Duration::from_millis(5);
 /// The CPU placements the bench compares, paced with six leg-procs, beside the scheduler's own
-/// choice: body-sim with three leg-procs on CPU 0, main-proc with the other three on CPU 1 (on a
-/// machine with at least two CPUs).
+/// choice: body-sim with three leg-procs on CPU 0, main-proc with the other three on CPU 1 (where
+/// the launcher may use both).
 const SPLIT_PLACEMENT: &str = "body=0,L1=0,L2=0,L3=0,main=1,R1=1,R2=1,R3=1";
 /// The SCHED_FIFO priorities of the real-time setups, graded along the frame's path: a leg-proc
 /// woken by its sensor frame runs before body-sim sends the next leg's, and main-proc's gait
@@ -286,7 +286,6 @@ fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duratio
     })
 }
 
-/// What one measured stack run gives (or several merged).
 /// What one process used over a measured time.
 #[derive(Debug, Clone)]
 struct ProcessUse {
@@ -327,6 +326,7 @@ impl ProcessUse {
     }
 }
 
+/// What one measured stack run gives (or several merged).
 struct Measured {
     sim_s: f64,
     wall_s: f64,
@@ -978,16 +978,16 @@ fn measure_floors(samples: u64, stop: &AtomicBool) -> Result<Vec<FloorFigures>> 
 /// [`SPLIT_PLACEMENT`], each at normal priority and at [`GRADED_PRIORITIES`]), and left to the
 /// scheduler but woken [`WAKE_AHEAD_US`] ahead of each frame, paced with six leg-procs.
 fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool) -> Result<Vec<SetupFigures>> {
-    let cpus = crate::placement::available_cpus();
+    let cpus = crate::placement::allowed_cpus();
     let mut maps = vec![("any CPU", "")];
-    if cpus >= 2 {
+    if cpus.starts_with(&[0, 1]) {
         maps.push(("split", SPLIT_PLACEMENT));
     }
     let mut setups = Vec::new();
     for t in transports {
         for (name, map) in &maps {
             for (realtime, label) in [("", ""), (GRADED_PRIORITIES, ", graded SCHED_FIFO")] {
-                let placement = Placement::parse(map, realtime, cpus)
+                let placement = Placement::parse(map, realtime, &cpus)
                     .map_err(anyhow::Error::msg)?
                     .named(&format!("{name}{label}"));
                 setups.push(Setup {
@@ -1062,10 +1062,10 @@ fn placement_table(out: &mut String, setups: &[SetupFigures]) {
 /// A lockstep run over iceoryx2 with six leg-procs for `seconds` measured simulated seconds that
 /// records its drives, then body-sim alone replaying them ([`physics_bound`]).
 fn measure_physics_bound(seconds: f64, stop: &AtomicBool) -> Result<PhysicsBound> {
+    let mut recording = options("record", Transport::Iceoryx2, LEG_COUNT, true, WARM_UP_S + seconds)?;
     let scratch = std::env::temp_dir().join(format!("hannibal-bench-{}-drives", std::process::id()));
     std::fs::create_dir_all(&scratch).with_context(|| format!("cannot create {}", scratch.display()))?;
     let log = scratch.join("drives.csv");
-    let mut recording = options("record", Transport::Iceoryx2, LEG_COUNT, true, WARM_UP_S + seconds)?;
     recording.record_drives = Some(log.clone());
     eprintln!("physics bound: iceoryx2, {LEG_COUNT} leg-procs, lockstep, recording the drives ...");
     let result = measure(recording, stop).and_then(|recorded| {

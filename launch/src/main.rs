@@ -193,7 +193,16 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         return Err(BadInput(format!("--duration must be a positive number of seconds, not {d}")).into());
     }
     World::load_or_default(args.world.as_deref()).map_err(|e| BadInput(e.to_string()))?;
-    StackConfig::load_or_default(args.config.as_deref()).map_err(|e| BadInput(e.to_string()))?;
+    let config = StackConfig::load_or_default(args.config.as_deref()).map_err(|e| BadInput(e.to_string()))?;
+    let placement = Placement::parse(&args.cpus, &args.realtime, &placement::allowed_cpus()).map_err(BadInput)?;
+    if placement.realtime() && config.timing.wake_ahead_us > 0 && !args.lockstep {
+        return Err(BadInput(
+            "--realtime cannot be combined with timing.wake_ahead_us: a real-time process looking for its frame \
+             would keep a lower-priority body-sim from sending it"
+                .into(),
+        )
+        .into());
+    }
     let run_dir = match &args.run_dir {
         Some(d) => d.clone(),
         None => PathBuf::from("runs").join(format!("{}-{}", now_s(), args.namespace)),
@@ -211,7 +220,7 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         transport: args.transport,
         latency_logs: args.latency_logs,
         record_drives: args.record_drives.then(|| run_dir.join(DRIVE_LOG)),
-        placement: Placement::parse(&args.cpus, &args.realtime, placement::available_cpus()).map_err(BadInput)?,
+        placement,
         run_dir,
     })
 }

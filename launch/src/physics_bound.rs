@@ -123,8 +123,9 @@ pub fn render(out: &mut String, bound: &PhysicsBound, lockstep_real_time_factor:
     let b = &bound.bound;
     let _ = writeln!(
         out,
-        "Physics bound: body-sim alone replaying the drives of a lockstep run ({:.1} simulated s), \
-         the same physics with no other process ({} physics steps; the replay ends where the run ended):",
+        "Physics bound: body-sim alone replaying the drives of a lockstep run ({:.1} simulated s measured \
+         after its warm-up), the same physics with no other process ({} physics steps, start-up included; \
+         the replay ends where the run ended):",
         bound.recorded_sim_seconds, b.physics_steps
     );
     let _ = writeln!(out);

@@ -13,9 +13,19 @@ use std::fmt;
 
 use ipc_types::Leg;
 
-/// The CPUs of this machine the launcher may use.
-pub fn available_cpus() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
+/// The CPUs the launcher may run on (its own affinity), in order.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity fills at most its size,
+    // and CPU_ISSET reads within it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return vec![0];
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|&c| libc::CPU_ISSET(c, &set))
+            .collect()
+    }
 }
 
 /// Which processes an entry of a map names.
@@ -106,9 +116,9 @@ impl fmt::Display for Placement {
 }
 
 impl Placement {
-    /// Parses a CPU map for a machine with `cpus` CPUs and a priority map (either empty: none).
-    /// An error names the entry that is wrong.
-    pub fn parse(cpu_map: &str, realtime_map: &str, cpus: usize) -> Result<Self, String> {
+    /// Parses a CPU map (on the CPUs `allowed`) and a priority map (either empty: none). An error
+    /// names the entry that is wrong.
+    pub fn parse(cpu_map: &str, realtime_map: &str, allowed: &[usize]) -> Result<Self, String> {
         let cpu_map = cpu_map.trim();
         let realtime_map = realtime_map.trim();
         let spec = match (cpu_map.is_empty(), realtime_map.is_empty()) {
@@ -117,7 +127,7 @@ impl Placement {
             (false, false) => format!("{cpu_map}, SCHED_FIFO {realtime_map}"),
         };
         Ok(Placement {
-            cpus: Map::parse(cpu_map, "CPU map", false, |v| parse_cpus(v, cpus))?,
+            cpus: Map::parse(cpu_map, "CPU map", false, |v| parse_cpus(v, allowed))?,
             realtime: Map::parse(realtime_map, "--realtime", true, parse_priority)?,
             spec,
         })
@@ -187,7 +197,7 @@ fn parse_priority(text: &str) -> Result<i32, String> {
     }
 }
 
-fn parse_cpus(text: &str, cpus: usize) -> Result<Vec<usize>, String> {
+fn parse_cpus(text: &str, allowed: &[usize]) -> Result<Vec<usize>, String> {
     let mut out = Vec::new();
     for part in text.split('+') {
         let (lo, hi) = match part.split_once('-') {
@@ -203,10 +213,9 @@ fn parse_cpus(text: &str, cpus: usize) -> Result<Vec<usize>, String> {
         if lo > hi {
             return Err(format!("the CPU range `{part}` is empty"));
         }
-        if hi >= cpus {
+        if let Some(c) = (lo..=hi).find(|c| !allowed.contains(c)) {
             return Err(format!(
-                "CPU {hi} does not exist (this machine has CPUs 0 to {})",
-                cpus - 1
+                "CPU {c} is not one the stack may run on (it may use CPUs {allowed:?})"
             ));
         }
         out.extend(lo..=hi);
@@ -222,7 +231,7 @@ mod tests {
 
     #[test]
     fn later_entries_override_earlier_ones_for_the_processes_they_name() {
-        let p = Placement::parse("all=1, body=0, legs=0-1, leg-R3=1, L1=0+1", "", 2).unwrap();
+        let p = Placement::parse("all=1, body=0, legs=0-1, leg-R3=1, L1=0+1", "", &[0, 1]).unwrap();
         assert_eq!(p.cpus_of("body"), Some(&[0][..]));
         assert_eq!(p.cpus_of("main"), Some(&[1][..]));
         assert_eq!(p.cpus_of("leg-L2"), Some(&[0, 1][..]));
@@ -231,16 +240,16 @@ mod tests {
         assert_eq!(p.priority_of("body"), None);
         assert!(!p.realtime());
         assert_eq!(p.to_string(), "all=1, body=0, legs=0-1, leg-R3=1, L1=0+1");
-        assert_eq!(Placement::parse("", "", 2).unwrap().cpus_of("body"), None);
-        assert_eq!(Placement::parse("", "", 2).unwrap().to_string(), "any CPU");
+        assert_eq!(Placement::parse("", "", &[0, 1]).unwrap().cpus_of("body"), None);
+        assert_eq!(Placement::parse("", "", &[0, 1]).unwrap().to_string(), "any CPU");
 
-        let graded = Placement::parse("", "body=10,main=15,legs=20,R3=30", 2).unwrap();
+        let graded = Placement::parse("", "body=10,main=15,legs=20,R3=30", &[0, 1]).unwrap();
         assert_eq!(graded.priority_of("body"), Some(10));
         assert_eq!(graded.priority_of("main"), Some(15));
         assert_eq!(graded.priority_of("leg-L1"), Some(20));
         assert_eq!(graded.priority_of("leg-R3"), Some(30));
         assert!(graded.realtime());
-        let all = Placement::parse("body=0", "12", 2).unwrap();
+        let all = Placement::parse("body=0", "12", &[0, 1]).unwrap();
         assert_eq!(
             all.priority_of("leg-L2"),
             Some(12),
@@ -256,32 +265,34 @@ mod tests {
             ("body", "", "CPU map entry `body` is not PROCESS=VALUE"),
             ("leg-L4=0", "", "no process `leg-L4`"),
             ("tail=0", "", "no process `tail`"),
-            ("body=2", "", "CPU 2 does not exist (this machine has CPUs 0 to 1)"),
+            (
+                "body=2",
+                "",
+                "CPU 2 is not one the stack may run on (it may use CPUs [0, 1])",
+            ),
+            ("body=0-2", "", "CPU 2 is not one"),
             ("body=x", "", "`x` is not a CPU number"),
             ("body=1-0", "", "the CPU range `1-0` is empty"),
             ("", "0", "priority is from 1 to 99, not `0`"),
             ("", "legs=100", "--realtime entry `legs=100`"),
             ("", "arm=5", "--realtime entry `arm=5`: no process `arm`"),
         ] {
-            let e = Placement::parse(cpus, rt, 2).unwrap_err();
+            let e = Placement::parse(cpus, rt, &[0, 1]).unwrap_err();
             assert!(e.contains(what), "{cpus} / {rt}: {e}");
         }
     }
 
     #[test]
     fn a_placed_process_runs_on_its_cpu() {
-        // This process's own thread, placed on CPU 0 (every machine has it) and back.
-        let me = 0;
-        let p = Placement::parse("all=0", "", available_cpus()).unwrap();
-        assert!(p.apply("body", me).is_empty());
+        // This process's own thread (pid 0), placed on the first CPU it may use and back.
+        let allowed = allowed_cpus();
+        let first = allowed[0];
+        let p = Placement::parse(&format!("all={first}"), "", &allowed).unwrap();
+        assert!(p.apply("body", 0).is_empty());
         // SAFETY: sched_getcpu has no preconditions.
-        assert_eq!(unsafe { libc::sched_getcpu() }, 0);
-        let anywhere = format!("all=0-{}", available_cpus() - 1);
-        assert!(
-            Placement::parse(&anywhere, "", available_cpus())
-                .unwrap()
-                .apply("body", me)
-                .is_empty()
-        );
+        assert_eq!(unsafe { libc::sched_getcpu() }, first as i32);
+        let anywhere: Vec<String> = allowed.iter().map(usize::to_string).collect();
+        let back = Placement::parse(&format!("all={}", anywhere.join("+")), "", &allowed).unwrap();
+        assert!(back.apply("body", 0).is_empty());
     }
 }

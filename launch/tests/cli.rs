@@ -149,7 +149,7 @@ fn bad_sweep_input_is_named_and_exits_2() {
 #[test]
 fn a_bad_cpu_map_or_priority_is_named_exits_2_and_starts_nothing() {
     for (args, what) in [
-        (&["--cpus", "body=99"][..], "CPU 99 does not exist"),
+        (&["--cpus", "body=99"][..], "CPU 99 is not one the stack may run on"),
         (&["--cpus", "arm=0"][..], "no process `arm`"),
         (&["--realtime", "120"][..], "priority is from 1 to 99, not `120`"),
         (&["--realtime", "legs=20,wing=5"][..], "no process `wing`"),
@@ -161,4 +161,21 @@ fn a_bad_cpu_map_or_priority_is_named_exits_2_and_starts_nothing() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(what), "{args:?}: {err}");
     }
+    // Real-time processes that look for their frames would starve body-sim.
+    let config = std::env::temp_dir().join(format!("hannibal-cli-ahead-{}.toml", std::process::id()));
+    std::fs::write(&config, "[timing]\nwake_ahead_us = 150\n").unwrap();
+    let config_s = config.display().to_string();
+    let out = hannibal(&[
+        "run",
+        "--headless",
+        "--ns",
+        "cli-bad-cpus",
+        "--realtime",
+        "10",
+        "--config",
+        &config_s,
+    ]);
+    let _ = std::fs::remove_file(&config);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("timing.wake_ahead_us"));
 }

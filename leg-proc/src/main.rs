@@ -96,7 +96,7 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
                 continue;
             }
         }
-        next_frame_ns = Some(frame.stamp.mono_ns + frame_ns);
+        next_frame_ns = Some(frame.stamp.mono_ns.saturating_add(frame_ns));
         let now_s = frame.stamp.sim_seconds();
         // A frame body-sim sends again (at start-up, until every process answers) is answered
         // again, but not run through the controller twice: its filters would take the same

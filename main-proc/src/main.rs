@@ -119,7 +119,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
             }
         }
         if let Some(b) = body_in.latest()? {
-            next_frame_ns = Some(b.stamp.mono_ns + frame_ns);
+            next_frame_ns = Some(b.stamp.mono_ns.saturating_add(frame_ns));
             pending = Some((b, Instant::now()));
         }
         let Some((frame, since)) = pending else { continue };

@@ -72,9 +72,10 @@ impl StackConfig {
         }
         let frame_us = (1e6 * r.frame_dt()) as u64;
         let t = &self.timing;
-        if t.wake_ahead_us >= frame_us || t.wake_window_us >= frame_us {
+        if t.wake_ahead_us.saturating_add(t.wake_window_us) >= frame_us {
             return Err(ConfigError::Invalid(format!(
-                "timing.wake_ahead_us ({}) and timing.wake_window_us ({}) must be shorter than a frame ({frame_us} µs)",
+                "timing.wake_ahead_us ({}) and timing.wake_window_us ({}) together must be shorter than a frame \
+                 ({frame_us} µs)",
                 t.wake_ahead_us, t.wake_window_us
             )));
         }
@@ -611,5 +612,9 @@ mod tests {
         c.validate().unwrap();
         c.timing.wake_ahead_us = 5000;
         assert!(c.validate().unwrap_err().to_string().contains("timing.wake_ahead_us"));
+        (c.timing.wake_ahead_us, c.timing.wake_window_us) = (3000, 2500);
+        assert!(c.validate().unwrap_err().to_string().contains("together"));
+        (c.timing.wake_ahead_us, c.timing.wake_window_us) = (150, 300);
+        c.validate().unwrap();
     }
 }
