@@ -295,7 +295,7 @@ fn a_stack_placed_on_cpus_walks_as_one_left_to_the_scheduler() {
 }
 
 #[test]
-fn a_paced_stack_woken_ahead_of_its_frames_walks() {
+fn a_paced_stack_woken_ahead_of_its_frames_walks_and_its_drives_replay_to_where_it_ended() {
     let _one = serial();
     let ns = namespace("ahead");
     let dir = run_dir(&ns);
@@ -314,6 +314,7 @@ fn a_paced_stack_woken_ahead_of_its_frames_walks() {
         &dir_s,
         "--config",
         &config_s,
+        "--record-drives",
     ])
     .output()
     .unwrap();
@@ -322,6 +323,21 @@ fn a_paced_stack_woken_ahead_of_its_frames_walks() {
     let s = summary(&dir);
     assert!(s["distance_m"].as_f64().unwrap() > 0.1, "{s}");
     assert_eq!(s["fell"].as_bool(), Some(false), "{s}");
+    // Paced, whenever each answer came, the log holds the drives each frame was stepped with:
+    // body-sim alone replays the run to where it ended.
+    let replay = Command::new(bin("body-sim"))
+        .arg("--replay-drives")
+        .arg(dir.join("drives.csv"))
+        .output()
+        .unwrap();
+    assert!(replay.status.success(), "{}", String::from_utf8_lossy(&replay.stderr));
+    let r: Value = serde_json::from_slice(&replay.stdout).unwrap();
+    assert_eq!(r["distance_from_recorded_m"].as_f64(), Some(0.0), "{r}");
+    let end = &s["final_body_position"];
+    for k in 0..3 {
+        let (replayed, ran) = (r["final_position"][k].as_f64().unwrap(), end[k].as_f64().unwrap());
+        assert!((replayed - ran).abs() < 1e-6, "replay {r} vs run {end}");
+    }
     assert_clean(&ns);
 }
 
