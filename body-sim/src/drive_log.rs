@@ -247,12 +247,8 @@ pub fn replay(world: &World, config: &StackConfig, seed: u64, log: &DriveLog) ->
             steps += 1;
         }
         // The frame body-sim would send: every leg's counts, the inclinometer, ground truth.
-        for (i, leg) in Leg::ALL.iter().enumerate() {
-            let values = hexapod.channel_values(*leg, stiffness);
-            std::hint::black_box(sensors.read_leg(i, &values));
-        }
+        std::hint::black_box(sensors.read_frame(&hexapod, stiffness));
         let [roll, pitch, _] = hexapod.body_roll_pitch_yaw().map(f32::to_degrees);
-        std::hint::black_box(sensors.read_inclinometer(roll, pitch));
         let feet = std::array::from_fn(|i| hexapod.foot_world(Leg::ALL[i]));
         let t = steps as f64 * config.rates.physics_dt();
         let x = hexapod.body_pose().0[0];

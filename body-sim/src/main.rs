@@ -221,24 +221,19 @@ impl Body {
     /// frame and the ground truth.
     fn publish(&mut self, ports: &Ports) -> Result<()> {
         let stamp = self.stamp();
-        let frames: [SensorFrame; LEG_COUNT] = std::array::from_fn(|i| {
-            let values = self
-                .hexapod
-                .channel_values(Leg::ALL[i], self.config.sensors.ankle_stiffness_n_m);
-            let counts = self.sensors.read_leg(i, &values);
-            SensorFrame {
-                stamp,
-                leg: i as u8,
-                counts,
-                ..Default::default()
-            }
+        let counts = self
+            .sensors
+            .read_frame(&self.hexapod, self.config.sensors.ankle_stiffness_n_m);
+        let frames: [SensorFrame; LEG_COUNT] = std::array::from_fn(|i| SensorFrame {
+            stamp,
+            leg: i as u8,
+            counts: counts.legs[i],
+            ..Default::default()
         });
-        let [roll, pitch, _] = self.hexapod.body_roll_pitch_yaw();
-        let (roll_counts, pitch_counts) = self.sensors.read_inclinometer(roll.to_degrees(), pitch.to_degrees());
         let body = BodyFrame {
             stamp,
-            roll_counts,
-            pitch_counts,
+            roll_counts: counts.roll_counts,
+            pitch_counts: counts.pitch_counts,
             ..Default::default()
         };
         self.last_frames = Some((frames, body));

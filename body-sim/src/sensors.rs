@@ -19,6 +19,14 @@ use robot_model::config::{Rates, SensorParams};
 
 use crate::hexapod::Hexapod;
 
+/// One frame of raw counts: every leg's channels and the inclinometer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameCounts {
+    pub legs: [[u8; CHANNELS_PER_LEG]; LEG_COUNT],
+    pub roll_counts: u8,
+    pub pitch_counts: u8,
+}
+
 /// One physical channel: its true calibration.
 #[derive(Debug, Clone, Copy)]
 pub struct ChannelModel {
@@ -174,6 +182,19 @@ impl SensorPipeline {
         };
         let roll = read(0, roll);
         (roll, read(1, pitch))
+    }
+
+    /// Reads the frame body-sim sends: every leg's ten channels in leg order, then the
+    /// inclinometer (so the noise stream is the same wherever a frame is read).
+    pub fn read_frame(&mut self, hexapod: &Hexapod, ankle_stiffness_n_m: f32) -> FrameCounts {
+        let legs = std::array::from_fn(|i| self.read_leg(i, &hexapod.channel_values(Leg::ALL[i], ankle_stiffness_n_m)));
+        let [roll, pitch, _] = hexapod.body_roll_pitch_yaw();
+        let (roll_counts, pitch_counts) = self.read_inclinometer(roll.to_degrees(), pitch.to_degrees());
+        FrameCounts {
+            legs,
+            roll_counts,
+            pitch_counts,
+        }
     }
 
     /// The current natural offset wander of one channel (counts).

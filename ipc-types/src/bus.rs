@@ -756,6 +756,50 @@ impl Waker {
     }
 }
 
+/// Waking ahead of periodic frames: a process that knows when its next frame is due (the last
+/// one's CLOCK_MONOTONIC stamp plus the frame period) waits for it with [`Waker::wait_due`];
+/// without a lead, or before the first frame, it blocks on its event as usual.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameWake {
+    /// How long before the due time it stops blocking, and how long after it it goes on looking;
+    /// `None`: never woken ahead.
+    ahead: Option<(Duration, Duration)>,
+    period_ns: u64,
+    next_due_ns: Option<u64>,
+}
+
+impl FrameWake {
+    /// Woken `ahead` before each frame and looking until `window` after it (a zero `ahead`: never
+    /// woken ahead), for frames every `period`.
+    pub fn new(ahead: Duration, window: Duration, period: Duration) -> Self {
+        FrameWake {
+            ahead: (!ahead.is_zero()).then_some((ahead, window)),
+            period_ns: period.as_nanos() as u64,
+            next_due_ns: None,
+        }
+    }
+
+    /// Never woken ahead (lockstep: frames come when the others are done, not on a clock).
+    pub fn off() -> Self {
+        Self::new(Duration::ZERO, Duration::ZERO, Duration::ZERO)
+    }
+
+    /// A frame stamped `mono_ns` (CLOCK_MONOTONIC) came: the next is due a period later.
+    pub fn frame_seen(&mut self, mono_ns: u64) {
+        self.next_due_ns = Some(mono_ns.saturating_add(self.period_ns));
+    }
+
+    /// Waits on `waker` for the next frame, at most `timeout`.
+    pub fn wait(&self, waker: &Waker, timeout: Duration) -> Woken {
+        match (self.ahead, self.next_due_ns) {
+            (Some((ahead, window)), Some(due)) => {
+                waker.wait_due(crate::instant_at_monotonic_ns(due), ahead, window, timeout)
+            }
+            _ => waker.wait(timeout),
+        }
+    }
+}
+
 /// One iceoryx2 node of a namespace, as listed by [`list_nodes`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NodeInfo {

@@ -287,7 +287,7 @@ fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duratio
 }
 
 /// What one process used over a measured time.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 struct ProcessUse {
     name: String,
     cpu_s: f64,
@@ -297,15 +297,6 @@ struct ProcessUse {
 }
 
 impl ProcessUse {
-    fn none(name: &str) -> Self {
-        ProcessUse {
-            name: name.to_string(),
-            cpu_s: 0.0,
-            peak_rss_mb: 0.0,
-            wake_ups: 0,
-        }
-    }
-
     /// What the process has used since it started (a figure /proc does not give counts as 0).
     fn so_far(name: &str, pid: i32) -> Self {
         ProcessUse {
@@ -381,15 +372,13 @@ fn read_latencies(path: &Path) -> Result<Vec<u64>> {
 fn measure(options: StackOptions, stop: &AtomicBool) -> Result<Measured> {
     let run_dir = options.run_dir.clone();
     let _ = std::fs::remove_dir_all(&run_dir);
-    let realtime = options.placement.realtime();
     let mut stack = Stack::start(options)?;
     // SAFETY: sched_getscheduler(2) on the pids of children the stack has started.
-    let realtime_refused = realtime
-        && stack
-            .children
-            .iter()
-            .filter(|c| stack.options.placement.priority_of(&c.name).is_some())
-            .any(|c| unsafe { libc::sched_getscheduler(c.pid) } != libc::SCHED_FIFO);
+    let realtime_refused = stack
+        .children
+        .iter()
+        .filter(|c| stack.options.placement.priority_of(&c.name).is_some())
+        .any(|c| unsafe { libc::sched_getscheduler(c.pid) } != libc::SCHED_FIFO);
     let mut start: Option<(f64, Instant, Vec<ProcessUse>)> = None;
     let limit = Instant::now() + STACK_RUN_LIMIT;
     while !stack.finished() {
@@ -418,7 +407,14 @@ fn measure(options: StackOptions, stop: &AtomicBool) -> Result<Measured> {
     }
     let (sim1, wall1) = (stack.sim_time_s(), Instant::now());
     let (sim0, wall0, use0) = start.unwrap_or_else(|| {
-        let none = stack.children.iter().map(|c| ProcessUse::none(&c.name)).collect();
+        let none = stack
+            .children
+            .iter()
+            .map(|c| ProcessUse {
+                name: c.name.clone(),
+                ..Default::default()
+            })
+            .collect();
         (0.0, wall1, none)
     });
     let wall_s = (wall1 - wall0).as_secs_f64();

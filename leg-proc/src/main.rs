@@ -9,7 +9,7 @@ use clap::Parser;
 use ipc_types::bus::{Wake, Woken};
 use ipc_types::msg::{GaitCommand, InjuryMessage, LegCommand, LegStatus, SensorFrame, ServoCommand, Stamp};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
-use ipc_types::{Leg, StepPhase, Topic, instant_at_monotonic_ns, monotonic_ns};
+use ipc_types::{Leg, StepPhase, Topic, monotonic_ns};
 use leg_proc::controller::LegController;
 use robot_model::StackConfig;
 use tracing::info;
@@ -59,22 +59,11 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
     let mut rejected = RejectLog::default();
     let mut last_answer = None;
 
-    // Paced, woken ahead of each frame (`timing.wake_ahead_us`): when the next one is due.
-    let wake_ahead = (!args.common.lockstep && config.timing.wake_ahead_us > 0).then(|| {
-        (
-            Duration::from_micros(config.timing.wake_ahead_us),
-            Duration::from_micros(config.timing.wake_window_us),
-        )
-    });
-    let frame_ns = (config.rates.frame_dt() * 1e9) as u64;
-    let mut next_frame_ns: Option<u64> = None;
+    // Paced, woken ahead of each frame (`timing.wake_ahead_us`).
+    let mut frame_wake = config.timing.frame_wake(&config.rates, args.common.lockstep);
 
     while !bus.stop_requested() {
-        let woken = match (wake_ahead, next_frame_ns) {
-            (Some((ahead, window)), Some(due)) => waker.wait_due(instant_at_monotonic_ns(due), ahead, window, idle),
-            _ => waker.wait(idle),
-        };
-        if woken == Woken::Interrupted {
+        if frame_wake.wait(&waker, idle) == Woken::Interrupted {
             continue;
         }
         // The newest gait command first: in lockstep it was published before this frame.
@@ -96,7 +85,7 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
                 continue;
             }
         }
-        next_frame_ns = Some(frame.stamp.mono_ns.saturating_add(frame_ns));
+        frame_wake.frame_seen(frame.stamp.mono_ns);
         let now_s = frame.stamp.sim_seconds();
         // A frame body-sim sends again (at start-up, until every process answers) is answered
         // again, but not run through the controller twice: its filters would take the same

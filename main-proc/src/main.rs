@@ -14,7 +14,7 @@ use ipc_types::bus::Wake;
 use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegStatus, Stamp, WalkFinding};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
-use ipc_types::{LEG_COUNT, Leg, Topic, instant_at_monotonic_ns, monotonic_ns};
+use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
 use main_proc::observer::{LegReport, Observer};
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::StackConfig;
@@ -79,28 +79,15 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
     let mut rejected = RejectLog::default();
     let mut last_gait: Option<GaitCommand> = None;
 
-    // Paced, woken ahead of each body frame (`timing.wake_ahead_us`): when the next one is due.
-    let wake_ahead = (!args.common.lockstep && config.timing.wake_ahead_us > 0).then(|| {
-        (
-            Duration::from_micros(config.timing.wake_ahead_us),
-            Duration::from_micros(config.timing.wake_window_us),
-        )
-    });
-    let frame_ns = (config.rates.frame_dt() * 1e9) as u64;
-    let mut next_frame_ns: Option<u64> = None;
+    // Paced, woken ahead of each body frame (`timing.wake_ahead_us`).
+    let mut frame_wake = config.timing.frame_wake(&config.rates, args.common.lockstep);
 
     while !bus.stop_requested() {
-        match (&pending, wake_ahead, next_frame_ns) {
-            (Some((_, since)), _, _) => {
-                waker.wait(status_timeout.saturating_sub(since.elapsed()).min(idle));
-            }
-            (None, Some((ahead, window)), Some(due)) => {
-                waker.wait_due(instant_at_monotonic_ns(due), ahead, window, idle);
-            }
-            (None, _, _) => {
-                waker.wait(idle);
-            }
-        }
+        match &pending {
+            // The statuses of a frame come right after it.
+            Some((_, since)) => waker.wait(status_timeout.saturating_sub(since.elapsed()).min(idle)),
+            None => frame_wake.wait(&waker, idle),
+        };
         while let Some(s) = status_in.receive()? {
             match s.validate() {
                 Ok(leg) => {
@@ -119,7 +106,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
             }
         }
         if let Some(b) = body_in.latest()? {
-            next_frame_ns = Some(b.stamp.mono_ns.saturating_add(frame_ns));
+            frame_wake.frame_seen(b.stamp.mono_ns);
             pending = Some((b, Instant::now()));
         }
         let Some((frame, since)) = pending else { continue };

@@ -174,6 +174,21 @@ pub struct Timing {
     pub wake_window_us: u64,
 }
 
+impl Timing {
+    /// How a leg-proc or main-proc waits for its next frame: woken `wake_ahead_us` ahead of it
+    /// when paced, never in lockstep (frames come when the others are done, not on a clock).
+    pub fn frame_wake(&self, rates: &Rates, lockstep: bool) -> ipc_types::bus::FrameWake {
+        if lockstep {
+            return ipc_types::bus::FrameWake::off();
+        }
+        ipc_types::bus::FrameWake::new(
+            std::time::Duration::from_micros(self.wake_ahead_us),
+            std::time::Duration::from_micros(self.wake_window_us),
+            std::time::Duration::from_secs_f64(rates.frame_dt()),
+        )
+    }
+}
+
 impl Default for Timing {
     fn default() -> Self {
         Timing {

@@ -83,13 +83,10 @@ pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Out
             ..Default::default()
         }
         .sim_seconds();
-        // As body-sim reads them: every leg's channels, then the inclinometer.
-        let counts: [[u8; ipc_types::CHANNELS_PER_LEG]; LEG_COUNT] = std::array::from_fn(|i| {
-            sensors.read_leg(i, &body.channel_values(Leg::ALL[i], config.sensors.ankle_stiffness_n_m))
-        });
-        let [roll, pitch, _] = body.body_roll_pitch_yaw();
-        let (roll_counts, pitch_counts) = sensors.read_inclinometer(roll.to_degrees(), pitch.to_degrees());
-        observer.body_frame(roll_counts, pitch_counts, t);
+        // As body-sim reads them.
+        let frame = sensors.read_frame(&body, config.sensors.ankle_stiffness_n_m);
+        let counts = frame.legs;
+        observer.body_frame(frame.roll_counts, frame.pitch_counts, t);
         for (i, leg) in Leg::ALL.iter().enumerate() {
             let out = legs[i].step(&counts[i], t, &commands[i]);
             drives[i] = out.duty.map(JointDrive::Duty);

@@ -132,6 +132,29 @@ fn run_lockstep_with(ns: &Namespace, dir: &Path, world: Option<&str>, seconds: f
     hannibal(&args).output().unwrap()
 }
 
+/// body-sim alone replays the drives a run recorded in `dir` (on `world`): it must end where the
+/// run ended (`end`, the summary's `final_body_position`). Returns the replay's figures.
+fn replay_drives(dir: &Path, world: Option<&str>, end: &Value) -> Value {
+    let mut command = Command::new(bin("body-sim"));
+    if let Some(w) = world {
+        command.args(["--world", w]);
+    }
+    let replay = command
+        .arg("--replay-drives")
+        .arg(dir.join("drives.csv"))
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    assert!(replay.status.success(), "{}", String::from_utf8_lossy(&replay.stderr));
+    let r: Value = serde_json::from_slice(&replay.stdout).unwrap();
+    assert_eq!(r["distance_from_recorded_m"].as_f64(), Some(0.0), "{r}");
+    for k in 0..3 {
+        let (replayed, ran) = (r["final_position"][k].as_f64().unwrap(), end[k].as_f64().unwrap());
+        assert!((replayed - ran).abs() < 1e-6, "replay {r} vs run {end}");
+    }
+    r
+}
+
 /// Data lines of a latency log in the run folder.
 fn latency_samples(dir: &Path, name: &str) -> usize {
     let text = std::fs::read_to_string(dir.join(name)).unwrap_or_else(|e| panic!("{name} is written: {e}"));
@@ -256,20 +279,8 @@ fn the_stack_and_the_closed_loop_in_one_process_walk_the_same() {
     );
     // body-sim alone, replaying the run's drives (the benchmark's physics bound), steps the
     // same physics: it ends where the stack ended.
-    let replay = Command::new(bin("body-sim"))
-        .args(["--world", "worlds/default.toml", "--replay-drives"])
-        .arg(dir.join("drives.csv"))
-        .current_dir(repo())
-        .output()
-        .unwrap();
-    assert!(replay.status.success(), "{}", String::from_utf8_lossy(&replay.stderr));
-    let r: Value = serde_json::from_slice(&replay.stdout).unwrap();
-    assert_eq!(r["distance_from_recorded_m"].as_f64(), Some(0.0), "{r}");
+    let r = replay_drives(&dir, Some("worlds/default.toml"), &s["final_body_position"]);
     assert_eq!(r["sim_seconds"].as_f64(), Some(seconds), "{r}");
-    for k in 0..3 {
-        let replayed = r["final_position"][k].as_f64().unwrap();
-        assert!((replayed - stack[k]).abs() < 1e-6, "replay {r} vs stack {stack:?}");
-    }
     assert_clean(&ns);
 }
 
@@ -325,19 +336,7 @@ fn a_paced_stack_woken_ahead_of_its_frames_walks_and_its_drives_replay_to_where_
     assert_eq!(s["fell"].as_bool(), Some(false), "{s}");
     // Paced, whenever each answer came, the log holds the drives each frame was stepped with:
     // body-sim alone replays the run to where it ended.
-    let replay = Command::new(bin("body-sim"))
-        .arg("--replay-drives")
-        .arg(dir.join("drives.csv"))
-        .output()
-        .unwrap();
-    assert!(replay.status.success(), "{}", String::from_utf8_lossy(&replay.stderr));
-    let r: Value = serde_json::from_slice(&replay.stdout).unwrap();
-    assert_eq!(r["distance_from_recorded_m"].as_f64(), Some(0.0), "{r}");
-    let end = &s["final_body_position"];
-    for k in 0..3 {
-        let (replayed, ran) = (r["final_position"][k].as_f64().unwrap(), end[k].as_f64().unwrap());
-        assert!((replayed - ran).abs() < 1e-6, "replay {r} vs run {end}");
-    }
+    replay_drives(&dir, None, &s["final_body_position"]);
     assert_clean(&ns);
 }
 
