@@ -5,11 +5,13 @@
 //! - [`motor`]: the geared DC motor of each joint, driven by a duty cycle;
 //! - [`sensors`]: the one sensor pipeline every reading goes through: physical value → gain,
 //!   offset, noise → 8-bit count (the place faults are applied);
+//! - [`faults`]: the sensor faults of DESIGN §5 (disconnect, stuck, offset, drift, noise);
 //! - [`truth`]: ground truth for evaluation (distance, tilt, falls, feet in holes);
 //! - [`drive_log`]: a run's drives frame by frame, and their replay with no other process (the
 //!   physics bound of the benchmark).
 
 pub mod drive_log;
+pub mod faults;
 pub mod hexapod;
 pub mod motor;
 pub mod sensors;

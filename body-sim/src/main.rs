@@ -17,6 +17,12 @@
 //! A walk finding is judged against the true feet of the last frame sent: the one it was made on,
 //! unless it comes after the next frame went out (a late main-proc).
 //!
+//! Faults (DESIGN §5): a fault command on the `fault` service (from `hannibal fault` and `hannibal
+//! clear`) is validated, applied to the sensor pipeline from the next frame on, and published
+//! as carried out (or refused) on `truth/fault`; ground truth carries every channel's fault. With
+//! `--faults FILE` (a DESIGN §9.2 timeline), each event is applied the same way on the first frame
+//! at or after its time.
+//!
 //! With `--latency-log FILE`, the servo loop of every servo command (its receipt here minus the
 //! CLOCK_MONOTONIC stamp of the sensor frame it answers) is written to FILE at exit.
 
@@ -26,6 +32,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use body_sim::drive_log::{self, DriveLog, DriveRecorder};
+use body_sim::faults::SensorFault;
 use body_sim::hexapod::Hexapod;
 use body_sim::motor::JointDrive;
 use body_sim::sensors::SensorPipeline;
@@ -34,10 +41,12 @@ use clap::Parser;
 use ipc_types::bus::{Bus, Inbox, Outbox, Wake, Waker, Woken};
 use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{
-    BodyFrame, GaitCommand, GroundTruth, JudgedFinding, NO_SUCH_PLACE_M, SensorFrame, ServoCommand, Stamp, WalkFinding,
+    AppliedFault, BodyFrame, FaultAction, FaultCommand, FaultRequest, FaultTarget, GaitCommand, GroundTruth,
+    JudgedFinding, NO_SUCH_PLACE_M, SensorFrame, ServoCommand, Stamp, WalkFinding,
 };
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{Finding, LEG_COUNT, Leg, Topic, monotonic_ns};
+use robot_model::schedule::{FaultSchedule, ScheduledFault};
 use robot_model::{StackConfig, World};
 use tracing::{info, warn};
 
@@ -66,6 +75,10 @@ struct Args {
     /// Record every frame's joint drives to this file at exit (for `--replay-drives`).
     #[arg(long)]
     record_drives: Option<PathBuf>,
+    /// A fault timeline (DESIGN §9.2): each event is applied on the first frame at or after its
+    /// simulation time.
+    #[arg(long)]
+    faults: Option<PathBuf>,
     /// Talk to no other process: step the world with the drives recorded in this file, time it,
     /// print the figures as JSON and exit (the physics bound of `hannibal bench`).
     #[arg(long, conflicts_with = "record_drives")]
@@ -95,7 +108,11 @@ fn main() -> ExitCode {
     if let Some(path) = &args.replay_drives {
         return replay(path, &world, &config, args.seed);
     }
-    exit_status(run(&args, world, config))
+    let schedule = match args.faults.as_deref().map(FaultSchedule::load).transpose() {
+        Ok(s) => s.unwrap_or_default(),
+        Err(e) => return bad_input("body-sim", &e),
+    };
+    exit_status(run(&args, world, config, schedule))
 }
 
 /// `--replay-drives`: the physics bound, printed as one JSON object.
@@ -192,6 +209,9 @@ struct Body {
     recorder: Option<DriveRecorder>,
     /// The true feet of the frame out, against which the findings made on it are judged.
     published_feet: [[f32; 3]; LEG_COUNT],
+    /// The fault timeline (`--faults`), in time order, and how many of its events are applied.
+    schedule: Vec<ScheduledFault>,
+    scheduled_applied: usize,
 }
 
 struct Ports {
@@ -202,6 +222,8 @@ struct Ports {
     gait_in: Inbox<GaitCommand>,
     finding_in: Inbox<WalkFinding>,
     verdict_out: Outbox<JudgedFinding>,
+    fault_in: Inbox<FaultCommand>,
+    applied_out: Outbox<AppliedFault>,
 }
 
 impl Body {
@@ -220,6 +242,13 @@ impl Body {
     /// Reads every sensor and publishes the current frame: every leg's sensor frame, the body
     /// frame and the ground truth.
     fn publish(&mut self, ports: &Ports) -> Result<()> {
+        while let Some(event) = self.schedule.get(self.scheduled_applied)
+            && event.at_s <= self.now_s() + 1e-9
+        {
+            let command = FaultCommand::new(self.stamp(), &event.request);
+            self.scheduled_applied += 1;
+            self.apply_fault(ports, &command)?;
+        }
         let stamp = self.stamp();
         let counts = self
             .sensors
@@ -299,6 +328,51 @@ impl Body {
             leg_driven: self.legs.map(|p| (!p.silent) as u8),
             fell: t.fell as u8,
             finished: self.finished as u8,
+            sensor_fault: self.sensors.faults.mode_codes(),
+            ..Default::default()
+        }
+    }
+
+    /// Carries out a fault command from the next frame on, and reports what was done.
+    fn apply_fault(&mut self, ports: &Ports, command: &FaultCommand) -> Result<()> {
+        let (applied, had_fault) = match command.validate() {
+            Ok(request) => match self.carry_out(&request) {
+                Ok(had_fault) => {
+                    info!(sim_s = self.now_s(), "fault command carried out: {request}");
+                    (true, had_fault)
+                }
+                Err(why) => {
+                    warn!(sim_s = self.now_s(), "fault command refused: {request}: {why}");
+                    (false, false)
+                }
+            },
+            Err(e) => {
+                self.rejected.reject(&e);
+                (false, false)
+            }
+        };
+        ports.applied_out.send(AppliedFault {
+            stamp: self.stamp(),
+            command: *command,
+            applied: applied as u8,
+            had_fault: had_fault as u8,
+            ..Default::default()
+        })?;
+        Ok(())
+    }
+
+    /// Injects or clears a fault; for a clear, true if the target had a fault.
+    fn carry_out(&mut self, request: &FaultRequest) -> Result<bool, String> {
+        let FaultTarget::Channel(channel) = request.target else {
+            return Err("actuator faults (motor-off, shaft-shear) are not modelled by body-sim yet".into());
+        };
+        match request.action {
+            FaultAction::Inject { mode, value } => {
+                let fault = SensorFault::new(mode, value).map_err(|e| e.to_string())?;
+                self.sensors.faults.inject(request.leg, channel, fault);
+                Ok(false)
+            }
+            FaultAction::Clear => Ok(self.sensors.faults.clear(request.leg, channel).is_some()),
         }
     }
 
@@ -331,6 +405,9 @@ impl Body {
                 Ok((kind, leg)) => self.judge(ports, &finding, kind, leg)?,
                 Err(e) => self.rejected.reject(&e),
             }
+        }
+        while let Some(command) = ports.fault_in.receive()? {
+            self.apply_fault(ports, &command)?;
         }
         Ok(())
     }
@@ -439,7 +516,7 @@ impl Body {
     }
 }
 
-fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
+fn run(args: &Args, world: World, config: StackConfig, schedule: FaultSchedule) -> Result<()> {
     let bus = args.common.open_bus(Wake::BodySim)?;
     let ports = Ports {
         sensor_out: Leg::ALL
@@ -452,6 +529,8 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
         gait_in: bus.inbox(Topic::Gait)?,
         finding_in: bus.inbox(Topic::Finding)?,
         verdict_out: bus.outbox(Topic::FindingVerdict)?,
+        fault_in: bus.inbox(Topic::Fault)?,
+        applied_out: bus.outbox(Topic::AppliedFault)?,
     };
     let waker = bus.waker(Wake::BodySim)?;
     let lockstep = args.common.lockstep;
@@ -468,6 +547,8 @@ fn run(args: &Args, world: World, config: StackConfig) -> Result<()> {
     let expected_samples = LatencyLog::expected_samples(args.duration, config.rates.sensor_hz, started.len());
     let recorder = args.record_drives.clone().map(|path| DriveRecorder::new(path, &world));
     let mut body = Body {
+        schedule: schedule.events,
+        scheduled_applied: 0,
         recorder,
         published_feet: [[0.0; 3]; LEG_COUNT],
         hexapod: Hexapod::new(&world, &config),

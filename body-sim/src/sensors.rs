@@ -7,8 +7,9 @@
 //!
 //! The joint velocity channels measure no true rate: they are the potentiometer signal, with its
 //! analog noise, differentiated in analog and band-limited by a first-order low-pass
-//! ([`AnalogDifferentiator`], stepped with the physics), so they lag and carry noise. Faults act
-//! on this pipeline.
+//! ([`AnalogDifferentiator`], stepped with the physics), so they lag and carry noise. Injected
+//! faults ([`crate::faults`]) act on this pipeline: an offset or drift on the analog signal, a
+//! disconnected, stuck or noisy channel on the converter's output.
 
 use ipc_types::{CHANNELS_PER_LEG, Channel, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg};
 use rand::{Rng, SeedableRng};
@@ -17,6 +18,7 @@ use rand_distr::{Distribution, Normal};
 use robot_model::calibration::{ChannelCalibration, FULL_SCALE_COUNTS, InclinometerCalibration, quantise};
 use robot_model::config::{Rates, SensorParams};
 
+use crate::faults::SensorFaults;
 use crate::hexapod::Hexapod;
 
 /// One frame of raw counts: every leg's channels and the inclinometer.
@@ -83,6 +85,8 @@ pub struct SensorPipeline {
     inclinometer: InclinometerCalibration,
     physics_dt: f32,
     frame_dt: f32,
+    /// The injected sensor faults.
+    pub faults: SensorFaults,
 }
 
 impl SensorPipeline {
@@ -120,6 +124,7 @@ impl SensorPipeline {
             inclinometer: InclinometerCalibration::new(params),
             physics_dt: rates.physics_dt() as f32,
             frame_dt: rates.frame_dt() as f32,
+            faults: SensorFaults::default(),
         }
     }
 
@@ -164,8 +169,12 @@ impl SensorPipeline {
             let unit = self.unit.sample(&mut self.rng);
             let (sigma, time_s) = (self.params.wander_counts, self.params.wander_time_s);
             self.wander[leg][c].step(self.frame_dt, sigma, time_s, unit);
-            let counts = self.channels[leg][c].calibration.to_counts(physical[c]) + self.wander[leg][c].counts;
-            self.convert(counts)
+            let counts = self.channels[leg][c].calibration.to_counts(physical[c])
+                + self.wander[leg][c].counts
+                + self.faults.analog_shift_counts(leg, c);
+            let converted = self.convert(counts);
+            self.faults
+                .output(leg, c, converted, self.params.disconnected_counts, &mut self.rng)
         })
     }
 
@@ -190,6 +199,7 @@ impl SensorPipeline {
         let legs = std::array::from_fn(|i| self.read_leg(i, &hexapod.channel_values(Leg::ALL[i], ankle_stiffness_n_m)));
         let [roll, pitch, _] = hexapod.body_roll_pitch_yaw();
         let (roll_counts, pitch_counts) = self.read_inclinometer(roll.to_degrees(), pitch.to_degrees());
+        self.faults.advance(self.frame_dt);
         FrameCounts {
             legs,
             roll_counts,
@@ -241,6 +251,35 @@ mod tests {
         // Over 10 s the wander hardly moves: the spread is the noise (and quantisation).
         assert!((sd - p.noise_counts).abs() < 0.25, "noise s.d. {sd}");
         assert!((mean - nominal).abs() < 6.0, "mean {mean} vs nominal {nominal}");
+    }
+
+    /// Guards the faults' place in the pipeline: an offset shifts the converted counts, a
+    /// disconnect reads the rail, a cleared channel reads as before.
+    #[test]
+    fn injected_faults_act_on_the_counts_and_a_clear_ends_them() {
+        use crate::faults::SensorFault;
+        use ipc_types::FaultMode;
+        let p = SensorParams {
+            glitch_probability: 0.0,
+            ..SensorParams::default()
+        };
+        let mut s = pipeline(&p, 3);
+        let mean_of = |s: &mut SensorPipeline, ch: Channel| {
+            (0..400).map(|_| s.read_leg(2, &VALUES)[ch.index()] as f32).sum::<f32>() / 400.0
+        };
+        let force = Channel::ShoulderForce;
+        let before = mean_of(&mut s, force);
+        let offset = SensorFault::new(FaultMode::Offset, Some(-20.0)).unwrap();
+        s.faults.inject(Leg::L3, force, offset);
+        let shifted = mean_of(&mut s, force);
+        assert!((shifted - (before - 20.0)).abs() < 1.0, "{before} → {shifted}");
+        s.faults.inject(Leg::L3, Channel::Ankle, SensorFault::Disconnect);
+        let read = s.read_leg(2, &VALUES);
+        assert_eq!(read[Channel::Ankle.index()], p.disconnected_counts);
+        s.faults.clear(Leg::L3, force);
+        s.faults.clear(Leg::L3, Channel::Ankle);
+        assert!((mean_of(&mut s, force) - before).abs() < 1.0);
+        assert_ne!(s.read_leg(2, &VALUES)[Channel::Ankle.index()], p.disconnected_counts);
     }
 
     #[test]

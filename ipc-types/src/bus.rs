@@ -9,6 +9,12 @@
 //! Stop signals: processes use iceoryx2's own SIGINT/SIGTERM handling. [`Bus::open`] installs it,
 //! a signal interrupts a blocking [`Waker::wait`], and [`Bus::stop_requested`] reports it.
 //!
+//! Wake-up flavours: over [`Transport::Iceoryx2`] a wake-up event is iceoryx2's default event (a
+//! Unix datagram per notification); over [`Transport::Iceoryx2Sem`] it is a semaphore in shared
+//! memory ([`crate::semaphore`]), opened on a second node of the process,
+//! `hannibal/{ns}/{process}`[`SEMAPHORE_NODE_SUFFIX`], as iceoryx2 ties a service's flavour to its
+//! node. [`list_nodes`] lists the process nodes only; clean-ups cover both.
+//!
 //! Transports ([`Transport`]): with a socket transport, the same [`Outbox`], [`Inbox`] and
 //! [`Waker`] carry every topic with a fixed receiver ([`Topic::socket_receivers`]) as datagrams
 //! instead: an outbox sends one datagram per receiver, each receiving process reads its one socket
@@ -33,6 +39,7 @@ use iceoryx2::prelude::*;
 
 use crate::names::Leg;
 use crate::process::RejectLog;
+use crate::semaphore::{SemIpc, SemaphoreListener};
 use crate::service::{MAX_LISTENERS, MAX_NODES_PER_SERVICE, MAX_NOTIFIERS, Namespace, Topic};
 use crate::transport::{
     DatagramSocket, PeerAddress, Readiness, Sent, SocketError, Transport, remove_socket_dir, wait_readable,
@@ -41,6 +48,10 @@ use crate::wire::{Demux, MAX_DATAGRAM, Plain, encode};
 
 /// The iceoryx2 service flavour of the stack (single-threaded ports).
 pub type Ipc = ipc::Service;
+
+/// The name of a process's second node, for its semaphore wake-up events, is its node's name with
+/// this suffix.
+pub const SEMAPHORE_NODE_SUFFIX: &str = "+semaphores";
 
 /// What went wrong talking to iceoryx2. Messages name the service involved.
 #[derive(Debug, thiserror::Error)]
@@ -54,6 +65,8 @@ pub enum BusError {
     StaleLayout { service: String, detail: String },
     #[error("cannot open service `{service}`: {detail}")]
     Open { service: String, detail: String },
+    #[error(transparent)]
+    Timer(#[from] crate::semaphore::TimerError),
     #[error("cannot create a port on `{service}`: {detail}")]
     Port { service: String, detail: String },
     #[error("cannot send on `{service}`: {detail}")]
@@ -105,7 +118,7 @@ impl Topic {
             Topic::Servo | Topic::Gait | Topic::Fault => Some(Wake::BodySim),
             Topic::LegStatus | Topic::Body => Some(Wake::MainProc),
             // Findings wait in body-sim's queue for the gait command that follows them.
-            Topic::Injury | Topic::Truth | Topic::Finding | Topic::FindingVerdict => None,
+            Topic::Injury | Topic::Truth | Topic::Finding | Topic::FindingVerdict | Topic::AppliedFault => None,
         }
     }
 
@@ -115,14 +128,16 @@ impl Topic {
     pub fn socket_receivers(self) -> Vec<Wake> {
         match self {
             Topic::Sensor(leg) => vec![Wake::Leg(leg)],
-            Topic::Servo | Topic::Fault | Topic::Finding => vec![Wake::BodySim],
+            Topic::Servo | Topic::Finding => vec![Wake::BodySim],
             Topic::LegStatus | Topic::Injury | Topic::Body => vec![Wake::MainProc],
             Topic::Gait => Leg::ALL
                 .iter()
                 .map(|l| Wake::Leg(*l))
                 .chain(std::iter::once(Wake::BodySim))
                 .collect(),
-            Topic::Truth | Topic::FindingVerdict => Vec::new(),
+            // Fault commands come from short-lived commands that do not know the stack's
+            // transport: they stay on iceoryx2, and body-sim takes them in with every frame.
+            Topic::Truth | Topic::FindingVerdict | Topic::AppliedFault | Topic::Fault => Vec::new(),
         }
     }
 
@@ -131,7 +146,7 @@ impl Topic {
     pub fn observed(self) -> bool {
         matches!(
             self,
-            Topic::Truth | Topic::FindingVerdict | Topic::Gait | Topic::LegStatus
+            Topic::Truth | Topic::FindingVerdict | Topic::AppliedFault | Topic::Gait | Topic::LegStatus
         )
     }
 }
@@ -157,6 +172,8 @@ pub enum Signals {
 /// socket transport, the process's datagram socket.
 pub struct Bus {
     node: Node<Ipc>,
+    /// The node of the semaphore wake-up events ([`Transport::Iceoryx2Sem`] only).
+    semaphore_node: Option<Node<SemIpc>>,
     ns: Namespace,
     stop: Cell<bool>,
     transport: Transport,
@@ -227,6 +244,24 @@ impl Bus {
             .signal_handling_mode(mode)
             .create::<Ipc>()
             .map_err(|e| err(format!("{e:?}")))?;
+        let semaphore_node = if transport.wakes_by_semaphore() {
+            let name = format!("{node_name}{SEMAPHORE_NODE_SUFFIX}");
+            let e = |detail: String| BusError::Node {
+                node: name.clone(),
+                detail,
+            };
+            Some(
+                NodeBuilder::new()
+                    .name(&NodeName::new(&name).map_err(|x| e(format!("{x:?}")))?)
+                    .config(&namespace_config(ns))
+                    // Signals are the process node's.
+                    .signal_handling_mode(SignalHandlingMode::Disabled)
+                    .create::<SemIpc>()
+                    .map_err(|x| e(format!("{x:?}")))?,
+            )
+        } else {
+            None
+        };
         let socket = if transport.is_socket() {
             let socket = match endpoint {
                 Some(e) => DatagramSocket::bind(transport, ns, e)?,
@@ -244,6 +279,7 @@ impl Bus {
         };
         let bus = Bus {
             node,
+            semaphore_node,
             ns: ns.clone(),
             stop: Cell::new(false),
             transport,
@@ -278,7 +314,8 @@ impl Bus {
         self.stop.get()
     }
 
-    /// Removes what dead nodes of this namespace left behind (after a SIGKILL).
+    /// Removes what dead nodes of this namespace left behind (after a SIGKILL), the semaphore
+    /// nodes included.
     pub fn cleanup_dead_nodes(&self) -> usize {
         self.node.try_cleanup_dead_nodes().cleanups as usize
     }
@@ -327,30 +364,21 @@ impl Bus {
         Ok((service, factory))
     }
 
-    fn wake_notifier(&self, wake: Wake) -> Result<Notifier<Ipc>, BusError> {
-        let service = self.ns.path_name(&wake.path());
-        let e = |detail: String| BusError::Open {
-            service: service.clone(),
-            detail,
-        };
-        let factory = self.event(&service)?;
-        factory.notifier_builder().create().map_err(|x| e(format!("{x:?}")))
+    /// The service of a wake-up event; the semaphore flavour has its own path, so that the two
+    /// flavours never open each other's service.
+    fn wake_service(&self, wake: Wake) -> String {
+        match self.semaphore_node {
+            Some(_) => self.ns.path_name(&format!("{}/semaphore", wake.path())),
+            None => self.ns.path_name(&wake.path()),
+        }
     }
 
-    fn event(&self, service: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, BusError> {
-        let e = |detail: String| BusError::Open {
-            service: service.to_string(),
-            detail,
-        };
-        let name = ServiceName::new(service).map_err(|x| e(format!("{x:?}")))?;
-        self.node
-            .service_builder(&name)
-            .event()
-            .max_notifiers(MAX_NOTIFIERS)
-            .max_listeners(MAX_LISTENERS)
-            .max_nodes(MAX_NODES_PER_SERVICE)
-            .open_or_create()
-            .map_err(|x| e(format!("{x:?}")))
+    /// The node the wake-up events are opened on.
+    fn event_node(&self) -> EventNode<'_> {
+        match &self.semaphore_node {
+            Some(node) => EventNode::Semaphore(node),
+            None => EventNode::Datagram(&self.node),
+        }
     }
 
     /// A publisher on `topic` that also wakes the topic's receiver.
@@ -385,7 +413,7 @@ impl Bus {
             None
         };
         let notifier = match (&datagrams, topic.wakes()) {
-            (None, Some(w)) => Some(self.wake_notifier(w)?),
+            (None, Some(w)) => Some(self.event_node().notifier(&self.wake_service(w))?),
             _ => None,
         };
         Ok(Outbox {
@@ -443,15 +471,126 @@ impl Bus {
                 kind: WakerKind::Socket(port.clone()),
             });
         }
-        let service = self.ns.path_name(&wake.path());
-        let factory = self.event(&service)?;
-        let listener = factory.listener_builder().create().map_err(|e| BusError::Port {
-            service: service.clone(),
-            detail: format!("{e:?}"),
-        })?;
         Ok(Waker {
-            kind: WakerKind::Listener(Box::new(listener)),
+            kind: WakerKind::Event(self.event_node().listener(&self.wake_service(wake))?),
         })
+    }
+}
+
+/// Opens (or creates) the event service `service` on `node`, of the node's flavour.
+fn event_service<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+    service: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, BusError> {
+    let e = |detail: String| BusError::Open {
+        service: service.to_string(),
+        detail,
+    };
+    let name = ServiceName::new(service).map_err(|x| e(format!("{x:?}")))?;
+    node.service_builder(&name)
+        .event()
+        .max_notifiers(MAX_NOTIFIERS)
+        .max_listeners(MAX_LISTENERS)
+        .max_nodes(MAX_NODES_PER_SERVICE)
+        .open_or_create()
+        .map_err(|x| e(format!("{x:?}")))
+}
+
+/// A node to open wake-up events on; its flavour decides theirs.
+#[derive(Clone, Copy)]
+pub enum EventNode<'a> {
+    /// iceoryx2's default event: a Unix datagram per notification.
+    Datagram(&'a Node<Ipc>),
+    /// A semaphore in shared memory ([`crate::semaphore`]).
+    Semaphore(&'a Node<SemIpc>),
+}
+
+impl EventNode<'_> {
+    /// A notifier of the event service `service`.
+    pub fn notifier(self, service: &str) -> Result<WakeNotifier, BusError> {
+        let e = |x: &dyn Debug| BusError::Port {
+            service: service.to_string(),
+            detail: format!("{x:?}"),
+        };
+        Ok(match self {
+            EventNode::Datagram(node) => WakeNotifier::Datagram(
+                event_service(node, service)?
+                    .notifier_builder()
+                    .create()
+                    .map_err(|x| e(&x))?,
+            ),
+            EventNode::Semaphore(node) => WakeNotifier::Semaphore(
+                event_service(node, service)?
+                    .notifier_builder()
+                    .create()
+                    .map_err(|x| e(&x))?,
+            ),
+        })
+    }
+
+    /// A listener of the event service `service` (to be waited on by the calling thread).
+    pub fn listener(self, service: &str) -> Result<WakeListener, BusError> {
+        let e = |x: &dyn Debug| BusError::Port {
+            service: service.to_string(),
+            detail: format!("{x:?}"),
+        };
+        Ok(match self {
+            EventNode::Datagram(node) => WakeListener::Datagram(Box::new(
+                event_service(node, service)?
+                    .listener_builder()
+                    .create()
+                    .map_err(|x| e(&x))?,
+            )),
+            EventNode::Semaphore(node) => {
+                let listener = event_service(node, service)?
+                    .listener_builder()
+                    .create()
+                    .map_err(|x| e(&x))?;
+                WakeListener::Semaphore(Box::new(SemaphoreListener::new(listener)?))
+            }
+        })
+    }
+}
+
+/// The listener of a wake-up event, of either flavour.
+pub enum WakeListener {
+    Datagram(Box<Listener<Ipc>>),
+    Semaphore(Box<SemaphoreListener>),
+}
+
+impl WakeListener {
+    /// Blocks until notified, `timeout`, or a signal; drains every pending notification.
+    pub fn wait(&self, timeout: Duration) -> Woken {
+        match self {
+            WakeListener::Datagram(listener) => wait_listener(listener, timeout),
+            WakeListener::Semaphore(listener) => listener.wait(timeout),
+        }
+    }
+
+    /// Takes in pending notifications without blocking: `None` if there were none.
+    pub fn poll(&self) -> Option<Woken> {
+        match self {
+            WakeListener::Datagram(listener) => poll_listener(listener),
+            WakeListener::Semaphore(listener) => listener.poll(),
+        }
+    }
+}
+
+/// The notifier of a wake-up event, of either flavour.
+pub enum WakeNotifier {
+    /// iceoryx2's default event: a Unix datagram.
+    Datagram(Notifier<Ipc>),
+    /// A semaphore in shared memory.
+    Semaphore(Notifier<SemIpc>),
+}
+
+impl WakeNotifier {
+    /// Wakes the listener (a notification to an already notified listener adds nothing).
+    pub fn notify(&self) -> Result<(), String> {
+        match self {
+            WakeNotifier::Datagram(n) => n.notify().map(|_| ()).map_err(|e| format!("{e:?}")),
+            WakeNotifier::Semaphore(n) => n.notify().map(|_| ()).map_err(|e| format!("{e:?}")),
+        }
     }
 }
 
@@ -512,7 +651,7 @@ impl DatagramOut {
 /// Publishes one topic and wakes its receiver.
 pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
     publisher: Option<Publisher<Ipc, T, ()>>,
-    notifier: Option<Notifier<Ipc>>,
+    notifier: Option<WakeNotifier>,
     datagrams: Option<DatagramOut>,
     topic: Topic,
     service: String,
@@ -541,12 +680,26 @@ impl<T: Debug + ZeroCopySend + Plain> Outbox<T> {
         Ok(())
     }
 
+    /// Connects to receivers that subscribed since the last send, handing them the topic's
+    /// history (iceoryx2 does so only when the publisher sends or is asked to): a sender that
+    /// sends once and waits for an answer calls it while it waits.
+    pub fn connect_late_receivers(&self) -> Result<(), BusError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        if let Some(p) = &self.publisher {
+            p.update_connections().map_err(|e| BusError::Send {
+                service: self.service.clone(),
+                detail: format!("{e:?}"),
+            })?;
+        }
+        Ok(())
+    }
+
     /// Wakes the receiver.
     pub fn wake(&self) -> Result<(), BusError> {
         if let Some(n) = &self.notifier {
-            n.notify().map_err(|e| BusError::Send {
+            n.notify().map_err(|detail| BusError::Send {
                 service: self.service.clone(),
-                detail: format!("{e:?}"),
+                detail,
             })?;
         }
         Ok(())
@@ -664,7 +817,7 @@ fn poll_listener(listener: &Listener<Ipc>) -> Option<Woken> {
 }
 
 enum WakerKind {
-    Listener(Box<Listener<Ipc>>),
+    Event(WakeListener),
     Socket(Rc<SocketPort>),
 }
 
@@ -677,7 +830,7 @@ impl Waker {
     /// Blocks until notified or `timeout`; drains every pending notification.
     pub fn wait(&self, timeout: Duration) -> Woken {
         match &self.kind {
-            WakerKind::Listener(listener) => wait_listener(listener, timeout),
+            WakerKind::Event(listener) => listener.wait(timeout),
             WakerKind::Socket(port) => Self::wait_socket(port, timeout),
         }
     }
@@ -734,7 +887,7 @@ impl Waker {
     /// One look for a notification, without blocking.
     fn look(&self) -> Option<Woken> {
         match &self.kind {
-            WakerKind::Listener(listener) => poll_listener(listener),
+            WakerKind::Event(listener) => listener.poll(),
             WakerKind::Socket(port) => match Self::wait_socket(port, Duration::ZERO) {
                 Woken::TimedOut => None,
                 woken => Some(woken),
@@ -745,8 +898,8 @@ impl Waker {
     /// Drains pending notifications without blocking.
     pub fn drain(&self) {
         match &self.kind {
-            WakerKind::Listener(listener) => {
-                let _ = listener.try_wait(|_| {});
+            WakerKind::Event(listener) => {
+                let _ = listener.poll();
             }
             WakerKind::Socket(port) => {
                 let _ = port.pump();
@@ -821,7 +974,9 @@ pub fn list_nodes(ns: &Namespace) -> Vec<NodeInfo> {
         };
         if let Some(d) = view_details {
             let name = d.name().to_string();
-            if let Some(process) = name.strip_prefix(&prefix) {
+            if let Some(process) = name.strip_prefix(&prefix)
+                && !process.ends_with(SEMAPHORE_NODE_SUFFIX)
+            {
                 nodes.push(NodeInfo {
                     process: process.to_string(),
                     pid: d.process_id().value(),
@@ -835,9 +990,9 @@ pub fn list_nodes(ns: &Namespace) -> Vec<NodeInfo> {
     nodes
 }
 
-/// After the last process of a namespace is gone: removes what dead nodes left behind, the
-/// namespace's persistent node counter in /dev/shm and its socket folder (socket transports), so
-/// nothing of the namespace remains.
+/// After the last process of a namespace is gone: removes what dead nodes left behind, then every
+/// file of the namespace in /dev/shm (its persistent node counter, and what iceoryx2 does not clean
+/// after a SIGKILL) and its socket folder (socket transports), so nothing of the namespace remains.
 /// Does nothing while a node of the namespace is alive. Returns true if the namespace is clean.
 pub fn remove_namespace_leftovers(ns: &Namespace) -> bool {
     let config = namespace_config(ns);
@@ -861,7 +1016,9 @@ pub fn remove_namespace_leftovers(ns: &Namespace) -> bool {
         for entry in entries.flatten() {
             let name = entry.file_name();
             let name = name.to_string_lossy();
-            if name.starts_with(&prefix) && name.ends_with(".global_mgmt") {
+            // The node counter, and what iceoryx2 itself does not clean after a SIGKILL (the
+            // semaphore event of a dead listener, `.event_mgmt`).
+            if name.starts_with(&prefix) {
                 let _ = std::fs::remove_file(entry.path());
             }
         }

@@ -11,6 +11,7 @@ pub mod latency;
 pub mod msg;
 pub mod names;
 pub mod process;
+pub mod semaphore;
 pub mod service;
 pub mod transport;
 pub mod wire;

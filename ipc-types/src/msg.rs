@@ -6,9 +6,15 @@
 //! one host shares that clock). A message read from shared memory is untrusted: each payload has a
 //! `validate` that names what is wrong with it, and receivers drop (and log) what fails it.
 
+use std::fmt;
+use std::str::FromStr;
+
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::names::{CHANNELS_PER_LEG, Finding, JOINTS_PER_LEG, LEG_COUNT, Leg, StepPhase, WalkState};
+use crate::NameError;
+use crate::names::{
+    CHANNELS_PER_LEG, Channel, FaultMode, Finding, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg, StepPhase, WalkState,
+};
 
 /// Why a received message was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -30,6 +36,9 @@ pub enum InvalidMessage {
         field: &'static str,
         code: u8,
     },
+    /// Fields that do not go together (for example a sensor fault mode on a joint).
+    #[error("{message}: {detail}")]
+    Inconsistent { message: &'static str, detail: String },
     /// A value outside its allowed range.
     #[error("{message}: field `{field}` = {value} is outside {min}..={max}")]
     OutOfRange {
@@ -336,12 +345,22 @@ pub struct GroundTruth {
     pub fell: u8,
     /// 1 once the run's simulated duration is reached and the physics is held.
     pub finished: u8,
+    /// Per leg and channel: the injected sensor fault's [`FaultMode`] code plus one, 0 for none.
+    pub sensor_fault: [[u8; CHANNELS_PER_LEG]; LEG_COUNT],
+    /// Fills the struct to its 8-byte alignment (no implicit padding).
+    pub reserved: [u8; 4],
 }
 
 impl GroundTruth {
     /// x of the world's cliff edge (m), if it has one.
     pub fn cliff_edge_x(&self) -> Option<f32> {
         place(self.cliff_x)
+    }
+
+    /// The sensor fault injected on a channel, if any.
+    pub fn fault_on(&self, leg: Leg, channel: Channel) -> Option<FaultMode> {
+        let code = self.sensor_fault[leg.index()][channel.index()];
+        code.checked_sub(1).and_then(|c| FaultMode::from_index(c as usize))
     }
 }
 
@@ -365,6 +384,188 @@ pub struct FaultCommand {
     pub value: f32,
     /// Fills the struct to its 8-byte alignment (no implicit padding).
     pub reserved2: [u8; 4],
+}
+
+/// What a fault acts on: a sensor channel, or a joint's actuator (DESIGN §9.1 names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultTarget {
+    Channel(Channel),
+    Joint(Joint),
+}
+
+impl fmt::Display for FaultTarget {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FaultTarget::Channel(c) => c.fmt(f),
+            FaultTarget::Joint(j) => j.fmt(f),
+        }
+    }
+}
+
+impl FromStr for FaultTarget {
+    type Err = NameError;
+    fn from_str(s: &str) -> Result<Self, NameError> {
+        if let Ok(c) = s.parse::<Channel>() {
+            return Ok(FaultTarget::Channel(c));
+        }
+        s.parse::<Joint>()
+            .map(FaultTarget::Joint)
+            .map_err(|_| NameError::Unknown {
+                what: "fault target (a channel or a joint)",
+                given: s.to_string(),
+                expected: Channel::ALL
+                    .iter()
+                    .map(|c| c.name())
+                    .chain(Joint::ALL.iter().map(|j| j.name()))
+                    .collect::<Vec<_>>()
+                    .join(" "),
+            })
+    }
+}
+
+/// What a fault command asks for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FaultAction {
+    /// Inject `mode`, with its value where it takes one (`offset N`, `drift R`, `noise P`).
+    Inject { mode: FaultMode, value: Option<f32> },
+    /// Clear (repair) whatever fault the target has.
+    Clear,
+}
+
+/// A fault command, checked: a leg that exists, a mode that fits its target, a value in range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultRequest {
+    pub leg: Leg,
+    pub target: FaultTarget,
+    pub action: FaultAction,
+}
+
+/// The largest |offset| (counts) and |drift| (counts/s) of a fault: the A/D converter's range.
+pub const MAX_FAULT_COUNTS: f32 = 255.0;
+
+impl FaultRequest {
+    /// Checks that `action` fits `target` (sensor modes on channels, actuator modes on joints)
+    /// and that its value is given where the mode takes one, finite and in range.
+    pub fn new(leg: Leg, target: FaultTarget, action: FaultAction) -> Result<Self, InvalidMessage> {
+        const M: &str = "fault command";
+        if let FaultAction::Inject { mode, value } = action {
+            match (mode.is_actuator(), target) {
+                (true, FaultTarget::Channel(c)) => {
+                    return Err(InvalidMessage::Inconsistent {
+                        message: M,
+                        detail: format!("{mode} acts on a joint (hip shoulder knee), not on the channel {c}"),
+                    });
+                }
+                (false, FaultTarget::Joint(j)) => {
+                    return Err(InvalidMessage::Inconsistent {
+                        message: M,
+                        detail: format!("{mode} acts on a channel, not on the joint {j}"),
+                    });
+                }
+                _ => {}
+            }
+            match (mode.takes_value(), value) {
+                (true, None) => {
+                    return Err(InvalidMessage::Inconsistent {
+                        message: M,
+                        detail: format!("{mode} needs a value"),
+                    });
+                }
+                (false, Some(v)) => {
+                    return Err(InvalidMessage::Inconsistent {
+                        message: M,
+                        detail: format!("{mode} takes no value (given {v})"),
+                    });
+                }
+                _ => {}
+            }
+            match (mode, value) {
+                (FaultMode::Noise, Some(p)) => check_range(M, "value", &[p], 0.0, 1.0)?,
+                (_, Some(v)) => check_range(M, "value", &[v], -MAX_FAULT_COUNTS, MAX_FAULT_COUNTS)?,
+                (_, None) => {}
+            }
+        }
+        Ok(FaultRequest { leg, target, action })
+    }
+}
+
+impl fmt::Display for FaultRequest {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.action {
+            FaultAction::Inject { mode, value: Some(v) } => write!(f, "{mode} {v} on {} {}", self.leg, self.target),
+            FaultAction::Inject { mode, value: None } => write!(f, "{mode} on {} {}", self.leg, self.target),
+            FaultAction::Clear => write!(f, "clear {} {}", self.leg, self.target),
+        }
+    }
+}
+
+impl FaultCommand {
+    /// The command of `request`, sent at `stamp`.
+    pub fn new(stamp: Stamp, request: &FaultRequest) -> Self {
+        let (target_is_joint, target) = match request.target {
+            FaultTarget::Channel(c) => (0, c as u8),
+            FaultTarget::Joint(j) => (1, j as u8),
+        };
+        let (mode, clear, value) = match request.action {
+            FaultAction::Inject { mode, value } => (mode as u8, 0, value.unwrap_or(0.0)),
+            FaultAction::Clear => (0, 1, 0.0),
+        };
+        FaultCommand {
+            stamp,
+            leg: request.leg as u8,
+            target_is_joint,
+            target,
+            mode,
+            clear,
+            value,
+            ..Default::default()
+        }
+    }
+
+    pub fn validate(&self) -> Result<FaultRequest, InvalidMessage> {
+        const M: &str = "fault command";
+        let leg = check_leg(M, self.leg)?;
+        let bad = |field: &'static str, code: u8| InvalidMessage::BadCode {
+            message: M,
+            field,
+            code,
+        };
+        let target = match self.target_is_joint {
+            0 => FaultTarget::Channel(Channel::from_index(self.target as usize).ok_or(bad("target", self.target))?),
+            1 => FaultTarget::Joint(Joint::from_index(self.target as usize).ok_or(bad("target", self.target))?),
+            code => return Err(bad("target_is_joint", code)),
+        };
+        let action = match self.clear {
+            1 => FaultAction::Clear,
+            0 => {
+                let mode = FaultMode::from_index(self.mode as usize).ok_or(bad("mode", self.mode))?;
+                check_finite(M, "value", &[self.value])?;
+                FaultAction::Inject {
+                    mode,
+                    value: mode.takes_value().then_some(self.value),
+                }
+            }
+            code => return Err(bad("clear", code)),
+        };
+        FaultRequest::new(leg, target, action)
+    }
+}
+
+/// A fault command as body-sim carried it out, body-sim → evaluators (the launcher, the fault
+/// commands, tests).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.AppliedFault")]
+pub struct AppliedFault {
+    /// The frame it took effect on.
+    pub stamp: Stamp,
+    /// The command as received (its stamp is the sender's).
+    pub command: FaultCommand,
+    /// 1: injected or cleared; 0: body-sim refused it (its log says why).
+    pub applied: u8,
+    /// For a clear: 1 if the target had a fault.
+    pub had_fault: u8,
+    pub reserved: [u8; 6],
 }
 
 fn check_finding(message: &'static str, code: u8) -> Result<Finding, InvalidMessage> {
@@ -549,6 +750,8 @@ crate::plain!(GroundTruth {
     leg_driven: [u8; LEG_COUNT],
     fell: u8,
     finished: u8,
+    sensor_fault: [[u8; CHANNELS_PER_LEG]; LEG_COUNT],
+    reserved: [u8; 4],
 });
 crate::plain!(FaultCommand {
     stamp: Stamp,
@@ -560,6 +763,14 @@ crate::plain!(FaultCommand {
     reserved: [u8; 3],
     value: f32,
     reserved2: [u8; 4],
+});
+
+crate::plain!(AppliedFault {
+    stamp: Stamp,
+    command: FaultCommand,
+    applied: u8,
+    had_fault: u8,
+    reserved: [u8; 6],
 });
 
 crate::plain!(WalkFinding {
@@ -595,7 +806,8 @@ mod tests {
         assert_eq!(size_of::<LegCommand>(), 16);
         assert_eq!(size_of::<GaitCommand>(), 144);
         assert_eq!(size_of::<BodyFrame>(), 32);
-        assert_eq!(size_of::<GroundTruth>(), 248);
+        assert_eq!(size_of::<GroundTruth>(), 312);
+        assert_eq!(size_of::<AppliedFault>(), 72);
         assert_eq!(size_of::<FaultCommand>(), 40);
         assert_eq!(size_of::<WalkFinding>(), 32);
         assert_eq!(size_of::<JudgedFinding>(), 48);
@@ -686,5 +898,86 @@ mod tests {
         .to_string();
         assert!(err.contains("foot_world"), "{err}");
         assert!(JudgedFinding { kind: 4, ..judged }.validate().is_err());
+    }
+
+    #[test]
+    fn a_fault_request_goes_through_its_command_unchanged_and_bad_commands_are_named() {
+        let requests = [
+            FaultRequest::new(
+                Leg::R2,
+                FaultTarget::Channel(Channel::KneeVel),
+                FaultAction::Inject {
+                    mode: FaultMode::Drift,
+                    value: Some(-1.5),
+                },
+            )
+            .unwrap(),
+            FaultRequest::new(
+                Leg::L1,
+                FaultTarget::Channel(Channel::Ankle),
+                FaultAction::Inject {
+                    mode: FaultMode::Stuck,
+                    value: None,
+                },
+            )
+            .unwrap(),
+            FaultRequest::new(
+                Leg::L3,
+                FaultTarget::Joint(Joint::Knee),
+                FaultAction::Inject {
+                    mode: FaultMode::MotorOff,
+                    value: None,
+                },
+            )
+            .unwrap(),
+            FaultRequest::new(Leg::R3, FaultTarget::Channel(Channel::HipPos), FaultAction::Clear).unwrap(),
+        ];
+        for r in requests {
+            assert_eq!(FaultCommand::new(Stamp::default(), &r).validate(), Ok(r));
+        }
+        let good = FaultCommand::new(Stamp::default(), &requests[0]);
+        for (bad, named) in [
+            (FaultCommand { leg: 6, ..good }, "leg index 6"),
+            (FaultCommand { target: 10, ..good }, "`target`"),
+            (
+                FaultCommand {
+                    target_is_joint: 2,
+                    ..good
+                },
+                "`target_is_joint`",
+            ),
+            (FaultCommand { mode: 7, ..good }, "`mode`"),
+            (FaultCommand { clear: 3, ..good }, "`clear`"),
+            (
+                FaultCommand {
+                    value: f32::NAN,
+                    ..good
+                },
+                "not a finite number",
+            ),
+            (FaultCommand { value: 300.0, ..good }, "outside"),
+            (
+                FaultCommand {
+                    target_is_joint: 1,
+                    target: 0,
+                    ..good
+                },
+                "not on the joint hip",
+            ),
+        ] {
+            let err = bad.validate().unwrap_err().to_string();
+            assert!(err.contains(named), "`{named}` not in: {err}");
+        }
+        assert_eq!(
+            "shoulder".parse::<FaultTarget>(),
+            Ok(FaultTarget::Joint(Joint::Shoulder))
+        );
+        assert!(
+            "elbow"
+                .parse::<FaultTarget>()
+                .unwrap_err()
+                .to_string()
+                .contains("hip-pos")
+        );
     }
 }

@@ -22,7 +22,7 @@ pub struct CommonArgs {
     pub lockstep: bool,
     /// What carries the control topics: iceoryx2 shared memory, or datagrams on loopback (udp,
     /// unix) for comparison. Every process of a stack must use the same.
-    #[arg(long, value_enum, default_value_t = Transport::Iceoryx2)]
+    #[arg(long, value_enum, default_value_t = Transport::default())]
     pub transport: Transport,
 }
 

@@ -9,7 +9,7 @@ use crate::NameError;
 use crate::names::Leg;
 
 /// Bumped whenever a payload's layout changes (see the size test in `msg`).
-pub const LAYOUT_VERSION: u32 = 2;
+pub const LAYOUT_VERSION: u32 = 3;
 
 /// The namespace used when none is given.
 pub const DEFAULT_NAMESPACE: &str = "default";
@@ -97,6 +97,8 @@ pub enum Topic {
     Truth,
     /// [`crate::msg::FaultCommand`]: commands → body-sim.
     Fault,
+    /// [`crate::msg::AppliedFault`]: body-sim → evaluators (a fault command as carried out).
+    AppliedFault,
     /// [`crate::msg::WalkFinding`]: main-proc → body-sim, which judges it against ground truth.
     Finding,
     /// [`crate::msg::JudgedFinding`]: body-sim → evaluators (a walk finding and whether truth
@@ -115,6 +117,7 @@ impl Topic {
             Topic::Body => "body".into(),
             Topic::Truth => "truth".into(),
             Topic::Fault => "fault".into(),
+            Topic::AppliedFault => "truth/fault".into(),
             Topic::Finding => "walk-finding".into(),
             Topic::FindingVerdict => "truth/finding".into(),
         }
@@ -147,11 +150,13 @@ impl Topic {
                 buffer: 4,
                 history: 1,
             },
+            // A fault command sent while body-sim is still starting (its node up, its subscriber
+            // not yet) reaches it from the history when it subscribes.
             Topic::Fault => Qos {
                 publishers: 8,
                 subscribers: 4,
                 buffer: 32,
-                history: 0,
+                history: 4,
             },
             // Findings are rare (a few per second at most), but none may be lost: the buffer
             // holds far more than arrive between two drains of body-sim, or between two polls of
@@ -163,6 +168,13 @@ impl Topic {
                 history: 0,
             },
             Topic::FindingVerdict => Qos {
+                publishers: 2,
+                subscribers: 8,
+                buffer: FINDING_BUFFER,
+                history: 0,
+            },
+            // As rare as findings, and none may be lost either.
+            Topic::AppliedFault => Qos {
                 publishers: 2,
                 subscribers: 8,
                 buffer: FINDING_BUFFER,
@@ -218,11 +230,12 @@ mod tests {
         let ns = Namespace::new("t-42").unwrap();
         assert_eq!(
             ns.service_name(Topic::Sensor(Leg::R2)),
-            "hannibal/v2/t-42/leg/R2/sensor"
+            "hannibal/v3/t-42/leg/R2/sensor"
         );
-        assert_eq!(ns.event_name(Topic::Servo), "hannibal/v2/t-42/servo/event");
-        assert_eq!(ns.service_name(Topic::FindingVerdict), "hannibal/v2/t-42/truth/finding");
-        assert_eq!(ns.service_name(Topic::Finding), "hannibal/v2/t-42/walk-finding");
+        assert_eq!(ns.event_name(Topic::Servo), "hannibal/v3/t-42/servo/event");
+        assert_eq!(ns.service_name(Topic::FindingVerdict), "hannibal/v3/t-42/truth/finding");
+        assert_eq!(ns.service_name(Topic::Finding), "hannibal/v3/t-42/walk-finding");
+        assert_eq!(ns.service_name(Topic::AppliedFault), "hannibal/v3/t-42/truth/fault");
         assert_eq!(ns.file_prefix(), "hannibal_t-42_");
         assert_eq!(ns.node_name("leg-L1"), "hannibal/t-42/leg-L1");
     }

@@ -1,7 +1,9 @@
 //! Which transport carries the stack's control topics, and the datagram sockets of the socket
 //! transports.
 //!
-//! With [`Transport::Iceoryx2`] (the default) every topic is an iceoryx2 service. With
+//! With [`Transport::Iceoryx2Sem`] (the default) every topic is an iceoryx2 service, and each
+//! process's wake-up event a semaphore in shared memory ([`crate::semaphore`]); so with
+//! [`Transport::Iceoryx2`], whose wake-up events are iceoryx2's default ones. With
 //! [`Transport::Udp`] or [`Transport::Unix`], every topic with a fixed receiver travels as
 //! datagrams on loopback instead: each process that receives binds one datagram socket (its
 //! *endpoint*), and a sender sends one datagram per receiver. Unix sockets live in a folder of
@@ -35,9 +37,14 @@ const _: () = assert!(
 /// What carries the control topics of a stack.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, clap::ValueEnum)]
 pub enum Transport {
-    /// iceoryx2 shared memory, each receiver woken by its iceoryx2 event (the stack's design).
-    #[default]
+    /// iceoryx2 shared memory, each receiver woken by iceoryx2's default event (a Unix datagram
+    /// per notification).
     Iceoryx2,
+    /// iceoryx2 shared memory, each receiver woken by a semaphore in shared memory
+    /// ([`crate::semaphore`]): the default, faster in lockstep and no slower paced (BENCHMARKS.md).
+    #[default]
+    #[value(name = "iceoryx2-sem")]
+    Iceoryx2Sem,
     /// UDP datagrams on 127.0.0.1.
     Udp,
     /// Unix-domain datagram sockets.
@@ -46,12 +53,18 @@ pub enum Transport {
 
 impl Transport {
     /// Every transport, in the order the benchmark reports them.
-    pub const ALL: [Transport; 3] = [Transport::Iceoryx2, Transport::Udp, Transport::Unix];
+    pub const ALL: [Transport; 4] = [
+        Transport::Iceoryx2,
+        Transport::Iceoryx2Sem,
+        Transport::Udp,
+        Transport::Unix,
+    ];
 
     /// The name used on the command line and in figures.
     pub const fn name(self) -> &'static str {
         match self {
             Transport::Iceoryx2 => "iceoryx2",
+            Transport::Iceoryx2Sem => "iceoryx2-sem",
             Transport::Udp => "udp",
             Transport::Unix => "unix",
         }
@@ -59,7 +72,12 @@ impl Transport {
 
     /// True for the socket transports.
     pub const fn is_socket(self) -> bool {
-        !matches!(self, Transport::Iceoryx2)
+        matches!(self, Transport::Udp | Transport::Unix)
+    }
+
+    /// True if the processes are woken by a shared-memory semaphore.
+    pub const fn wakes_by_semaphore(self) -> bool {
+        matches!(self, Transport::Iceoryx2Sem)
     }
 }
 
@@ -196,7 +214,7 @@ impl PeerAddress {
     /// The address of `endpoint` in namespace `ns` over `transport`.
     pub fn of(transport: Transport, ns: &Namespace, endpoint: Wake) -> Result<Self, SocketError> {
         match transport {
-            Transport::Iceoryx2 => Err(SocketError::NotSocket { transport }),
+            Transport::Iceoryx2 | Transport::Iceoryx2Sem => Err(SocketError::NotSocket { transport }),
             Transport::Udp => {
                 let port = udp_port(ns, endpoint);
                 // SAFETY: sockaddr_in is plain data; all zeroes is a valid value.
@@ -309,7 +327,7 @@ impl DatagramSocket {
     pub fn bind(transport: Transport, ns: &Namespace, endpoint: Wake) -> Result<Self, SocketError> {
         let process = endpoint.process_name();
         let (socket, bound_path, shown) = match transport {
-            Transport::Iceoryx2 => return Err(SocketError::NotSocket { transport }),
+            Transport::Iceoryx2 | Transport::Iceoryx2Sem => return Err(SocketError::NotSocket { transport }),
             Transport::Udp => {
                 let port = udp_port(ns, endpoint);
                 let address = SocketAddrV4::new(Ipv4Addr::LOCALHOST, port);
@@ -335,7 +353,7 @@ impl DatagramSocket {
     pub fn unbound(transport: Transport) -> Result<Self, SocketError> {
         let create = |source| SocketError::Create { transport, source };
         let socket = match transport {
-            Transport::Iceoryx2 => return Err(SocketError::NotSocket { transport }),
+            Transport::Iceoryx2 | Transport::Iceoryx2Sem => return Err(SocketError::NotSocket { transport }),
             Transport::Udp => Socket::Udp(UdpSocket::bind(SocketAddrV4::new(Ipv4Addr::LOCALHOST, 0)).map_err(create)?),
             Transport::Unix => Socket::Unix(UnixDatagram::unbound().map_err(create)?),
         };
@@ -535,7 +553,10 @@ mod tests {
             assert_eq!(t.name().parse::<Transport>().unwrap(), t);
         }
         let err = "tcp".parse::<Transport>().unwrap_err().to_string();
-        assert!(err.contains("tcp") && err.contains("iceoryx2 udp unix"), "{err}");
+        assert!(
+            err.contains("tcp") && err.contains("iceoryx2 iceoryx2-sem udp unix"),
+            "{err}"
+        );
     }
 
     fn exchange(transport: Transport, ns: &Namespace) {

@@ -85,14 +85,14 @@ pub const MAGIC: [u8; 2] = *b"HB";
 /// Bytes of the datagram header.
 pub const HEADER_LEN: usize = 8;
 /// Largest payload a datagram may carry (the largest payload of the stack fits).
-pub const MAX_PAYLOAD: usize = 256;
+pub const MAX_PAYLOAD: usize = 320;
 /// Largest datagram of the stack.
 pub const MAX_DATAGRAM: usize = HEADER_LEN + MAX_PAYLOAD;
 
 const _: () = assert!(LAYOUT_VERSION <= u16::MAX as u32, "the layout version travels as a u16");
 
 /// Number of topic tags (sensor frames of each leg, then the other topics).
-pub const TOPIC_TAGS: usize = LEG_COUNT + 9;
+pub const TOPIC_TAGS: usize = LEG_COUNT + 10;
 
 impl Topic {
     /// The topic's tag in a datagram header.
@@ -108,6 +108,7 @@ impl Topic {
             Topic::Fault => LEG_COUNT as u16 + 6,
             Topic::Finding => LEG_COUNT as u16 + 7,
             Topic::FindingVerdict => LEG_COUNT as u16 + 8,
+            Topic::AppliedFault => LEG_COUNT as u16 + 9,
         }
     }
 
@@ -127,6 +128,7 @@ impl Topic {
             6 => Topic::Fault,
             7 => Topic::Finding,
             8 => Topic::FindingVerdict,
+            9 => Topic::AppliedFault,
             _ => return None,
         })
     }
@@ -330,6 +332,7 @@ mod tests {
             Topic::Fault,
             Topic::Finding,
             Topic::FindingVerdict,
+            Topic::AppliedFault,
         ]);
         assert_eq!(topics.len(), TOPIC_TAGS);
         for (i, t) in topics.iter().enumerate() {

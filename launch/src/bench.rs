@@ -2,10 +2,10 @@
 //! one machine.
 //!
 //! 1. The floor ([`crate::floor`]): one hop and the two-hop round trip between two processes for
-//!    the sensor-frame payload, over iceoryx2 woken by an event, iceoryx2 busy-polling, UDP and
-//!    Unix datagram sockets.
-//! 2. The stack on the default world with six leg-procs, over iceoryx2 and over the socket
-//!    peer(s) ([`Transport`]), each in lockstep and paced to real time: the servo loop (sensor
+//!    the sensor-frame payload, over iceoryx2 woken by an event (a Unix datagram, or a semaphore),
+//!    iceoryx2 busy-polling, UDP and Unix datagram sockets.
+//! 2. The stack on the default world with six leg-procs, over both iceoryx2 wake-ups
+//!    ([`SHARED_MEMORY`]) and over the socket peer(s) ([`Transport`]), each in lockstep and paced to real time: the servo loop (sensor
 //!    frame published by body-sim → the servo command computed from it taken in by body-sim) and
 //!    the upward path (sensor frame → the leg status computed from it taken in by main-proc), from
 //!    the CLOCK_MONOTONIC stamps in the frames, each also as a ratio to the two-hop floor; lockstep
@@ -51,6 +51,8 @@ const SCALING_S: (f64, f64) = (14.0, 10.0);
 const QUICK_SCALING_S: (f64, f64) = (4.0, 3.0);
 /// Leg-proc counts of the scaling runs.
 const SCALING_LEGS: [usize; 4] = [1, 2, 4, 6];
+/// The shared-memory transports: iceoryx2 with its default event, and with the semaphore event.
+const SHARED_MEMORY: [Transport; 2] = [Transport::Iceoryx2, Transport::Iceoryx2Sem];
 /// The socket peers the stack runs over (full run, quick run).
 const PEERS: [Transport; 2] = [Transport::Udp, Transport::Unix];
 const QUICK_PEERS: [Transport; 1] = [Transport::Udp];
@@ -273,6 +275,7 @@ fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duratio
         run_dir: std::env::temp_dir().join(format!("hannibal-{namespace}")),
         namespace,
         world: None,
+        faults: None,
         config: None,
         lockstep,
         duration: Some(duration),
@@ -610,7 +613,7 @@ fn scaling(runs: &[RunFigures]) -> Vec<ScalingRow> {
     for legs in SCALING_LEGS {
         let Some(r) = runs
             .iter()
-            .find(|r| r.transport == Transport::Iceoryx2 && r.leg_procs == legs)
+            .find(|r| r.transport == Transport::default() && r.leg_procs == legs)
         else {
             continue;
         };
@@ -651,10 +654,59 @@ fn scaling(runs: &[RunFigures]) -> Vec<ScalingRow> {
 fn targets(floors: &Floors, runs: &[RunFigures], peers: &[Transport], bound: &PhysicsBound) -> Vec<TargetCheck> {
     let mut checks = Vec::new();
     let six = |t: Transport| runs.iter().find(|r| r.transport == t && r.leg_procs == LEG_COUNT);
-    let Some(ice) = six(Transport::Iceoryx2) else {
+    let Some(ice) = six(Transport::default()) else {
         return checks;
     };
-    let floor_p99 = floors.round_trip(FloorMode::Iceoryx2Event).map(|f| f.p99_us);
+    for shm in SHARED_MEMORY.into_iter().filter_map(six) {
+        shared_memory_targets(&mut checks, floors, shm, peers, &six);
+    }
+    let rtf = ice.lockstep.real_time_factor;
+
+    checks.push(TargetCheck {
+        target: format!(
+            "lockstep ≥ {LOCKSTEP_REAL_TIME_TARGET} × real time ({}, six leg-procs)",
+            ice.transport
+        ),
+        measured: format!("{rtf:.2} × real time"),
+        met: rtf >= LOCKSTEP_REAL_TIME_TARGET,
+    });
+    let share = rtf / bound.bound.real_time_factor.max(1e-9);
+    checks.push(TargetCheck {
+        target: format!(
+            "lockstep ≥ {:.0} % of the physics bound ({}, six leg-procs)",
+            LOCKSTEP_BOUND_SHARE_TARGET * 100.0,
+            ice.transport
+        ),
+        measured: format!(
+            "{rtf:.2} of {:.2} × real time ({:.0} %)",
+            bound.bound.real_time_factor,
+            share * 100.0
+        ),
+        met: share >= LOCKSTEP_BOUND_SHARE_TARGET,
+    });
+    let cpu = ice.paced.total_cpu_percent;
+    checks.push(TargetCheck {
+        target: format!(
+            "all {} processes together ≤ {PACED_CPU_TARGET_PERCENT} % of one core, paced",
+            ice.paced.processes.len()
+        ),
+        measured: format!("{cpu:.1} %"),
+        met: cpu <= PACED_CPU_TARGET_PERCENT,
+    });
+    checks
+}
+
+/// The targets of one shared-memory transport: its servo-loop p99 against its own two-hop event
+/// floor, and its latency against each socket peer's.
+fn shared_memory_targets<'a>(
+    checks: &mut Vec<TargetCheck>,
+    floors: &Floors,
+    ice: &RunFigures,
+    peers: &[Transport],
+    six: &dyn Fn(Transport) -> Option<&'a RunFigures>,
+) {
+    let floor_mode = FloorMode::of(ice.transport);
+    let floor_p99 = floors.round_trip(floor_mode).map(|f| f.p99_us);
     for (mode, servo) in [
         ("paced", ice.paced.servo_loop.as_ref()),
         ("lockstep", ice.lockstep.servo_loop.as_ref()),
@@ -665,7 +717,8 @@ fn targets(floors: &Floors, runs: &[RunFigures], peers: &[Transport], bound: &Ph
                 (
                     format!(
                         "{:.1} µs vs {SERVO_P99_FLOOR_RATIO_TARGET} × {f:.1} µs = {limit:.1} µs ({:.2} ×)",
-                        s.latency.p99_us, s.to_event_floor.p99
+                        s.latency.p99_us,
+                        s.latency.p99_us / f.max(1e-9)
                     ),
                     s.latency.p99_us <= limit,
                 )
@@ -674,7 +727,9 @@ fn targets(floors: &Floors, runs: &[RunFigures], peers: &[Transport], bound: &Ph
         };
         checks.push(TargetCheck {
             target: format!(
-                "servo-loop p99 ≤ {SERVO_P99_FLOOR_RATIO_TARGET} × the two-hop iceoryx2 event floor's p99 ({mode})"
+                "{} servo-loop p99 ≤ {SERVO_P99_FLOOR_RATIO_TARGET} × the two-hop {} floor's p99 ({mode})",
+                ice.transport,
+                floor_mode.name()
             ),
             measured,
             met,
@@ -713,41 +768,12 @@ fn targets(floors: &Floors, runs: &[RunFigures], peers: &[Transport], bound: &Ph
                 }
             }
             checks.push(TargetCheck {
-                target: format!("iceoryx2 p50 and p99 below {peer}'s ({mode})"),
+                target: format!("{} p50 and p99 below {peer}'s ({mode})", ice.transport),
                 measured: parts.join("; "),
                 met,
             });
         }
     }
-    let rtf = ice.lockstep.real_time_factor;
-    checks.push(TargetCheck {
-        target: format!("lockstep ≥ {LOCKSTEP_REAL_TIME_TARGET} × real time (iceoryx2, six leg-procs)"),
-        measured: format!("{rtf:.2} × real time"),
-        met: rtf >= LOCKSTEP_REAL_TIME_TARGET,
-    });
-    let share = rtf / bound.bound.real_time_factor.max(1e-9);
-    checks.push(TargetCheck {
-        target: format!(
-            "lockstep ≥ {:.0} % of the physics bound (iceoryx2, six leg-procs)",
-            LOCKSTEP_BOUND_SHARE_TARGET * 100.0
-        ),
-        measured: format!(
-            "{rtf:.2} of {:.2} × real time ({:.0} %)",
-            bound.bound.real_time_factor,
-            share * 100.0
-        ),
-        met: share >= LOCKSTEP_BOUND_SHARE_TARGET,
-    });
-    let cpu = ice.paced.total_cpu_percent;
-    checks.push(TargetCheck {
-        target: format!(
-            "all {} processes together ≤ {PACED_CPU_TARGET_PERCENT} % of one core, paced",
-            ice.paced.processes.len()
-        ),
-        measured: format!("{cpu:.1} %"),
-        met: cpu <= PACED_CPU_TARGET_PERCENT,
-    });
-    checks
 }
 
 fn row(values: [f64; 5]) -> String {
@@ -903,11 +929,11 @@ fn render(report: &BenchReport) -> String {
     let _ = writeln!(out);
     let lockstep_rtf = six
         .iter()
-        .find(|r| r.transport == Transport::Iceoryx2)
+        .find(|r| r.transport == Transport::default())
         .map(|r| r.lockstep.real_time_factor);
     physics_bound::render(&mut out, &report.physics_bound, lockstep_rtf);
     placement_table(&mut out, &report.placements);
-    let _ = writeln!(out, "Scaling over iceoryx2 (latency paced, µs):");
+    let _ = writeln!(out, "Scaling over {} (latency paced, µs):", Transport::default());
     let _ = writeln!(out);
     let _ = writeln!(
         out,
@@ -1058,12 +1084,15 @@ fn placement_table(out: &mut String, setups: &[SetupFigures]) {
 /// A lockstep run over iceoryx2 with six leg-procs for `seconds` measured simulated seconds that
 /// records its drives, then body-sim alone replaying them ([`physics_bound`]).
 fn measure_physics_bound(seconds: f64, stop: &AtomicBool) -> Result<PhysicsBound> {
-    let mut recording = options("record", Transport::Iceoryx2, LEG_COUNT, true, WARM_UP_S + seconds)?;
+    let mut recording = options("record", Transport::default(), LEG_COUNT, true, WARM_UP_S + seconds)?;
     let scratch = std::env::temp_dir().join(format!("hannibal-bench-{}-drives", std::process::id()));
     std::fs::create_dir_all(&scratch).with_context(|| format!("cannot create {}", scratch.display()))?;
     let log = scratch.join("drives.csv");
     recording.record_drives = Some(log.clone());
-    eprintln!("physics bound: iceoryx2, {LEG_COUNT} leg-procs, lockstep, recording the drives ...");
+    eprintln!(
+        "physics bound: {}, {LEG_COUNT} leg-procs, lockstep, recording the drives ...",
+        Transport::default()
+    );
     let result = measure(recording, stop).and_then(|recorded| {
         let rtf = recorded.sim_s / recorded.wall_s.max(1e-9);
         physics_bound::measure(&log, recorded.sim_s, rtf, &scratch)
@@ -1085,12 +1114,10 @@ pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
         (SIX_LEG_S, SCALING_S)
     };
     let peers: &[Transport] = if quick { &QUICK_PEERS } else { &PEERS };
-    let transports: Vec<Transport> = std::iter::once(Transport::Iceoryx2)
-        .chain(peers.iter().copied())
-        .collect();
+    let transports: Vec<Transport> = SHARED_MEMORY.iter().chain(peers).copied().collect();
     let mut runs = run_set(&transports, LEG_COUNT, six, &floors, &stop)?;
     for legs in SCALING_LEGS.into_iter().filter(|n| *n != LEG_COUNT) {
-        runs.extend(run_set(&[Transport::Iceoryx2], legs, fewer, &floors, &stop)?);
+        runs.extend(run_set(&[Transport::default()], legs, fewer, &floors, &stop)?);
     }
     let physics_bound = measure_physics_bound(six.0 / 2.0, &stop)?;
     let placement_s = if quick { QUICK_PLACEMENT_S } else { PLACEMENT_S };
@@ -1243,28 +1270,44 @@ mod tests {
     fn targets_compare_the_stack_with_the_floor_and_the_peer() {
         let all = [
             floor(FloorMode::Iceoryx2Event, lat(50.0, 100.0)),
+            floor(FloorMode::Iceoryx2SemEvent, lat(40.0, 80.0)),
             floor(FloorMode::Udp, lat(80.0, 150.0)),
         ];
         let floors = Floors { all: &all };
         let runs = vec![
             run(Transport::Iceoryx2, 6, &floors, lat(120.0, 190.0), 10.0, 16.0),
+            run(Transport::Iceoryx2Sem, 6, &floors, lat(100.0, 150.0), 10.0, 16.0),
             run(Transport::Udp, 6, &floors, lat(150.0, 400.0), 25.0, 7.0),
-            run(Transport::Iceoryx2, 1, &floors, lat(60.0, 90.0), 8.0, 12.0),
+            run(Transport::Iceoryx2Sem, 1, &floors, lat(60.0, 90.0), 8.0, 12.0),
         ];
         let bound = physics_bound::example(18.0);
         let checks = targets(&floors, &runs, &[Transport::Udp], &bound);
         let met: Vec<bool> = checks.iter().map(|c| c.met).collect();
-        // servo p99 190 ≤ 2 × 100 (paced, lockstep); below udp (paced, lockstep); 16 ≥ 15;
-        // 16 of 18 is 89 % of the bound; 10 ≤ 12.
-        assert_eq!(met, vec![true; 7], "{checks:?}");
+        // Each shared-memory transport: servo p99 190 ≤ 2 × 100 and 150 ≤ 2 × 80 (paced,
+        // lockstep), below udp (paced, lockstep); then 16 ≥ 15; 16 of 18 is 89 % of the bound;
+        // 10 ≤ 12.
+        assert_eq!(met, vec![true; 11], "{checks:?}");
+        assert!(
+            checks[4].target.contains("iceoryx2-sem servo-loop")
+                && checks[4].target.contains("iceoryx2-sem-event floor"),
+            "the semaphore transport is held to its own floor: {}",
+            checks[4].target
+        );
+        // Against its own floor, not the datagram event's: 170 is within 2 × 100 but not 2 × 80.
+        let sem_slow = vec![
+            run(Transport::Iceoryx2, 6, &floors, lat(120.0, 190.0), 10.0, 16.0),
+            run(Transport::Iceoryx2Sem, 6, &floors, lat(100.0, 170.0), 10.0, 16.0),
+        ];
+        let met: Vec<bool> = targets(&floors, &sem_slow, &[], &bound).iter().map(|c| c.met).collect();
+        assert_eq!(met, vec![true, true, false, false, true, true, true]);
         let s = &runs[0].paced.servo_loop.as_ref().unwrap();
         assert_eq!(s.to_event_floor.p50, 2.4);
         assert_eq!(s.to_transport_floor.p50, 2.4, "iceoryx2's own floor is the event floor");
-        let u = &runs[1].paced.servo_loop.as_ref().unwrap();
+        let u = &runs[2].paced.servo_loop.as_ref().unwrap();
         assert_eq!(u.to_transport_floor.p99, 2.67);
 
         let slow = vec![
-            run(Transport::Iceoryx2, 6, &floors, lat(120.0, 250.0), 30.0, 5.0),
+            run(Transport::Iceoryx2Sem, 6, &floors, lat(120.0, 250.0), 30.0, 5.0),
             run(Transport::Udp, 6, &floors, lat(100.0, 400.0), 25.0, 7.0),
         ];
         let met: Vec<bool> = targets(&floors, &slow, &[Transport::Udp], &bound)
@@ -1307,8 +1350,8 @@ mod tests {
             "| stack servo loop, iceoryx2, paced | 2 | 100 |",
             "| **total paced** | 10.00 |",
             "| 6 | 16.00 | 10.00 |",
-            "| lockstep ≥ 15 × real time (iceoryx2, six leg-procs) | 16.00 × real time | yes |",
-            "| lockstep, iceoryx2, six leg-procs (above) | 16.00 | 0.89 |",
+            "| lockstep ≥ 15 × real time (iceoryx2-sem, six leg-procs) | 16.00 × real time | yes |",
+            "| lockstep, iceoryx2-sem, six leg-procs (above) | 16.00 | 0.89 |",
             "| iceoryx2 | body=0, SCHED_FIFO 10 (refused: normal priority) | 100.0 | 200.0 | - | - | 15.00 | 2000 |",
         ] {
             assert!(text.contains(needle), "missing `{needle}` in:\n{text}");

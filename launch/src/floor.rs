@@ -8,6 +8,8 @@
 //!
 //! - `iceoryx2-event`: an iceoryx2 publish-subscribe service per direction, the receiver blocked on
 //!   an iceoryx2 event (Listener) that the sender notifies, as every stack process waits;
+//! - `iceoryx2-sem-event`: the same, the event a semaphore in shared memory (the wake-up of
+//!   `--transport iceoryx2-sem`);
 //! - `iceoryx2-poll`: the same services, the receiver busy-polling its subscriber (no event),
 //!   yielding the CPU between polls;
 //! - `udp`, `unix`: the stack's socket transport code (framing, demultiplexer, `ppoll(2)`), the
@@ -23,15 +25,17 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use iceoryx2::port::listener::Listener;
-use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use ipc_types::bus::{Ipc, Wake, Woken, namespace_config, remove_namespace_leftovers, wait_listener};
+use ipc_types::bus::{
+    EventNode, Ipc, SEMAPHORE_NODE_SUFFIX, Wake, WakeListener, WakeNotifier, Woken, namespace_config,
+    remove_namespace_leftovers,
+};
 use ipc_types::msg::{SensorFrame, Stamp};
 use ipc_types::process::parse_namespace;
-use ipc_types::service::{MAX_LISTENERS, MAX_NODES_PER_SERVICE, MAX_NOTIFIERS};
+use ipc_types::semaphore::SemIpc;
+use ipc_types::service::MAX_NODES_PER_SERVICE;
 use ipc_types::transport::{DatagramSocket, PeerAddress, Readiness, Sent};
 use ipc_types::wire::{Demux, MAX_DATAGRAM, encode};
 use ipc_types::{Leg, Namespace, Topic, Transport, monotonic_ns};
@@ -62,6 +66,8 @@ const FLOOR_TOPIC: Topic = Topic::Sensor(Leg::L1);
 pub enum FloorMode {
     /// iceoryx2, the receiver woken by an event.
     Iceoryx2Event,
+    /// iceoryx2, the receiver woken by a semaphore event.
+    Iceoryx2SemEvent,
     /// iceoryx2, the receiver busy-polling.
     Iceoryx2Poll,
     /// UDP datagrams on loopback.
@@ -71,8 +77,9 @@ pub enum FloorMode {
 }
 
 impl FloorMode {
-    pub const ALL: [FloorMode; 4] = [
+    pub const ALL: [FloorMode; 5] = [
         FloorMode::Iceoryx2Event,
+        FloorMode::Iceoryx2SemEvent,
         FloorMode::Iceoryx2Poll,
         FloorMode::Udp,
         FloorMode::Unix,
@@ -81,6 +88,7 @@ impl FloorMode {
     pub fn name(self) -> &'static str {
         match self {
             FloorMode::Iceoryx2Event => "iceoryx2-event",
+            FloorMode::Iceoryx2SemEvent => "iceoryx2-sem-event",
             FloorMode::Iceoryx2Poll => "iceoryx2-poll",
             FloorMode::Udp => "udp",
             FloorMode::Unix => "unix",
@@ -91,6 +99,7 @@ impl FloorMode {
     fn tag(self) -> &'static str {
         match self {
             FloorMode::Iceoryx2Event => "ev",
+            FloorMode::Iceoryx2SemEvent => "sem",
             FloorMode::Iceoryx2Poll => "poll",
             FloorMode::Udp => "udp",
             FloorMode::Unix => "unix",
@@ -101,6 +110,7 @@ impl FloorMode {
     pub fn of(transport: Transport) -> FloorMode {
         match transport {
             Transport::Iceoryx2 => FloorMode::Iceoryx2Event,
+            Transport::Iceoryx2Sem => FloorMode::Iceoryx2SemEvent,
             Transport::Udp => FloorMode::Udp,
             Transport::Unix => FloorMode::Unix,
         }
@@ -141,13 +151,25 @@ trait Link {
     fn receive(&mut self, timeout: Duration) -> Result<Option<SensorFrame>>;
 }
 
+/// How the receiver of an [`Iceoryx2Link`] learns of a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Wakeup {
+    /// iceoryx2's default event (a Unix datagram).
+    Datagram,
+    /// A semaphore event.
+    Semaphore,
+    /// None: it busy-polls.
+    Poll,
+}
+
 /// Raw iceoryx2: a service per direction, and an event per direction when not polling.
 struct Iceoryx2Link {
     _node: Node<Ipc>,
+    _semaphore_node: Option<Node<SemIpc>>,
     publisher: Publisher<Ipc, SensorFrame, ()>,
     subscriber: Subscriber<Ipc, SensorFrame, ()>,
-    notifier: Option<Notifier<Ipc>>,
-    listener: Option<Listener<Ipc>>,
+    notifier: Option<WakeNotifier>,
+    listener: Option<WakeListener>,
 }
 
 fn ice<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> anyhow::Error + '_ {
@@ -155,7 +177,7 @@ fn ice<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> anyhow::Error + '_ {
 }
 
 impl Iceoryx2Link {
-    fn open(ns: &Namespace, role: Role, event: bool) -> Result<Self> {
+    fn open(ns: &Namespace, role: Role, wakeup: Wakeup) -> Result<Self> {
         let node_name = ns.node_name(&format!("floor-{role:?}").to_lowercase());
         let node = NodeBuilder::new()
             .name(&NodeName::new(&node_name).map_err(ice("node name"))?)
@@ -163,6 +185,17 @@ impl Iceoryx2Link {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(ice("iceoryx2 node"))?;
+        let semaphore_node = match wakeup {
+            Wakeup::Semaphore => Some(
+                NodeBuilder::new()
+                    .name(&NodeName::new(&format!("{node_name}{SEMAPHORE_NODE_SUFFIX}")).map_err(ice("node name"))?)
+                    .config(&namespace_config(ns))
+                    .signal_handling_mode(SignalHandlingMode::Disabled)
+                    .create::<SemIpc>()
+                    .map_err(ice("iceoryx2 node"))?,
+            ),
+            _ => None,
+        };
         let (out_path, in_path) = match role {
             Role::Source => ("floor/ping", "floor/pong"),
             Role::Echo => ("floor/pong", "floor/ping"),
@@ -181,16 +214,11 @@ impl Iceoryx2Link {
                 .open_or_create()
                 .map_err(ice(path))
         };
-        let event_service = |path: &str| {
-            let name = format!("{}/event", ns.path_name(path));
-            node.service_builder(&ServiceName::new(&name).map_err(ice("service name"))?)
-                .event()
-                .max_notifiers(MAX_NOTIFIERS)
-                .max_listeners(MAX_LISTENERS)
-                .max_nodes(MAX_NODES_PER_SERVICE)
-                .open_or_create()
-                .map_err(ice(path))
+        let event_node = match &semaphore_node {
+            Some(n) => EventNode::Semaphore(n),
+            None => EventNode::Datagram(&node),
         };
+        let event_service = |path: &str| format!("{}/event/{wakeup:?}", ns.path_name(path)).to_lowercase();
         let publisher = pubsub(out_path)?
             .publisher_builder()
             .create()
@@ -199,20 +227,16 @@ impl Iceoryx2Link {
             .subscriber_builder()
             .create()
             .map_err(ice("subscriber"))?;
-        let (notifier, listener) = if event {
-            let n = event_service(out_path)?
-                .notifier_builder()
-                .create()
-                .map_err(ice("notifier"))?;
-            let l = event_service(in_path)?
-                .listener_builder()
-                .create()
-                .map_err(ice("listener"))?;
-            (Some(n), Some(l))
-        } else {
+        let (notifier, listener) = if wakeup == Wakeup::Poll {
             (None, None)
+        } else {
+            (
+                Some(event_node.notifier(&event_service(out_path))?),
+                Some(event_node.listener(&event_service(in_path))?),
+            )
         };
         Ok(Iceoryx2Link {
+            _semaphore_node: semaphore_node,
             _node: node,
             publisher,
             subscriber,
@@ -230,7 +254,7 @@ impl Link for Iceoryx2Link {
     fn send(&mut self, frame: &SensorFrame) -> Result<()> {
         self.publisher.send_copy(*frame).map_err(ice("send"))?;
         if let Some(n) = &self.notifier {
-            n.notify().map_err(ice("notify"))?;
+            n.notify().map_err(|e| anyhow::anyhow!("notify: {e}"))?;
         }
         Ok(())
     }
@@ -248,7 +272,7 @@ impl Link for Iceoryx2Link {
             match &self.listener {
                 // As the stack's waker waits.
                 Some(l) => {
-                    if wait_listener(l, left) == Woken::Interrupted {
+                    if l.wait(left) == Woken::Interrupted {
                         bail!("interrupted by a signal");
                     }
                 }
@@ -344,8 +368,9 @@ fn frame(seq: u64) -> SensorFrame {
 
 fn open_link(args: &PeerArgs) -> Result<Box<dyn Link>> {
     Ok(match args.mode {
-        FloorMode::Iceoryx2Event => Box::new(Iceoryx2Link::open(&args.namespace, args.role, true)?),
-        FloorMode::Iceoryx2Poll => Box::new(Iceoryx2Link::open(&args.namespace, args.role, false)?),
+        FloorMode::Iceoryx2Event => Box::new(Iceoryx2Link::open(&args.namespace, args.role, Wakeup::Datagram)?),
+        FloorMode::Iceoryx2SemEvent => Box::new(Iceoryx2Link::open(&args.namespace, args.role, Wakeup::Semaphore)?),
+        FloorMode::Iceoryx2Poll => Box::new(Iceoryx2Link::open(&args.namespace, args.role, Wakeup::Poll)?),
         FloorMode::Udp => Box::new(SocketLink::open(&args.namespace, args.role, Transport::Udp)?),
         FloorMode::Unix => Box::new(SocketLink::open(&args.namespace, args.role, Transport::Unix)?),
     })
@@ -595,6 +620,7 @@ mod tests {
     #[test]
     fn every_transport_has_the_floor_of_the_way_its_processes_wait() {
         assert_eq!(FloorMode::of(Transport::Iceoryx2), FloorMode::Iceoryx2Event);
+        assert_eq!(FloorMode::of(Transport::Iceoryx2Sem), FloorMode::Iceoryx2SemEvent);
         assert_eq!(FloorMode::of(Transport::Udp), FloorMode::Udp);
         assert_eq!(FloorMode::of(Transport::Unix), FloorMode::Unix);
         for m in FloorMode::ALL {

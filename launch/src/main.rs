@@ -6,8 +6,10 @@
 //! the latency of the stack's paths beside the raw iceoryx2 floor and a socket-based peer, lockstep
 //! speed, the per-process cost of a paced run, and how it all scales with the number of leg-procs.
 //! `hannibal sweep` walks a world once per sensor-noise seed and tabulates how each run ended.
+//! `hannibal fault` and `hannibal clear` inject and clear sensor faults in a running stack.
 
 mod bench;
+mod fault;
 mod figures;
 mod floor;
 mod physics_bound;
@@ -31,6 +33,7 @@ use ipc_types::bus::list_nodes;
 use ipc_types::process::{init_tracing, parse_namespace};
 use ipc_types::service::DEFAULT_NAMESPACE;
 use ipc_types::{Leg, Namespace, Transport};
+use robot_model::schedule::FaultSchedule;
 use robot_model::{StackConfig, World};
 
 use crate::placement::Placement;
@@ -57,6 +60,10 @@ struct Cli {
 enum Cmd {
     /// Start the process set; live status unless --headless; stop on duration, Ctrl-C or SIGTERM.
     Run(RunArgs),
+    /// Inject a sensor fault (DESIGN §5) into a running stack: LEG TARGET MODE [VALUE].
+    Fault(fault::FaultArgs),
+    /// Clear (repair) the fault of a channel in a running stack: LEG TARGET.
+    Clear(fault::ClearArgs),
     /// List the processes of a running set, with their PIDs and state.
     Ps {
         #[arg(long = "ns", default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
@@ -127,7 +134,7 @@ pub struct RunArgs {
     legs: Option<Vec<Leg>>,
     /// What carries the control topics: iceoryx2 shared memory (the stack's design), or
     /// datagrams on loopback (udp, unix) for comparison.
-    #[arg(long, value_enum, default_value_t = Transport::Iceoryx2)]
+    #[arg(long, value_enum, default_value_t = Transport::default())]
     transport: Transport,
     /// Write every servo-loop and upward-path latency sample into the run folder
     /// (servo-latency.csv, upward-latency.csv).
@@ -137,6 +144,10 @@ pub struct RunArgs {
     /// --replay-drives` steps the same physics from it with no other process.
     #[arg(long)]
     record_drives: bool,
+    /// A fault timeline (TOML, DESIGN §9.2) that body-sim plays: faults injected and cleared at
+    /// simulation times.
+    #[arg(long)]
+    faults: Option<PathBuf>,
     /// CPU placement of the processes, e.g. `body=0,main=1,legs=0-1` (see the README).
     #[arg(long, default_value = "")]
     cpus: String,
@@ -165,6 +176,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Cmd::Run(args) => run(args),
         Cmd::Ps { namespace } => ps(&namespace),
+        Cmd::Fault(args) => fault::inject(args),
+        Cmd::Clear(args) => fault::clear(args),
         Cmd::Bench { quick, json } => bench::run(quick, &json),
         Cmd::Sweep(args) => stop_flag()
             .and_then(|stop| sweep::run(args, stop))
@@ -193,6 +206,18 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         return Err(BadInput(format!("--duration must be a positive number of seconds, not {d}")).into());
     }
     World::load_or_default(args.world.as_deref()).map_err(|e| BadInput(e.to_string()))?;
+    if let Some(path) = &args.faults {
+        let schedule = FaultSchedule::load(path).map_err(|e| BadInput(e.to_string()))?;
+        if let (Some(end), Some(d)) = (schedule.end_s(), args.duration)
+            && end > d
+        {
+            return Err(BadInput(format!(
+                "{}: its last event, at {end} s, comes after the run's --duration {d} s",
+                path.display()
+            ))
+            .into());
+        }
+    }
     let config = StackConfig::load_or_default(args.config.as_deref()).map_err(|e| BadInput(e.to_string()))?;
     let placement = Placement::parse(&args.cpus, &args.realtime, &placement::allowed_cpus()).map_err(BadInput)?;
     if placement.realtime() && config.timing.wake_ahead_us > 0 && !args.lockstep {
@@ -211,6 +236,7 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
     Ok(StackOptions {
         namespace: args.namespace.clone(),
         world: args.world.as_ref().map(absolute),
+        faults: args.faults.as_ref().map(absolute),
         config: args.config.as_ref().map(absolute),
         lockstep: args.lockstep,
         duration: args.duration,
@@ -314,15 +340,21 @@ fn run(args: RunArgs) -> Result<ExitCode> {
 }
 
 fn ps(ns: &Namespace) -> Result<ExitCode> {
+    use std::fmt::Write as _;
     let nodes = list_nodes(ns);
+    let mut table = String::new();
     if nodes.is_empty() {
-        println!("no processes in namespace `{ns}`");
-        return Ok(ExitCode::SUCCESS);
+        writeln!(table, "no processes in namespace `{ns}`")?;
+    } else {
+        writeln!(table, "{:<10} {:>8}  STATE", "PROCESS", "PID")?;
+        for n in nodes {
+            let state = if n.alive { procfs::state(n.pid) } else { "dead" };
+            writeln!(table, "{:<10} {:>8}  {state}", n.process, n.pid)?;
+        }
     }
-    println!("{:<10} {:>8}  STATE", "PROCESS", "PID");
-    for n in nodes {
-        let state = if n.alive { procfs::state(n.pid) } else { "dead" };
-        println!("{:<10} {:>8}  {state}", n.process, n.pid);
+    // A reader that stops early (`hannibal ps | head -1`) is not an error.
+    match std::io::Write::write_all(&mut std::io::stdout().lock(), table.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(ExitCode::SUCCESS),
     }
-    Ok(ExitCode::SUCCESS)
 }

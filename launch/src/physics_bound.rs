@@ -150,7 +150,8 @@ pub fn render(out: &mut String, bound: &PhysicsBound, lockstep_real_time_factor:
     if let Some(rtf) = lockstep_real_time_factor {
         let _ = writeln!(
             out,
-            "| lockstep, iceoryx2, six leg-procs (above) | {:.2} | {:.2} |",
+            "| lockstep, {}, six leg-procs (above) | {:.2} | {:.2} |",
+            ipc_types::Transport::default(),
             rtf,
             rtf / b.real_time_factor.max(1e-9)
         );
@@ -220,7 +221,7 @@ mod tests {
         render(&mut out, &bound, Some(16.0));
         assert!(out.contains("| the recorded lockstep run | 10.00 | 0.50 |"), "{out}");
         assert!(
-            out.contains("| lockstep, iceoryx2, six leg-procs (above) | 16.00 | 0.80 |"),
+            out.contains("| lockstep, iceoryx2-sem, six leg-procs (above) | 16.00 | 0.80 |"),
             "{out}"
         );
         assert!(out.contains("| 1 | 27.8 | 36.00 | 30.00 | 3.5 | 0.010 |"), "{out}");

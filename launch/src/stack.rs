@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use ipc_types::bus::{Bus, Inbox, Signals, list_nodes, remove_namespace_leftovers};
-use ipc_types::msg::{GaitCommand, GroundTruth, JudgedFinding, LegStatus};
+use ipc_types::msg::{AppliedFault, FaultAction, FaultRequest, GaitCommand, GroundTruth, JudgedFinding, LegStatus};
 use ipc_types::process::RejectLog;
 use ipc_types::{Finding, LEG_COUNT, Leg, Namespace, Topic, Transport};
 use serde::Serialize;
@@ -36,6 +36,8 @@ pub const DRIVE_LOG: &str = "drives.csv";
 pub struct StackOptions {
     pub namespace: Namespace,
     pub world: Option<PathBuf>,
+    /// The fault timeline body-sim plays (`--faults`).
+    pub faults: Option<PathBuf>,
     pub config: Option<PathBuf>,
     pub lockstep: bool,
     pub duration: Option<f64>,
@@ -155,6 +157,9 @@ pub struct Event {
     /// The leg it is about, where one is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub leg: Option<String>,
+    /// The channel or joint it is about, where one is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target: Option<String>,
     /// For a walk finding: true where ground truth disagrees with it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub false_alarm: Option<bool>,
@@ -169,6 +174,26 @@ impl Event {
             kind: kind.into(),
             process: process.into(),
             leg: None,
+            target: None,
+            false_alarm: None,
+            detail,
+        }
+    }
+
+    /// The event of a fault command body-sim carried out: `fault-injected` or `fault-cleared`.
+    pub fn of_fault(report: &AppliedFault, request: &FaultRequest) -> Self {
+        let (kind, detail) = match request.action {
+            FaultAction::Inject { mode, value: Some(v) } => ("fault-injected", format!("{mode} {v}")),
+            FaultAction::Inject { mode, value: None } => ("fault-injected", mode.to_string()),
+            FaultAction::Clear if report.had_fault != 0 => ("fault-cleared", "repaired".to_string()),
+            FaultAction::Clear => ("fault-cleared", "it had no fault".to_string()),
+        };
+        Event {
+            sim_time_s: report.stamp.sim_seconds(),
+            kind: kind.into(),
+            process: "body".into(),
+            leg: Some(request.leg.to_string()),
+            target: Some(request.target.to_string()),
             false_alarm: None,
             detail,
         }
@@ -190,6 +215,7 @@ impl Event {
             kind: kind.name().into(),
             process: "main".into(),
             leg: Some(leg.to_string()),
+            target: None,
             false_alarm: Some(verdict.is_false_alarm()),
             detail: format!("foot at ({x:.3}, {y:.3}, {z:.3}) m, {distance}"),
         }
@@ -210,7 +236,8 @@ pub struct Stack {
     gait_in: Option<Inbox<GaitCommand>>,
     status_in: Option<Inbox<LegStatus>>,
     verdict_in: Option<Inbox<JudgedFinding>>,
-    /// Judged findings that failed validation.
+    applied_in: Option<Inbox<AppliedFault>>,
+    /// Judged findings and fault reports that failed validation.
     rejected: RejectLog,
     pub truth: Option<GroundTruth>,
     pub gait: Option<GaitCommand>,
@@ -261,6 +288,9 @@ impl Stack {
         if let Some(d) = options.duration {
             body_args.extend(["--duration".into(), d.to_string()]);
         }
+        if let Some(f) = &options.faults {
+            body_args.extend(["--faults".into(), f.display().to_string()]);
+        }
         let mut main_args = common.clone();
         if options.legs.len() < LEG_COUNT {
             let legs: Vec<String> = options.legs.iter().map(Leg::to_string).collect();
@@ -291,6 +321,7 @@ impl Stack {
         let gait_in = bus.inbox(Topic::Gait)?;
         let status_in = bus.inbox(Topic::LegStatus)?;
         let verdict_in = bus.inbox(Topic::FindingVerdict)?;
+        let applied_in = bus.inbox(Topic::AppliedFault)?;
         let mut stack = Stack {
             children: Vec::new(),
             bus: Some(bus),
@@ -298,6 +329,7 @@ impl Stack {
             gait_in: Some(gait_in),
             status_in: Some(status_in),
             verdict_in: Some(verdict_in),
+            applied_in: Some(applied_in),
             rejected: RejectLog::default(),
             truth: None,
             gait: None,
@@ -361,6 +393,16 @@ impl Stack {
             while let Some(v) = inbox.receive()? {
                 match v.validate() {
                     Ok((kind, leg)) => self.events.push(Event::of_finding(kind, leg, &v)),
+                    Err(e) => self.rejected.reject(&e),
+                }
+            }
+        }
+        if let Some(inbox) = &self.applied_in {
+            while let Some(report) = inbox.receive()? {
+                // A refused command changed nothing (body-sim's log says why).
+                match report.command.validate() {
+                    Ok(request) if report.applied != 0 => self.events.push(Event::of_fault(&report, &request)),
+                    Ok(_) => {}
                     Err(e) => self.rejected.reject(&e),
                 }
             }
@@ -436,6 +478,7 @@ impl Stack {
         self.gait_in = None;
         self.status_in = None;
         self.verdict_in = None;
+        self.applied_in = None;
         if let Some(bus) = self.bus.take() {
             bus.cleanup_dead_nodes();
         }

@@ -86,9 +86,10 @@ fn run_args(args: &SweepArgs, seed: u64, dir: &Path) -> Result<RunArgs> {
         no_respawn: true,
         seed,
         legs: Some(Leg::ALL.to_vec()),
-        transport: Transport::Iceoryx2,
+        transport: Transport::default(),
         latency_logs: false,
         record_drives: false,
+        faults: None,
         cpus: String::new(),
         realtime: String::new(),
     })

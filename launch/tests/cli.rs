@@ -36,7 +36,10 @@ fn the_floor_writes_every_figure_of_every_transport_as_json() {
     assert!(report["machine"]["cores"].as_u64().unwrap() >= 1);
     let floor = report["floor"].as_array().unwrap();
     let modes: Vec<&str> = floor.iter().map(|f| f["mode"].as_str().unwrap()).collect();
-    assert_eq!(modes, ["iceoryx2-event", "iceoryx2-poll", "udp", "unix"]);
+    assert_eq!(
+        modes,
+        ["iceoryx2-event", "iceoryx2-sem-event", "iceoryx2-poll", "udp", "unix"]
+    );
     for f in floor {
         for path in ["one_hop", "round_trip"] {
             let p = &f[path];
@@ -178,4 +181,79 @@ fn a_bad_cpu_map_or_priority_is_named_exits_2_and_starts_nothing() {
     let _ = std::fs::remove_file(&config);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("timing.wake_ahead_us"));
+}
+
+#[test]
+fn a_bad_fault_command_is_named_and_exits_2() {
+    let ns = ["--ns", "cli-launch-fault"];
+    for (args, named) in [
+        (vec!["fault", "L9", "ankle", "stuck"], "L9"),
+        (vec!["fault", "L1", "elbow", "stuck"], "elbow"),
+        (vec!["fault", "L1", "ankle", "melt"], "melt"),
+        (vec!["fault", "L1", "ankle", "offset"], "offset needs a value"),
+        (vec!["fault", "L1", "ankle", "offset", "nan"], "not a finite number"),
+        (vec!["fault", "L1", "ankle", "offset", "900"], "outside"),
+        (vec!["fault", "L1", "ankle", "noise", "1.5"], "outside 0..=1"),
+        (vec!["fault", "L1", "ankle", "stuck", "3"], "takes no value"),
+        (vec!["fault", "L1", "hip", "stuck"], "not on the joint hip"),
+        (vec!["fault", "L1", "ankle", "motor-off"], "acts on a joint"),
+        (vec!["fault", "L1", "knee", "shaft-shear"], "not modelled"),
+        (vec!["clear", "R7", "ankle"], "R7"),
+    ] {
+        let args: Vec<&str> = args.into_iter().chain(ns).collect();
+        let out = hannibal(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(named), "{args:?} should name `{named}`: {err}");
+    }
+}
+
+#[test]
+fn a_fault_command_without_a_running_stack_says_so_and_fails() {
+    let out = hannibal(&["fault", "L1", "ankle", "offset", "-20", "--ns", "cli-launch-nobody"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no body-sim runs"));
+}
+
+#[test]
+fn a_malformed_fault_timeline_is_named_exits_2_and_starts_nothing() {
+    let dir = std::env::temp_dir();
+    let file = |name: &str, text: &str| {
+        let path = dir.join(format!("hannibal-cli-{}-{name}.toml", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let bad_leg = file(
+        "leg",
+        "[[events]]\nat_s = 1.0\naction = \"fault\"\nleg = \"L7\"\ntarget = \"ankle\"\nmode = \"stuck\"\n",
+    );
+    let late = file(
+        "late",
+        "[[events]]\nat_s = 50.0\naction = \"clear\"\nleg = \"L1\"\ntarget = \"ankle\"\n",
+    );
+    for (path, extra, named) in [
+        (&bad_leg, vec![], "line 1: unknown leg `L7`"),
+        (&late, vec!["--duration", "10"], "after the run's --duration"),
+    ] {
+        let path_s = path.display().to_string();
+        let mut args = vec!["run", "--headless", "--ns", "cli-launch-timeline", "--faults", &path_s];
+        args.extend(extra);
+        let out = hannibal(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(named), "should name `{named}`: {err}");
+    }
+    let out = hannibal(&[
+        "run",
+        "--headless",
+        "--ns",
+        "cli-launch-timeline",
+        "--faults",
+        "/no/such/timeline.toml",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/no/such/timeline.toml"));
+    for p in [bad_leg, late] {
+        let _ = std::fs::remove_file(p);
+    }
 }

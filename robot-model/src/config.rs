@@ -317,6 +317,9 @@ pub struct SensorParams {
     /// Inclinometer ranges (degrees): roll ±45, pitch 360.
     pub roll_range_deg: f32,
     pub pitch_range_deg: f32,
+    /// What a channel with a `disconnect` fault reads (counts): its A/D input, no longer driven
+    /// by the sensor, is pulled to this rail (0: the input's pull-down to ground).
+    pub disconnected_counts: u8,
 }
 
 impl Default for SensorParams {
@@ -345,6 +348,7 @@ impl Default for SensorParams {
             ankle_stiffness_n_m: 2500.0,
             roll_range_deg: 45.0,
             pitch_range_deg: 180.0,
+            disconnected_counts: 0,
         }
     }
 }

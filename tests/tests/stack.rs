@@ -7,7 +7,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use ipc_types::bus::{Bus, Signals, list_nodes};
+use ipc_types::bus::{Bus, Signals, list_nodes, remove_namespace_leftovers};
 use ipc_types::msg::GroundTruth;
 use ipc_types::{Leg, Namespace, Topic};
 use serde_json::Value;
@@ -170,9 +170,9 @@ fn latency_samples(dir: &Path, name: &str) -> usize {
 }
 
 #[test]
-fn it_walks_over_unix_and_udp_sockets_and_leaves_nothing_behind() {
+fn it_walks_over_semaphore_wake_ups_and_unix_and_udp_sockets_and_leaves_nothing_behind() {
     let _one = serial();
-    for transport in ["unix", "udp"] {
+    for transport in ["iceoryx2-sem", "unix", "udp"] {
         let ns = namespace(&format!("sock-{transport}"));
         let dir = run_dir(&ns);
         let out = run_lockstep_with(
@@ -414,23 +414,36 @@ fn wait_exit(child: &mut Child, within: Duration) -> std::process::ExitStatus {
         if let Some(status) = child.try_wait().unwrap() {
             return status;
         }
-        assert!(Instant::now() < deadline, "the launcher did not exit");
+        assert!(Instant::now() < deadline, "the process did not exit within {within:?}");
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// Starts `hannibal run --headless` in `ns` with its run folder `dir` and `args`, and waits until
+/// the launcher and its eight processes are up.
+fn start_launcher(ns: &Namespace, dir: &Path, args: &[&str]) -> Child {
+    let dir_s = dir.display().to_string();
+    let mut all = vec!["run", "--headless", "--ns", ns.as_str(), "--run-dir", &dir_s];
+    all.extend(args);
+    let launcher = hannibal(&all).stdout(Stdio::null()).spawn().unwrap();
+    // launcher + body + 6 legs + main
+    wait_for_nodes(ns, 9, Duration::from_secs(60));
+    launcher
 }
 
 #[test]
 fn sigint_to_the_launcher_stops_every_process_cleanly() {
     let _one = serial();
-    let ns = namespace("stop");
+    // Over the semaphore wake-up too: a stop signal must end a blocking semaphore wait.
+    for transport in ["iceoryx2", "iceoryx2-sem"] {
+        sigint_stops_every_process_cleanly(transport);
+    }
+}
+
+fn sigint_stops_every_process_cleanly(transport: &str) {
+    let ns = namespace(&format!("stop-{transport}"));
     let dir = run_dir(&ns);
-    let dir_s = dir.display().to_string();
-    let mut launcher = hannibal(&["run", "--headless", "--ns", ns.as_str(), "--run-dir", &dir_s])
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    // launcher + body + 6 legs + main
-    wait_for_nodes(&ns, 9, Duration::from_secs(60));
+    let mut launcher = start_launcher(&ns, &dir, &["--transport", transport]);
     std::thread::sleep(Duration::from_millis(500));
     // SAFETY: signalling our own child.
     unsafe { libc::kill(launcher.id() as i32, libc::SIGINT) };
@@ -448,29 +461,69 @@ fn sigint_to_the_launcher_stops_every_process_cleanly() {
     assert_clean(&ns);
 }
 
+/// Guards the semaphore wake-up's stop: a stop signal must end a blocking semaphore wait (a futex
+/// wait, which the kernel would restart after a handler with `SA_RESTART`), not wait it out.
+#[test]
+fn sigterm_ends_a_blocking_semaphore_wait_at_once() {
+    let ns = namespace("sem-stop");
+    let dir = run_dir(&ns);
+    std::fs::create_dir_all(&dir).unwrap();
+    // Blocked waits that would last ten minutes: only the signal can end this one in time.
+    let config = dir.join("long-waits.toml");
+    std::fs::write(&config, "[timing]\nidle_wake_ms = 600000\n").unwrap();
+    let mut leg = Command::new(bin("leg-proc"))
+        .args([
+            "--leg",
+            "L1",
+            "--transport",
+            "iceoryx2-sem",
+            "--ns",
+            ns.as_str(),
+            "--config",
+        ])
+        .arg(&config)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    wait_for_nodes(&ns, 1, Duration::from_secs(60));
+    // Let it reach its wait (a signal before it is seen at the top of the loop just the same).
+    std::thread::sleep(Duration::from_millis(300));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(leg.id() as i32, libc::SIGTERM) };
+    let status = wait_exit(&mut leg, Duration::from_secs(60));
+    assert!(status.success(), "leg-proc exit {status:?}");
+    // As the launcher does after its processes.
+    assert!(remove_namespace_leftovers(&ns));
+    assert_clean(&ns);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_killed_leg_proc_does_not_take_the_rest_down() {
     let _one = serial();
-    let ns = namespace("kill");
+    // Over the semaphore wake-up too: what iceoryx2 leaves of a killed listener is removed.
+    for transport in ["iceoryx2", "iceoryx2-sem"] {
+        a_killed_leg_proc_leaves_the_rest_walking(transport);
+    }
+}
+
+fn a_killed_leg_proc_leaves_the_rest_walking(transport: &str) {
+    let ns = namespace(&format!("kill-{transport}"));
     let dir = run_dir(&ns);
-    let dir_s = dir.display().to_string();
-    let mut launcher = hannibal(&[
-        "run",
-        "--lockstep",
-        "--headless",
-        "--duration",
-        "30",
-        "--world",
-        "worlds/flat.toml",
-        "--ns",
-        ns.as_str(),
-        "--run-dir",
-        &dir_s,
-    ])
-    .stdout(Stdio::null())
-    .spawn()
-    .unwrap();
-    wait_for_nodes(&ns, 9, Duration::from_secs(60));
+    let mut launcher = start_launcher(
+        &ns,
+        &dir,
+        &[
+            "--lockstep",
+            "--duration",
+            "30",
+            "--world",
+            "worlds/flat.toml",
+            "--transport",
+            transport,
+        ],
+    );
     let observer = Bus::open(&ns, "test-observer", Signals::Ignore).unwrap();
     let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
     let sim_time = |until: f64, what: &str| -> GroundTruth {
@@ -530,6 +583,153 @@ fn a_killed_leg_proc_does_not_take_the_rest_down() {
         "lockstep went on to the end"
     );
     assert_clean(&ns);
+}
+
+/// The events of `kind` in a summary, as (time, leg, target, detail).
+fn events_of(s: &Value, kind: &str) -> Vec<(f64, String, String, String)> {
+    let text = |e: &Value, k: &str| e[k].as_str().unwrap_or_default().to_string();
+    s["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["kind"] == kind)
+        .map(|e| {
+            (
+                e["sim_time_s"].as_f64().unwrap(),
+                text(e, "leg"),
+                text(e, "target"),
+                text(e, "detail"),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_fault_timeline_is_played_at_its_times_and_every_fault_is_in_the_summary() {
+    let _one = serial();
+    let ns = namespace("timeline");
+    let dir = run_dir(&ns);
+    std::fs::create_dir_all(&dir).unwrap();
+    let timeline = dir.join("faults.toml");
+    std::fs::write(
+        &timeline,
+        r#"
+[[events]]
+at_s = 1.0
+action = "fault"
+leg = "L1"
+target = "ankle"
+mode = "disconnect"
+
+[[events]]
+at_s = 1.5
+action = "fault"
+leg = "R3"
+target = "shoulder-force"
+mode = "offset"
+value = 20.0
+
+[[events]]
+at_s = 3.0
+action = "clear"
+leg = "L1"
+target = "ankle"
+"#,
+    )
+    .unwrap();
+    let timeline_s = timeline.display().to_string();
+    let out = run_lockstep_with(&ns, &dir, Some("worlds/flat.toml"), 4.0, &["--faults", &timeline_s]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&dir);
+    let frame = 0.005 + 1e-6;
+    let injected = events_of(&s, "fault-injected");
+    assert_eq!(injected.len(), 2, "{injected:?}");
+    let (t, leg, target, detail) = &injected[0];
+    assert!((1.0..1.0 + frame).contains(t), "injected at {t}");
+    assert_eq!(
+        (leg.as_str(), target.as_str(), detail.as_str()),
+        ("L1", "ankle", "disconnect")
+    );
+    let (t, leg, target, detail) = &injected[1];
+    assert!((1.5..1.5 + frame).contains(t), "injected at {t}");
+    assert_eq!(
+        (leg.as_str(), target.as_str(), detail.as_str()),
+        ("R3", "shoulder-force", "offset 20")
+    );
+    let cleared = events_of(&s, "fault-cleared");
+    assert_eq!(cleared.len(), 1, "{cleared:?}");
+    assert!(
+        (3.0..3.0 + frame).contains(&cleared[0].0),
+        "cleared at {}",
+        cleared[0].0
+    );
+    assert_eq!(cleared[0].3, "repaired");
+    assert_eq!(s["fell"], Value::Bool(false));
+    assert_clean(&ns);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A launcher run without a duration: stopped (SIGINT, then SIGKILL) if the test fails before it
+/// waited for it, so that its processes do not outlive the test.
+struct StopOnDrop(Child);
+
+impl Drop for StopOnDrop {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            // SAFETY: signalling our own child.
+            unsafe { libc::kill(self.0.id() as i32, libc::SIGINT) };
+            let deadline = Instant::now() + Duration::from_secs(10);
+            while matches!(self.0.try_wait(), Ok(None)) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+#[test]
+fn fault_commands_reach_a_running_stack_and_are_recorded() {
+    let _one = serial();
+    let ns = namespace("fault-cmd");
+    let dir = run_dir(&ns);
+    // The first command goes as early as can be: body-sim may not have subscribed to the fault
+    // commands yet.
+    let mut launcher = StopOnDrop(start_launcher(
+        &ns,
+        &dir,
+        &["--lockstep", "--world", "worlds/flat.toml"],
+    ));
+    let command = |args: &[&str]| {
+        let mut args = args.to_vec();
+        args.extend(["--ns", ns.as_str()]);
+        let out = hannibal(&args).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(
+            out.status.success(),
+            "{args:?}: {text}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        text
+    };
+    assert!(command(&["fault", "L2", "knee-vel", "noise", "0.5"]).contains("noise 0.5 on L2 knee-vel: injected at"));
+    assert!(command(&["fault", "R1", "hip-pos", "drift", "-2"]).contains("injected at"));
+    assert!(command(&["clear", "L2", "knee-vel"]).contains("cleared at"));
+    assert!(command(&["clear", "L2", "knee-vel"]).contains("had no fault"));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(launcher.0.id() as i32, libc::SIGINT) };
+    assert!(wait_exit(&mut launcher.0, Duration::from_secs(30)).success());
+    let s = summary(&dir);
+    let injected = events_of(&s, "fault-injected");
+    let details: Vec<&str> = injected.iter().map(|e| e.3.as_str()).collect();
+    assert_eq!(details, ["noise 0.5", "drift -2"], "{injected:?}");
+    let cleared = events_of(&s, "fault-cleared");
+    let details: Vec<&str> = cleared.iter().map(|e| e.3.as_str()).collect();
+    assert_eq!(details, ["repaired", "it had no fault"], "{cleared:?}");
+    let times: Vec<f64> = injected.iter().chain(&cleared).map(|e| e.0).collect();
+    assert!(times.windows(2).all(|w| w[0] <= w[1]), "in order: {times:?}");
+    assert_clean(&ns);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
