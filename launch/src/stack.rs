@@ -400,9 +400,11 @@ impl Stack {
         if let Some(inbox) = &self.applied_in {
             while let Some(report) = inbox.receive()? {
                 // A refused command changed nothing (body-sim's log says why).
+                if report.applied == 0 {
+                    continue;
+                }
                 match report.command.validate() {
-                    Ok(request) if report.applied != 0 => self.events.push(Event::of_fault(&report, &request)),
-                    Ok(_) => {}
+                    Ok(request) => self.events.push(Event::of_fault(&report, &request)),
                     Err(e) => self.rejected.reject(&e),
                 }
             }

@@ -54,8 +54,13 @@ impl StackConfig {
         }
     }
 
-    /// Checks the relations the stack relies on.
+    /// Checks the relations the stack relies on: every number finite, the ones it divides by or
+    /// takes as a probability, a time constant, a length or a mass in range, every channel range
+    /// with two different ends, and each leg's neutral foot place within its reach. An error
+    /// names the key.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        check_finite(self)?;
+        self.check_ranges()?;
         let r = &self.rates;
         if r.physics_hz == 0 || r.sensor_hz == 0 || !r.physics_hz.is_multiple_of(r.sensor_hz) {
             return Err(ConfigError::Invalid(format!(
@@ -103,8 +108,121 @@ impl StackConfig {
                 g.known_hole_keep_out_m
             )));
         }
+        for leg in ipc_types::Leg::ALL {
+            let kin = crate::kinematics::LegKinematics::new(*leg, &self.body);
+            let neutral = kin.neutral_foot(&self.gait);
+            if kin.inverse(neutral).is_err() {
+                return Err(ConfigError::Invalid(format!(
+                    "leg {leg}'s neutral foot place ({:.3}, {:.3}, {:.3}) m, from gait.neutral_dx_m, gait.foot_reach_m \
+                     and gait.stance_z_m, is out of the reach of body.coxa_m, body.thigh_m and body.shin_m",
+                    neutral[0], neutral[1], neutral[2]
+                )));
+            }
+        }
         Ok(())
     }
+
+    /// The ranges of the numbers the stack divides by, or takes as probabilities, time constants,
+    /// lengths and masses.
+    fn check_ranges(&self) -> Result<(), ConfigError> {
+        let (b, m, s, r) = (&self.body, &self.motor, &self.sensors, &self.rates);
+        let positive = [
+            ("rates.injury_period_s", r.injury_period_s as f32),
+            ("rates.leg_pain_decay_period_s", r.leg_pain_decay_period_s as f32),
+            ("body.body_mass_kg", b.body_mass_kg),
+            ("body.coxa_m", b.coxa_m),
+            ("body.thigh_m", b.thigh_m),
+            ("body.shin_m", b.shin_m),
+            ("body.coxa_mass_kg", b.coxa_mass_kg),
+            ("body.thigh_mass_kg", b.thigh_mass_kg),
+            ("body.shin_mass_kg", b.shin_mass_kg),
+            ("body.foot_radius_m", b.foot_radius_m),
+            ("motor.no_load_speed_rad_s", m.no_load_speed_rad_s),
+            ("sensors.wander_time_s", s.wander_time_s),
+            ("sensors.velocity_filter_s", s.velocity_filter_s),
+            ("sensors.ankle_stiffness_n_m", s.ankle_stiffness_n_m),
+            ("sensors.roll_range_deg", s.roll_range_deg),
+            ("sensors.pitch_range_deg", s.pitch_range_deg),
+        ];
+        for (key, v) in positive.into_iter().chain(b.size.iter().map(|v| ("body.size", *v))) {
+            if v <= 0.0 {
+                return Err(ConfigError::Invalid(format!(
+                    "{key} must be greater than 0 (it is {v})"
+                )));
+            }
+        }
+        for (key, v) in m.stall_torque_nm.iter().map(|v| ("motor.stall_torque_nm", *v)) {
+            if v <= 0.0 {
+                return Err(ConfigError::Invalid(format!(
+                    "{key} must be greater than 0 (it is {v})"
+                )));
+            }
+        }
+        let not_negative = [
+            ("body.foot_friction", b.foot_friction),
+            ("motor.gearbox_drag_nm_s", m.gearbox_drag_nm_s),
+            ("sensors.noise_counts", s.noise_counts),
+            ("sensors.wander_counts", s.wander_counts),
+            (
+                "sensors.potentiometer_analog_noise_counts",
+                s.potentiometer_analog_noise_counts,
+            ),
+            ("sensors.offset_spread_counts", s.offset_spread_counts),
+            ("sensors.gain_spread", s.gain_spread),
+        ];
+        for (key, v) in not_negative {
+            if v < 0.0 {
+                return Err(ConfigError::Invalid(format!("{key} must be at least 0 (it is {v})")));
+            }
+        }
+        if !(0.0..=1.0).contains(&s.glitch_probability) {
+            return Err(ConfigError::Invalid(format!(
+                "sensors.glitch_probability must be between 0 and 1 (it is {})",
+                s.glitch_probability
+            )));
+        }
+        if b.solver_iterations == 0 {
+            return Err(ConfigError::Invalid("body.solver_iterations must be at least 1".into()));
+        }
+        for (c, [lo, hi]) in ipc_types::Channel::ALL.iter().zip(s.range) {
+            if lo >= hi {
+                return Err(ConfigError::Invalid(format!(
+                    "sensors.range for {c} must go from a lower to a higher value (it is [{lo}, {hi}])"
+                )));
+            }
+        }
+        for (j, [lo, hi]) in ipc_types::Joint::ALL.iter().zip(m.limits_rad) {
+            if lo >= hi {
+                return Err(ConfigError::Invalid(format!(
+                    "motor.limits_rad for the {j} must go from a lower to a higher angle (it is [{lo}, {hi}])"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Every number of the configuration is finite; the error names the first key that is not.
+fn check_finite(config: &StackConfig) -> Result<(), ConfigError> {
+    fn walk(value: &toml::Value, key: &str) -> Result<(), String> {
+        match value {
+            toml::Value::Float(f) if !f.is_finite() => Err(format!("{key} is not a finite number ({f})")),
+            toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| {
+                walk(
+                    v,
+                    &if key.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{key}.{k}")
+                    },
+                )
+            }),
+            toml::Value::Array(a) => a.iter().try_for_each(|v| walk(v, key)),
+            _ => Ok(()),
+        }
+    }
+    let value = toml::Value::try_from(config).map_err(|e| ConfigError::Invalid(e.to_string()))?;
+    walk(&value, "").map_err(ConfigError::Invalid)
 }
 
 /// Rates of DESIGN §3.
@@ -577,6 +695,49 @@ impl Default for ContactParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ipc_types::Channel;
+
+    /// Guards the panics and divisions by zero a bad file caused in body-sim: every such value is
+    /// an error that names its key.
+    #[test]
+    fn a_nan_or_out_of_range_value_is_named_by_its_key() {
+        for (text, key) in [
+            (
+                "[sensors]\nnoise_counts = nan\n",
+                "sensors.noise_counts is not a finite number",
+            ),
+            ("[gait]\nstride_m = inf\n", "gait.stride_m is not a finite number"),
+            ("[servo]\nkp = [1.0, nan, 2.0]\n", "servo.kp is not a finite number"),
+            (
+                "[sensors]\nnoise_counts = -1.0\n",
+                "sensors.noise_counts must be at least 0",
+            ),
+            ("[sensors]\nglitch_probability = 2.0\n", "sensors.glitch_probability"),
+            (
+                "[sensors]\nvelocity_filter_s = 0.0\n",
+                "sensors.velocity_filter_s must be greater than 0",
+            ),
+            ("[body]\nshin_m = 0.0\n", "body.shin_m"),
+            ("[body]\nsolver_iterations = 0\n", "body.solver_iterations"),
+            ("[gait]\nfoot_reach_m = 3.0\n", "neutral foot place"),
+        ] {
+            let c: StackConfig = toml::from_str(text).unwrap();
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(key), "`{key}` not in: {e}");
+        }
+        let mut c = StackConfig::default();
+        c.sensors.range[Channel::Ankle.index()] = [0.01, 0.01];
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("sensors.range for ankle"), "{e}");
+        let mut c = StackConfig::default();
+        c.motor.limits_rad[1] = [1.0, -1.0];
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("motor.limits_rad for the shoulder")
+        );
+    }
 
     #[test]
     fn defaults_are_valid_and_a_file_overrides_only_what_it_names() {

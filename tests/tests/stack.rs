@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use ipc_types::bus::{Bus, Signals, list_nodes, remove_namespace_leftovers};
-use ipc_types::msg::GroundTruth;
+use ipc_types::msg::{AppliedFault, FaultCommand, GroundTruth, Stamp};
 use ipc_types::{Leg, Namespace, Topic};
 use serde_json::Value;
 
@@ -716,18 +716,54 @@ fn fault_commands_reach_a_running_stack_and_are_recorded() {
     assert!(command(&["fault", "R1", "hip-pos", "drift", "-2"]).contains("injected at"));
     assert!(command(&["clear", "L2", "knee-vel"]).contains("cleared at"));
     assert!(command(&["clear", "L2", "knee-vel"]).contains("had no fault"));
+    // A malformed command sent straight to the fault service: body-sim refuses it and goes on.
+    let rogue = Bus::open(&ns, "test-rogue-sender", Signals::Ignore).unwrap();
+    let reports = rogue.inbox::<AppliedFault>(Topic::AppliedFault).unwrap();
+    let faults = rogue.outbox::<FaultCommand>(Topic::Fault).unwrap();
+    let bad = FaultCommand {
+        stamp: Stamp {
+            seq: 77,
+            ..Default::default()
+        },
+        leg: 9,
+        ..Default::default()
+    };
+    faults.send(bad).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let report = loop {
+        faults.connect_late_receivers().unwrap();
+        if let Some(r) = reports.receive().unwrap()
+            && r.command.stamp.seq == 77
+        {
+            break r;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "body-sim did not answer the malformed command"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert_eq!(report.applied, 0, "refused");
+    drop((reports, faults, rogue));
+    assert!(
+        command(&["fault", "L1", "ankle", "stuck"]).contains("injected at"),
+        "body-sim goes on"
+    );
     // SAFETY: signalling our own child.
     unsafe { libc::kill(launcher.0.id() as i32, libc::SIGINT) };
     assert!(wait_exit(&mut launcher.0, Duration::from_secs(30)).success());
     let s = summary(&dir);
     let injected = events_of(&s, "fault-injected");
     let details: Vec<&str> = injected.iter().map(|e| e.3.as_str()).collect();
-    assert_eq!(details, ["noise 0.5", "drift -2"], "{injected:?}");
+    assert_eq!(details, ["noise 0.5", "drift -2", "stuck"], "{injected:?}");
     let cleared = events_of(&s, "fault-cleared");
     let details: Vec<&str> = cleared.iter().map(|e| e.3.as_str()).collect();
     assert_eq!(details, ["repaired", "it had no fault"], "{cleared:?}");
-    let times: Vec<f64> = injected.iter().chain(&cleared).map(|e| e.0).collect();
-    assert!(times.windows(2).all(|w| w[0] <= w[1]), "in order: {times:?}");
+    // In simulation time, in the order the commands were given.
+    let mut all: Vec<_> = injected.iter().chain(&cleared).collect();
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let order: Vec<&str> = all.iter().map(|e| e.3.as_str()).collect();
+    assert_eq!(order, ["noise 0.5", "drift -2", "repaired", "it had no fault", "stuck"]);
     assert_clean(&ns);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -739,7 +775,14 @@ fn bad_input_is_named_exits_2_and_starts_nothing() {
     let bad_world = std::env::temp_dir().join(format!("hannibal-bad-world-{ns}.toml"));
     std::fs::write(&bad_world, "name = 'broken'\n[ground]\nx_min = 'far'\n").unwrap();
     let bad_world_s = bad_world.display().to_string();
+    let nan_config = std::env::temp_dir().join(format!("hannibal-nan-config-{ns}.toml"));
+    std::fs::write(&nan_config, "[sensors]\nnoise_counts = nan\n").unwrap();
+    let nan_config_s = nan_config.display().to_string();
     let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["run", "--ns", ns.as_str(), "--config", &nan_config_s],
+            "sensors.noise_counts is not a finite number",
+        ),
         (vec!["run", "--ns", ns.as_str(), "--legs", "L1,L9"], "L9"),
         (vec!["run", "--ns", ns.as_str(), "--speed", "3"], "--speed"),
         (
@@ -765,6 +808,19 @@ fn bad_input_is_named_exits_2_and_starts_nothing() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("R4"));
+    // A leg that cannot reach its neutral foot place: an error naming it, not a panic.
+    let unreachable = std::env::temp_dir().join(format!("hannibal-reach-config-{ns}.toml"));
+    std::fs::write(&unreachable, "[gait]\nfoot_reach_m = 3.0\n").unwrap();
+    let out = Command::new(bin("body-sim"))
+        .args(["--ns", ns.as_str(), "--config"])
+        .arg(&unreachable)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("neutral foot place"), "{err}");
     let _ = std::fs::remove_file(&bad_world);
+    let _ = std::fs::remove_file(&nan_config);
+    let _ = std::fs::remove_file(&unreachable);
     assert_clean(&ns);
 }
