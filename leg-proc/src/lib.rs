@@ -8,9 +8,12 @@
 //! - [`trajectory`]: the foot trajectory of each step phase main-proc commands;
 //! - [`virtual_sensors`]: the ground-contact and step-in-hole virtual sensors, with their
 //!   per-sensor filters and a decision that uses only the sensors declared working;
-//! - [`controller`]: one leg's whole per-frame computation, tying the above together.
+//! - [`controller`]: one leg's whole per-frame computation, tying the above together;
+//! - [`network`]: the low-level fault-tolerance network (pain and injury agents, consensus
+//!   monitors), being built.
 
 pub mod controller;
+pub mod network;
 pub mod sensing;
 pub mod servo;
 pub mod trajectory;

@@ -29,6 +29,7 @@ pub struct StackConfig {
     pub servo: ServoGains,
     pub gait: GaitParams,
     pub contact: ContactParams,
+    pub network: NetworkParams,
 }
 
 impl StackConfig {
@@ -61,6 +62,7 @@ impl StackConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_finite(self)?;
         self.check_ranges()?;
+        self.network.check()?;
         let r = &self.rates;
         if r.physics_hz == 0 || r.sensor_hz == 0 || !r.physics_hz.is_multiple_of(r.sensor_hz) {
             return Err(ConfigError::Invalid(format!(
@@ -692,6 +694,56 @@ impl Default for ContactParams {
     }
 }
 
+/// The low-level fault-tolerance network of each leg-proc (DESIGN §6, paper §7.2): every
+/// sensor's pain and its injury agent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NetworkParams {
+    /// The highest pain level (the paper's pain runs from 0 to 15).
+    pub pain_max: u8,
+    /// Pain added by each discrepancy a sensor monitor or consensus monitor finds. With about a
+    /// dozen checks a step cycle, a sensor that fails every check is broken after four.
+    pub pain_excite: u8,
+    /// Pain taken off by each check the sensor passes: a third of an excitation, so that an
+    /// occasional error (a glitch, a transient) is averaged out, as the paper's "retry".
+    pub pain_inhibit: u8,
+    /// The injury agent declares its sensor broken once the pain rises above this level ...
+    pub broken_above: u8,
+    /// ... and working again (reintegrated) once it has fallen to this level: below the broken
+    /// level, so that a sensor near the threshold does not flap between the two.
+    pub working_at: u8,
+}
+
+impl Default for NetworkParams {
+    fn default() -> Self {
+        NetworkParams {
+            pain_max: 15,
+            pain_excite: 3,
+            pain_inhibit: 1,
+            broken_above: 9,
+            working_at: 3,
+        }
+    }
+}
+
+impl NetworkParams {
+    fn check(&self) -> Result<(), ConfigError> {
+        let n = self;
+        if !(n.working_at < n.broken_above && n.broken_above < n.pain_max) {
+            return Err(ConfigError::Invalid(format!(
+                "network.working_at ({}) < network.broken_above ({}) < network.pain_max ({}) must hold",
+                n.working_at, n.broken_above, n.pain_max
+            )));
+        }
+        if n.pain_excite == 0 || n.pain_inhibit == 0 {
+            return Err(ConfigError::Invalid(
+                "network.pain_excite and network.pain_inhibit must be at least 1".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -736,6 +788,13 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .contains("motor.limits_rad for the shoulder")
+        );
+        let c: StackConfig = toml::from_str("[network]\nworking_at = 12\n").unwrap();
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("network.working_at (12)")
         );
     }
 
