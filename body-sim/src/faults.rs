@@ -2,13 +2,20 @@
 //! wire, a frozen reading, a decalibration or erroneous readings do to one channel's counts.
 //!
 //! A fault acts where its cause would: an offset or a drift shifts the analog signal before the
-//! A/D converter (so it is quantised and clipped like the signal), a disconnected wire puts the
-//! converter's input on a rail, a stuck channel repeats the count it read when it froze, and
-//! erroneous readings replace a sample with a random count with the fault's probability.
+//! A/D converter (so it is quantised and clipped like the signal); with a disconnected wire the
+//! converter reads its input's pull resistor, a steady rail count without noise; a stuck channel
+//! repeats the count it read when it froze; erroneous readings replace a sample with a random
+//! count with the fault's probability. The random counts come from a source of their own, so a
+//! fault leaves the sensor noise of every other reading, and of the run after a clear, as it
+//! would have been without it.
 
 use ipc_types::{CHANNELS_PER_LEG, Channel, FaultMode, LEG_COUNT, Leg};
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use robot_model::calibration::FULL_SCALE_COUNTS;
+
+/// Mixed into the sensor seed for the fault's own random source.
+const FAULT_SEED_SALT: u64 = 0x6661_756c_7473;
 
 /// One injected sensor fault, with what it needs to act.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,12 +119,22 @@ impl SensorFault {
 }
 
 /// Every channel's injected fault, if any.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct SensorFaults {
     faults: [[Option<SensorFault>; CHANNELS_PER_LEG]; LEG_COUNT],
+    /// The random counts of `noise` faults.
+    rng: ChaCha8Rng,
 }
 
 impl SensorFaults {
+    /// No faults; the random source of `noise` faults drawn from `seed`.
+    pub fn new(seed: u64) -> Self {
+        SensorFaults {
+            faults: Default::default(),
+            rng: ChaCha8Rng::seed_from_u64(seed ^ FAULT_SEED_SALT),
+        }
+    }
+
     /// Injects `fault` on a channel, replacing the fault it had.
     pub fn inject(&mut self, leg: Leg, channel: Channel, fault: SensorFault) {
         self.faults[leg.index()][channel.index()] = Some(fault);
@@ -146,8 +163,9 @@ impl SensorFaults {
 
     /// What the converter puts out for a channel that read `converted`: the rail for a broken
     /// wire, the frozen count for a stuck channel, with a `noise` fault's probability a random
-    /// count (from `rng`, drawn only for such a fault); else `converted`.
-    pub fn output(&mut self, leg: usize, channel: usize, converted: u8, rail_counts: u8, rng: &mut impl Rng) -> u8 {
+    /// count; else `converted`.
+    pub fn output(&mut self, leg: usize, channel: usize, converted: u8, rail_counts: u8) -> u8 {
+        let rng = &mut self.rng;
         match &mut self.faults[leg][channel] {
             None => converted,
             Some(SensorFault::Disconnect) => rail_counts,
@@ -172,45 +190,39 @@ impl SensorFaults {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
-    use rand_chacha::ChaCha8Rng;
-
-    fn rng() -> ChaCha8Rng {
-        ChaCha8Rng::seed_from_u64(7)
-    }
 
     #[test]
     fn a_stuck_channel_repeats_the_count_it_froze_at() {
-        let mut faults = SensorFaults::default();
+        let mut faults = SensorFaults::new(7);
         faults.inject(
             Leg::L1,
             Channel::Ankle,
             SensorFault::new(FaultMode::Stuck, None).unwrap(),
         );
         let a = Channel::Ankle.index();
-        assert_eq!(faults.output(0, a, 97, 0, &mut rng()), 97);
-        assert_eq!(faults.output(0, a, 120, 0, &mut rng()), 97);
-        assert_eq!(faults.output(1, a, 120, 0, &mut rng()), 120, "other legs untouched");
+        assert_eq!(faults.output(0, a, 97, 0), 97);
+        assert_eq!(faults.output(0, a, 120, 0), 97);
+        assert_eq!(faults.output(1, a, 120, 0), 120, "other legs untouched");
         assert_eq!(
             faults.clear(Leg::L1, Channel::Ankle).map(|f| f.mode()),
             Some(FaultMode::Stuck)
         );
-        assert_eq!(faults.output(0, a, 120, 0, &mut rng()), 120, "cleared");
+        assert_eq!(faults.output(0, a, 120, 0), 120, "cleared");
     }
 
     #[test]
     fn a_disconnected_channel_reads_the_rail() {
-        let mut faults = SensorFaults::default();
+        let mut faults = SensorFaults::new(7);
         faults.inject(Leg::R3, Channel::HipVel, SensorFault::Disconnect);
         let (leg, c) = (Leg::R3.index(), Channel::HipVel.index());
-        assert_eq!(faults.output(leg, c, 140, 0, &mut rng()), 0);
+        assert_eq!(faults.output(leg, c, 140, 0), 0);
         assert_eq!(faults.mode_codes()[leg][c], FaultMode::Disconnect as u8 + 1);
         assert_eq!(faults.mode_codes()[0][0], 0);
     }
 
     #[test]
     fn offset_and_drift_shift_the_analog_signal() {
-        let mut faults = SensorFaults::default();
+        let mut faults = SensorFaults::new(7);
         faults.inject(
             Leg::L1,
             Channel::HipPos,
@@ -236,9 +248,8 @@ mod tests {
         );
         assert_eq!(faults.analog_shift_counts(0, hip), -20.0);
         assert_eq!(faults.analog_shift_counts(1, hip), 0.0);
-        let mut r = rng();
         assert_eq!(
-            faults.output(0, hip, 77, 0, &mut r),
+            faults.output(0, hip, 77, 0),
             77,
             "the converter reads the shifted signal"
         );
@@ -246,15 +257,14 @@ mod tests {
 
     #[test]
     fn erroneous_readings_come_with_the_faults_probability() {
-        let mut faults = SensorFaults::default();
+        let mut faults = SensorFaults::new(7);
         faults.inject(
             Leg::L2,
             Channel::KneeForce,
             SensorFault::new(FaultMode::Noise, Some(0.25)).unwrap(),
         );
         let c = Channel::KneeForce.index();
-        let mut r = rng();
-        let replaced = (0..4000).filter(|_| faults.output(1, c, 50, 0, &mut r) != 50).count();
+        let replaced = (0..4000).filter(|_| faults.output(1, c, 50, 0) != 50).count();
         // 25 % replaced, less the 1 in 256 replaced by the same count (s.d. of the count ~27).
         assert!((850..1150).contains(&replaced), "{replaced} of 4000 replaced");
     }

@@ -18,8 +18,8 @@
 //! unless it comes after the next frame went out (a late main-proc).
 //!
 //! Faults (DESIGN §5): a fault command on the `fault` service (from `hannibal fault` and `hannibal
-//! clear`) is validated, applied to the sensor pipeline from the next frame on, and published
-//! as carried out (or refused) on `truth/fault`; ground truth carries every channel's fault. With
+//! clear`) is validated and applied to the sensor pipeline before the next frame is read, and
+//! published as carried out (or refused) on `truth/fault` with that frame's stamp; ground truth carries every channel's fault. With
 //! `--faults FILE` (a DESIGN §9.2 timeline), each event is applied the same way on the first frame
 //! at or after its time.
 //!
@@ -212,6 +212,8 @@ struct Body {
     /// The fault timeline (`--faults`), in time order, and how many of its events are applied.
     schedule: Vec<ScheduledFault>,
     scheduled_applied: usize,
+    /// Fault commands taken in, applied with the next frame.
+    pending_faults: Vec<FaultCommand>,
 }
 
 struct Ports {
@@ -242,13 +244,7 @@ impl Body {
     /// Reads every sensor and publishes the current frame: every leg's sensor frame, the body
     /// frame and the ground truth.
     fn publish(&mut self, ports: &Ports) -> Result<()> {
-        while let Some(event) = self.schedule.get(self.scheduled_applied)
-            && event.at_s <= self.now_s() + 1e-9
-        {
-            let command = FaultCommand::new(self.stamp(), &event.request);
-            self.scheduled_applied += 1;
-            self.apply_fault(ports, &command)?;
-        }
+        self.apply_faults_due(ports)?;
         let stamp = self.stamp();
         let counts = self
             .sensors
@@ -333,7 +329,23 @@ impl Body {
         }
     }
 
-    /// Carries out a fault command from the next frame on, and reports what was done.
+    /// Before a frame is read: carries out the fault commands taken in since the last frame and
+    /// the timeline's events now due, so each acts from this frame on and is reported with it.
+    fn apply_faults_due(&mut self, ports: &Ports) -> Result<()> {
+        for command in std::mem::take(&mut self.pending_faults) {
+            self.apply_fault(ports, &command)?;
+        }
+        while let Some(event) = self.schedule.get(self.scheduled_applied)
+            && event.at_s <= self.now_s() + 1e-9
+        {
+            let command = FaultCommand::new(self.stamp(), &event.request);
+            self.scheduled_applied += 1;
+            self.apply_fault(ports, &command)?;
+        }
+        Ok(())
+    }
+
+    /// Carries out a fault command, and reports what was done with the frame's stamp.
     fn apply_fault(&mut self, ports: &Ports, command: &FaultCommand) -> Result<()> {
         let (applied, had_fault) = match command.validate() {
             Ok(request) => match self.carry_out(&request) {
@@ -407,7 +419,7 @@ impl Body {
             }
         }
         while let Some(command) = ports.fault_in.receive()? {
-            self.apply_fault(ports, &command)?;
+            self.pending_faults.push(command);
         }
         Ok(())
     }
@@ -549,6 +561,7 @@ fn run(args: &Args, world: World, config: StackConfig, schedule: FaultSchedule) 
     let mut body = Body {
         schedule: schedule.events,
         scheduled_applied: 0,
+        pending_faults: Vec::new(),
         recorder,
         published_feet: [[0.0; 3]; LEG_COUNT],
         hexapod: Hexapod::new(&world, &config),
@@ -615,9 +628,10 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
     let mut late_frames = 0u64;
     while !bus.stop_requested() {
         if body.finished {
-            // Hold the physics; keep the final truth visible.
+            // Hold the physics; keep the final truth visible (faults still come and go).
             waker.wait(idle);
             body.drain(ports)?;
+            body.apply_faults_due(ports)?;
             ports.truth_out.publish(body.ground_truth())?;
             continue;
         }

@@ -124,7 +124,7 @@ impl SensorPipeline {
             inclinometer: InclinometerCalibration::new(params),
             physics_dt: rates.physics_dt() as f32,
             frame_dt: rates.frame_dt() as f32,
-            faults: SensorFaults::default(),
+            faults: SensorFaults::new(seed),
         }
     }
 
@@ -173,8 +173,7 @@ impl SensorPipeline {
                 + self.wander[leg][c].counts
                 + self.faults.analog_shift_counts(leg, c);
             let converted = self.convert(counts);
-            self.faults
-                .output(leg, c, converted, self.params.disconnected_counts, &mut self.rng)
+            self.faults.output(leg, c, converted, self.params.disconnected_counts)
         })
     }
 
@@ -280,6 +279,43 @@ mod tests {
         s.faults.clear(Leg::L3, Channel::Ankle);
         assert!((mean_of(&mut s, force) - before).abs() < 1.0);
         assert_ne!(s.read_leg(2, &VALUES)[Channel::Ankle.index()], p.disconnected_counts);
+    }
+
+    /// Guards the sensor noise stream: a fault changes its own channel's counts and nothing else,
+    /// so a run with a fault is the run without it on every other reading.
+    #[test]
+    fn a_fault_leaves_every_other_reading_as_it_would_have_been() {
+        use crate::faults::SensorFault;
+        use ipc_types::FaultMode;
+        let p = SensorParams::default();
+        let mut clean = pipeline(&p, 11);
+        let mut faulty = pipeline(&p, 11);
+        faulty.faults.inject(
+            Leg::L1,
+            Channel::Ankle,
+            SensorFault::new(FaultMode::Noise, Some(0.5)).unwrap(),
+        );
+        faulty.faults.inject(
+            Leg::R2,
+            Channel::HipPos,
+            SensorFault::new(FaultMode::Stuck, None).unwrap(),
+        );
+        let mut differed = 0;
+        for _ in 0..300 {
+            for leg in 0..LEG_COUNT {
+                let (a, b) = (clean.read_leg(leg, &VALUES), faulty.read_leg(leg, &VALUES));
+                for c in 0..CHANNELS_PER_LEG {
+                    let faulted = (leg, c) == (Leg::L1.index(), Channel::Ankle.index())
+                        || (leg, c) == (Leg::R2.index(), Channel::HipPos.index());
+                    if faulted {
+                        differed += usize::from(a[c] != b[c]);
+                    } else {
+                        assert_eq!(a[c], b[c], "leg {leg} channel {c}");
+                    }
+                }
+            }
+        }
+        assert!(differed > 100, "the faults acted: {differed}");
     }
 
     #[test]

@@ -314,8 +314,9 @@ impl Bus {
         self.stop.get()
     }
 
-    /// Removes what dead nodes of this namespace left behind (after a SIGKILL), the semaphore
-    /// nodes included.
+    /// Removes what dead nodes of this namespace left behind (after a SIGKILL), as far as iceoryx2
+    /// cleans it: the semaphore of a dead listener stays in /dev/shm (2 KB) until
+    /// [`remove_namespace_leftovers`] after the last process.
     pub fn cleanup_dead_nodes(&self) -> usize {
         self.node.try_cleanup_dead_nodes().cleanups as usize
     }
@@ -1011,14 +1012,11 @@ pub fn remove_namespace_leftovers(ns: &Namespace) -> bool {
         return false;
     }
     remove_socket_dir(ns);
-    let prefix = ns.file_prefix();
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
         for entry in entries.flatten() {
-            let name = entry.file_name();
-            let name = name.to_string_lossy();
             // The node counter, and what iceoryx2 itself does not clean after a SIGKILL (the
             // semaphore event of a dead listener, `.event_mgmt`).
-            if name.starts_with(&prefix) {
+            if is_namespace_file(ns, &entry.file_name().to_string_lossy()) {
                 let _ = std::fs::remove_file(entry.path());
             }
         }
@@ -1026,9 +1024,40 @@ pub fn remove_namespace_leftovers(ns: &Namespace) -> bool {
     true
 }
 
+/// True for a file iceoryx2 made for namespace `ns`: the namespace's prefix, then the 40 hex
+/// digits of a hash and `_` or `.`. (The prefix alone would also match the files of a namespace
+/// whose name starts with this one's and `_`: `a` and `a_b`.)
+fn is_namespace_file(ns: &Namespace, name: &str) -> bool {
+    const HASH_DIGITS: usize = 40;
+    name.strip_prefix(&ns.file_prefix()).is_some_and(|rest| {
+        rest.len() > HASH_DIGITS
+            && rest.as_bytes()[..HASH_DIGITS].iter().all(u8::is_ascii_hexdigit)
+            && matches!(rest.as_bytes()[HASH_DIGITS], b'_' | b'.')
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Guards the clean-up of namespace `a` that removed the files of a running `a_b`.
+    #[test]
+    fn a_namespace_clean_up_leaves_the_files_of_a_namespace_named_like_it() {
+        let ns = Namespace::new(&format!("unit-pfx-{}", std::process::id())).unwrap();
+        let hash = "ab8ac41da13d94ecbca0bad6b9dd636261ec071b";
+        let ours = format!("{}{hash}_713054036286037006449985470402.event_mgmt", ns.file_prefix());
+        let theirs = format!("{}x_{hash}_node.0_10_0.global_mgmt", ns.file_prefix());
+        assert!(is_namespace_file(&ns, &ours));
+        assert!(!is_namespace_file(&ns, &theirs), "a file of namespace {ns}_x");
+        assert!(!is_namespace_file(&ns, &format!("{}{}", ns.file_prefix(), &hash[..20])));
+        let dir = std::path::Path::new("/dev/shm");
+        std::fs::write(dir.join(&ours), b"").unwrap();
+        std::fs::write(dir.join(&theirs), b"").unwrap();
+        assert!(remove_namespace_leftovers(&ns));
+        assert!(!dir.join(&ours).exists());
+        assert!(dir.join(&theirs).exists());
+        std::fs::remove_file(dir.join(&theirs)).unwrap();
+    }
 
     /// Guards the paced-mode stall: a receive timeout that rounds down to zero blocked forever.
     #[test]

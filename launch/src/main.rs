@@ -208,12 +208,14 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
     World::load_or_default(args.world.as_deref()).map_err(|e| BadInput(e.to_string()))?;
     if let Some(path) = &args.faults {
         let schedule = FaultSchedule::load(path).map_err(|e| BadInput(e.to_string()))?;
-        if let (Some(end), Some(d)) = (schedule.end_s(), args.duration)
-            && end > d
+        if let (Some(last), Some(d)) = (schedule.last(), args.duration)
+            && last.at_s > d
         {
             return Err(BadInput(format!(
-                "{}: its last event, at {end} s, comes after the run's --duration {d} s",
-                path.display()
+                "fault timeline {}, line {}: the event at {} s comes after the run's --duration {d} s",
+                path.display(),
+                last.line,
+                last.at_s
             ))
             .into());
         }

@@ -233,7 +233,11 @@ fn a_malformed_fault_timeline_is_named_exits_2_and_starts_nothing() {
     );
     for (path, extra, named) in [
         (&bad_leg, vec![], "line 1: unknown leg `L7`"),
-        (&late, vec!["--duration", "10"], "after the run's --duration"),
+        (
+            &late,
+            vec!["--duration", "10"],
+            "line 1: the event at 50 s comes after the run's --duration",
+        ),
     ] {
         let path_s = path.display().to_string();
         let mut args = vec!["run", "--headless", "--ns", "cli-launch-timeline", "--faults", &path_s];

@@ -140,7 +140,6 @@ impl StackConfig {
             ("body.shin_mass_kg", b.shin_mass_kg),
             ("body.foot_radius_m", b.foot_radius_m),
             ("motor.no_load_speed_rad_s", m.no_load_speed_rad_s),
-            ("sensors.wander_time_s", s.wander_time_s),
             ("sensors.velocity_filter_s", s.velocity_filter_s),
             ("sensors.ankle_stiffness_n_m", s.ankle_stiffness_n_m),
             ("sensors.roll_range_deg", s.roll_range_deg),
@@ -164,6 +163,8 @@ impl StackConfig {
             ("body.foot_friction", b.foot_friction),
             ("motor.gearbox_drag_nm_s", m.gearbox_drag_nm_s),
             ("sensors.noise_counts", s.noise_counts),
+            // 0: no wander.
+            ("sensors.wander_time_s", s.wander_time_s),
             ("sensors.wander_counts", s.wander_counts),
             (
                 "sensors.potentiometer_analog_noise_counts",
@@ -182,6 +183,17 @@ impl StackConfig {
                 "sensors.glitch_probability must be between 0 and 1 (it is {})",
                 s.glitch_probability
             )));
+        }
+        if self.gait.replace_offsets_m.is_empty() {
+            return Err(ConfigError::Invalid(
+                "gait.replace_offsets_m needs at least one offset (a foot that meets a hole is re-placed by one)"
+                    .into(),
+            ));
+        }
+        if self.timing.idle_wake_ms == 0 {
+            return Err(ConfigError::Invalid(
+                "timing.idle_wake_ms must be at least 1 (0 would make every blocked process spin)".into(),
+            ));
         }
         if b.solver_iterations == 0 {
             return Err(ConfigError::Invalid("body.solver_iterations must be at least 1".into()));
@@ -771,6 +783,8 @@ mod tests {
             ),
             ("[body]\nshin_m = 0.0\n", "body.shin_m"),
             ("[body]\nsolver_iterations = 0\n", "body.solver_iterations"),
+            ("[gait]\nreplace_offsets_m = []\n", "gait.replace_offsets_m"),
+            ("[timing]\nidle_wake_ms = 0\n", "timing.idle_wake_ms"),
             ("[gait]\nfoot_reach_m = 3.0\n", "neutral foot place"),
         ] {
             let c: StackConfig = toml::from_str(text).unwrap();

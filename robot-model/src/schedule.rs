@@ -30,6 +30,8 @@ pub enum ScheduleError {
 pub struct ScheduledFault {
     pub at_s: f64,
     pub request: FaultRequest,
+    /// The line of the file the event starts on.
+    pub line: usize,
 }
 
 /// A checked fault timeline, in time order (events of the same time in file order).
@@ -103,15 +105,19 @@ impl FaultSchedule {
                 return Err(invalid(format!("at_s {} is after duration_s {d}", e.at_s)));
             }
             let request = event_request(e).map_err(invalid)?;
-            events.push(ScheduledFault { at_s: e.at_s, request });
+            events.push(ScheduledFault {
+                at_s: e.at_s,
+                request,
+                line,
+            });
         }
         events.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
         Ok(FaultSchedule { events })
     }
 
-    /// The last event's time (s), if there is one.
-    pub fn end_s(&self) -> Option<f64> {
-        self.events.last().map(|e| e.at_s)
+    /// The last event, if there is one.
+    pub fn last(&self) -> Option<&ScheduledFault> {
+        self.events.last()
     }
 }
 
@@ -150,7 +156,13 @@ fn event_request(e: &RawEvent) -> Result<FaultRequest, String> {
     }
     let leg: Leg = field("leg", &e.leg)?.parse().map_err(|x| format!("{x}"))?;
     let target: FaultTarget = field("target", &e.target)?.parse().map_err(|x| format!("{x}"))?;
-    FaultRequest::new(leg, target, action).map_err(|x| x.to_string())
+    let request = FaultRequest::new(leg, target, action).map_err(|x| x.to_string())?;
+    if let FaultTarget::Joint(_) = target {
+        return Err(format!(
+            "{request}: actuator faults (motor-off, shaft-shear) are not modelled by body-sim yet"
+        ));
+    }
+    Ok(request)
 }
 
 #[cfg(test)]
@@ -192,7 +204,7 @@ kind = "sensor-broken"
         );
         assert_eq!(s.events[1].request.target, FaultTarget::Channel(Channel::ShoulderForce));
         assert_eq!(s.events[1].request.action, FaultAction::Clear);
-        assert_eq!(s.end_s(), Some(30.0));
+        assert_eq!(s.last().map(|e| (e.at_s, e.line)), Some((30.0, 4)));
     }
 
     fn error(text: &str) -> String {
@@ -229,6 +241,11 @@ kind = "sensor-broken"
                 "unknown action `explode`",
             ),
             ("action = \"kill\"\nprocess = \"leg-L2\"\n", "process event"),
+            (
+                "action = \"fault\"\nleg = \"L1\"\ntarget = \"knee\"\nmode = \"motor-off\"\n",
+                "not modelled",
+            ),
+            ("action = \"clear\"\nleg = \"L1\"\ntarget = \"hip\"\n", "not modelled"),
         ] {
             let text = format!("# a timeline\n{head}{body}");
             let e = error(&text);

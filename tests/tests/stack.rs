@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use ipc_types::bus::{Bus, Signals, list_nodes, remove_namespace_leftovers};
 use ipc_types::msg::{AppliedFault, FaultCommand, GroundTruth, Stamp};
-use ipc_types::{Leg, Namespace, Topic};
+use ipc_types::{Channel, FaultMode, Leg, Namespace, Topic};
 use serde_json::Value;
 
 /// One stack at a time.
@@ -745,10 +745,23 @@ fn fault_commands_reach_a_running_stack_and_are_recorded() {
     };
     assert_eq!(report.applied, 0, "refused");
     drop((reports, faults, rogue));
+    let observer = Bus::open(&ns, "test-observer", Signals::Ignore).unwrap();
+    let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
     assert!(
         command(&["fault", "L1", "ankle", "stuck"]).contains("injected at"),
         "body-sim goes on"
     );
+    // Ground truth carries it.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while truth
+        .latest()
+        .unwrap()
+        .is_none_or(|t| t.fault_on(Leg::L1, Channel::Ankle) != Some(FaultMode::Stuck))
+    {
+        assert!(Instant::now() < deadline, "ground truth never showed the stuck ankle");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    drop((truth, observer));
     // SAFETY: signalling our own child.
     unsafe { libc::kill(launcher.0.id() as i32, libc::SIGINT) };
     assert!(wait_exit(&mut launcher.0, Duration::from_secs(30)).success());
