@@ -145,14 +145,12 @@ impl StackConfig {
             ("sensors.roll_range_deg", s.roll_range_deg),
             ("sensors.pitch_range_deg", s.pitch_range_deg),
         ];
-        for (key, v) in positive.into_iter().chain(b.size.iter().map(|v| ("body.size", *v))) {
-            if v <= 0.0 {
-                return Err(ConfigError::Invalid(format!(
-                    "{key} must be greater than 0 (it is {v})"
-                )));
-            }
-        }
-        for (key, v) in m.stall_torque_nm.iter().map(|v| ("motor.stall_torque_nm", *v)) {
+        let each = |key: &'static str, values: &[f32]| values.iter().map(move |v| (key, *v)).collect::<Vec<_>>();
+        let positive = positive
+            .into_iter()
+            .chain(each("body.size", &b.size))
+            .chain(each("motor.stall_torque_nm", &m.stall_torque_nm));
+        for (key, v) in positive {
             if v <= 0.0 {
                 return Err(ConfigError::Invalid(format!(
                     "{key} must be greater than 0 (it is {v})"
