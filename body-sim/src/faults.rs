@@ -1,5 +1,7 @@
-//! Sensor faults (DESIGN §5), as body-sim injects them into the sensor pipeline: what a broken
-//! wire, a frozen reading, a decalibration or erroneous readings do to one channel's counts.
+//! Faults (DESIGN §5) as body-sim injects them: sensor faults into the sensor pipeline (what a
+//! broken wire, a frozen reading, a decalibration or erroneous readings do to one channel's
+//! counts), and actuator faults into a joint's drive ([`ActuatorFaults`]: cut motor wires leave
+//! only the gearbox's drag, a sheared output shaft lets the joint swing free).
 //!
 //! A fault acts where its cause would: an offset or a drift shifts the analog signal before the
 //! A/D converter (so it is quantised and clipped like the signal); with a disconnected wire the
@@ -9,10 +11,12 @@
 //! fault leaves the sensor noise of every other reading, and of the run after a clear, as it
 //! would have been without it.
 
-use ipc_types::{CHANNELS_PER_LEG, Channel, FaultMode, LEG_COUNT, Leg};
+use ipc_types::{CHANNELS_PER_LEG, Channel, FaultMode, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use robot_model::calibration::FULL_SCALE_COUNTS;
+
+use crate::motor::JointDrive;
 
 /// Mixed into the sensor seed for the fault's own random source.
 const FAULT_SEED_SALT: u64 = 0x6661_756c_7473;
@@ -187,9 +191,90 @@ impl SensorFaults {
     }
 }
 
+/// An injected actuator fault.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActuatorFault {
+    /// `motor-off`: the motor wires are cut; the gearbox still drags.
+    MotorOff,
+    /// `shaft-shear`: the output shaft sheared; the joint swings free.
+    ShaftShear,
+}
+
+impl ActuatorFault {
+    /// The actuator fault of `mode`, if it is one.
+    pub fn of(mode: FaultMode) -> Option<Self> {
+        match mode {
+            FaultMode::MotorOff => Some(ActuatorFault::MotorOff),
+            FaultMode::ShaftShear => Some(ActuatorFault::ShaftShear),
+            _ => None,
+        }
+    }
+
+    pub fn mode(self) -> FaultMode {
+        match self {
+            ActuatorFault::MotorOff => FaultMode::MotorOff,
+            ActuatorFault::ShaftShear => FaultMode::ShaftShear,
+        }
+    }
+}
+
+/// Every joint's injected actuator fault, if any.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ActuatorFaults {
+    faults: [[Option<ActuatorFault>; JOINTS_PER_LEG]; LEG_COUNT],
+}
+
+impl ActuatorFaults {
+    /// Injects `fault` on a joint, replacing the fault it had.
+    pub fn inject(&mut self, leg: Leg, joint: Joint, fault: ActuatorFault) {
+        self.faults[leg.index()][joint.index()] = Some(fault);
+    }
+
+    /// Clears a joint's fault (repair); returns the fault it had.
+    pub fn clear(&mut self, leg: Leg, joint: Joint) -> Option<ActuatorFault> {
+        self.faults[leg.index()][joint.index()].take()
+    }
+
+    /// What drives a joint: the leg-proc's duty cycle (`None`: its leg-proc is silent), through
+    /// the joint's fault.
+    pub fn drive(&self, leg: usize, joint: usize, duty: Option<f32>) -> JointDrive {
+        match (self.faults[leg][joint], duty) {
+            (Some(ActuatorFault::ShaftShear), _) => JointDrive::Sheared,
+            (Some(ActuatorFault::MotorOff), _) | (None, None) => JointDrive::Unpowered,
+            (None, Some(d)) => JointDrive::Duty(d),
+        }
+    }
+
+    /// Each joint's fault mode code plus one (0: none), for ground truth.
+    pub fn mode_codes(&self) -> [[u8; JOINTS_PER_LEG]; LEG_COUNT] {
+        self.faults.map(|leg| leg.map(|f| f.map_or(0, |f| f.mode() as u8 + 1)))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_cut_motor_drags_and_a_sheared_shaft_swings_free_whatever_the_leg_proc_sends() {
+        let mut faults = ActuatorFaults::default();
+        assert_eq!(faults.drive(0, 2, Some(0.4)), JointDrive::Duty(0.4));
+        assert_eq!(faults.drive(0, 2, None), JointDrive::Unpowered, "a silent leg-proc");
+        faults.inject(Leg::L1, Joint::Knee, ActuatorFault::MotorOff);
+        faults.inject(Leg::R3, Joint::Hip, ActuatorFault::ShaftShear);
+        assert_eq!(faults.drive(0, 2, Some(0.4)), JointDrive::Unpowered);
+        assert_eq!(faults.drive(5, 0, Some(0.4)), JointDrive::Sheared);
+        assert_eq!(faults.drive(5, 0, None), JointDrive::Sheared);
+        assert_eq!(
+            faults.drive(0, 1, Some(0.4)),
+            JointDrive::Duty(0.4),
+            "other joints untouched"
+        );
+        assert_eq!(faults.mode_codes()[5][0], FaultMode::ShaftShear as u8 + 1);
+        assert_eq!(faults.clear(Leg::L1, Joint::Knee), Some(ActuatorFault::MotorOff));
+        assert_eq!(faults.drive(0, 2, Some(0.4)), JointDrive::Duty(0.4));
+        assert_eq!(faults.clear(Leg::L1, Joint::Knee), None);
+    }
 
     #[test]
     fn a_stuck_channel_repeats_the_count_it_froze_at() {

@@ -32,7 +32,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use body_sim::drive_log::{self, DriveLog, DriveRecorder};
-use body_sim::faults::SensorFault;
+use body_sim::faults::{ActuatorFault, ActuatorFaults, SensorFault};
 use body_sim::hexapod::Hexapod;
 use body_sim::motor::JointDrive;
 use body_sim::sensors::SensorPipeline;
@@ -214,6 +214,8 @@ struct Body {
     scheduled_applied: usize,
     /// Fault commands taken in, applied with the next frame.
     pending_faults: Vec<FaultCommand>,
+    /// The injected actuator faults.
+    actuator_faults: ActuatorFaults,
 }
 
 struct Ports {
@@ -325,6 +327,7 @@ impl Body {
             fell: t.fell as u8,
             finished: self.finished as u8,
             sensor_fault: self.sensors.faults.mode_codes(),
+            actuator_fault: self.actuator_faults.mode_codes(),
             ..Default::default()
         }
     }
@@ -373,18 +376,25 @@ impl Body {
         Ok(())
     }
 
-    /// Injects or clears a fault; for a clear, true if the target had a fault.
+    /// Injects or clears a fault (from the next physics step for an actuator); for a clear, true
+    /// if the target had a fault.
     fn carry_out(&mut self, request: &FaultRequest) -> Result<bool, String> {
-        let FaultTarget::Channel(channel) = request.target else {
-            return Err("actuator faults (motor-off, shaft-shear) are not modelled by body-sim yet".into());
-        };
-        match request.action {
-            FaultAction::Inject { mode, value } => {
+        let leg = request.leg;
+        match (request.target, request.action) {
+            (FaultTarget::Channel(channel), FaultAction::Inject { mode, value }) => {
                 let fault = SensorFault::new(mode, value).map_err(|e| e.to_string())?;
-                self.sensors.faults.inject(request.leg, channel, fault);
+                self.sensors.faults.inject(leg, channel, fault);
                 Ok(false)
             }
-            FaultAction::Clear => Ok(self.sensors.faults.clear(request.leg, channel).is_some()),
+            (FaultTarget::Channel(channel), FaultAction::Clear) => {
+                Ok(self.sensors.faults.clear(leg, channel).is_some())
+            }
+            (FaultTarget::Joint(joint), FaultAction::Inject { mode, .. }) => {
+                let fault = ActuatorFault::of(mode).ok_or_else(|| format!("{mode} is not an actuator fault"))?;
+                self.actuator_faults.inject(leg, joint, fault);
+                Ok(false)
+            }
+            (FaultTarget::Joint(joint), FaultAction::Clear) => Ok(self.actuator_faults.clear(leg, joint).is_some()),
         }
     }
 
@@ -519,11 +529,8 @@ impl Body {
 
     fn drives(&self) -> [[JointDrive; 3]; LEG_COUNT] {
         std::array::from_fn(|i| {
-            if self.legs[i].silent {
-                [JointDrive::Unpowered; 3]
-            } else {
-                self.duty[i].map(JointDrive::Duty)
-            }
+            let duty = (!self.legs[i].silent).then_some(self.duty[i]);
+            std::array::from_fn(|j| self.actuator_faults.drive(i, j, duty.map(|d| d[j])))
         })
     }
 }
@@ -562,6 +569,7 @@ fn run(args: &Args, world: World, config: StackConfig, schedule: FaultSchedule) 
         schedule: schedule.events,
         scheduled_applied: 0,
         pending_faults: Vec::new(),
+        actuator_faults: ActuatorFaults::default(),
         recorder,
         published_feet: [[0.0; 3]; LEG_COUNT],
         hexapod: Hexapod::new(&world, &config),

@@ -347,8 +347,10 @@ pub struct GroundTruth {
     pub finished: u8,
     /// Per leg and channel: the injected sensor fault's [`FaultMode`] code plus one, 0 for none.
     pub sensor_fault: [[u8; CHANNELS_PER_LEG]; LEG_COUNT],
+    /// Per leg and joint: the injected actuator fault's [`FaultMode`] code plus one, 0 for none.
+    pub actuator_fault: [[u8; JOINTS_PER_LEG]; LEG_COUNT],
     /// Fills the struct to its 8-byte alignment (no implicit padding).
-    pub reserved: [u8; 4],
+    pub reserved: [u8; 2],
 }
 
 impl GroundTruth {
@@ -357,9 +359,12 @@ impl GroundTruth {
         place(self.cliff_x)
     }
 
-    /// The sensor fault injected on a channel, if any.
-    pub fn fault_on(&self, leg: Leg, channel: Channel) -> Option<FaultMode> {
-        let code = self.sensor_fault[leg.index()][channel.index()];
+    /// The fault injected on a channel or a joint, if any.
+    pub fn fault_on(&self, leg: Leg, target: FaultTarget) -> Option<FaultMode> {
+        let code = match target {
+            FaultTarget::Channel(c) => self.sensor_fault[leg.index()][c.index()],
+            FaultTarget::Joint(j) => self.actuator_fault[leg.index()][j.index()],
+        };
         code.checked_sub(1).and_then(|c| FaultMode::from_index(c as usize))
     }
 }
@@ -751,7 +756,8 @@ crate::plain!(GroundTruth {
     fell: u8,
     finished: u8,
     sensor_fault: [[u8; CHANNELS_PER_LEG]; LEG_COUNT],
-    reserved: [u8; 4],
+    actuator_fault: [[u8; JOINTS_PER_LEG]; LEG_COUNT],
+    reserved: [u8; 2],
 });
 crate::plain!(FaultCommand {
     stamp: Stamp,
@@ -806,7 +812,7 @@ mod tests {
         assert_eq!(size_of::<LegCommand>(), 16);
         assert_eq!(size_of::<GaitCommand>(), 144);
         assert_eq!(size_of::<BodyFrame>(), 32);
-        assert_eq!(size_of::<GroundTruth>(), 312);
+        assert_eq!(size_of::<GroundTruth>(), 328);
         assert_eq!(size_of::<AppliedFault>(), 72);
         assert_eq!(size_of::<FaultCommand>(), 40);
         assert_eq!(size_of::<WalkFinding>(), 32);

@@ -85,7 +85,7 @@ pub const MAGIC: [u8; 2] = *b"HB";
 /// Bytes of the datagram header.
 pub const HEADER_LEN: usize = 8;
 /// Largest payload a datagram may carry (the largest payload of the stack fits).
-pub const MAX_PAYLOAD: usize = 320;
+pub const MAX_PAYLOAD: usize = 336;
 /// Largest datagram of the stack.
 pub const MAX_DATAGRAM: usize = HEADER_LEN + MAX_PAYLOAD;
 

@@ -62,11 +62,6 @@ pub fn clear(args: ClearArgs) -> Result<ExitCode> {
 
 fn send(ns: &Namespace, leg: Leg, target: FaultTarget, action: FaultAction) -> Result<ExitCode> {
     let request = FaultRequest::new(leg, target, action).map_err(|e| BadInput(e.to_string()))?;
-    if let FaultTarget::Joint(_) = target {
-        bail!(BadInput(format!(
-            "{request}: actuator faults (motor-off, shaft-shear) are not modelled by body-sim yet"
-        )));
-    }
     if !list_nodes(ns).iter().any(|n| n.process == "body" && n.alive) {
         bail!("no body-sim runs in namespace `{ns}` (start one with `hannibal run --ns {ns}`)");
     }

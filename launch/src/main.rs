@@ -6,7 +6,7 @@
 //! the latency of the stack's paths beside the raw iceoryx2 floor and a socket-based peer, lockstep
 //! speed, the per-process cost of a paced run, and how it all scales with the number of leg-procs.
 //! `hannibal sweep` walks a world once per sensor-noise seed and tabulates how each run ended.
-//! `hannibal fault` and `hannibal clear` inject and clear sensor faults in a running stack.
+//! `hannibal fault` and `hannibal clear` inject and clear faults in a running stack.
 
 mod bench;
 mod fault;
@@ -60,9 +60,9 @@ struct Cli {
 enum Cmd {
     /// Start the process set; live status unless --headless; stop on duration, Ctrl-C or SIGTERM.
     Run(RunArgs),
-    /// Inject a sensor fault (DESIGN §5) into a running stack: LEG TARGET MODE [VALUE].
+    /// Inject a fault (DESIGN §5) into a running stack: LEG TARGET MODE [VALUE].
     Fault(fault::FaultArgs),
-    /// Clear (repair) the fault of a channel in a running stack: LEG TARGET.
+    /// Clear (repair) the fault of a channel or joint in a running stack: LEG TARGET.
     Clear(fault::ClearArgs),
     /// List the processes of a running set, with their PIDs and state.
     Ps {

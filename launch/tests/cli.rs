@@ -197,7 +197,7 @@ fn a_bad_fault_command_is_named_and_exits_2() {
         (vec!["fault", "L1", "ankle", "stuck", "3"], "takes no value"),
         (vec!["fault", "L1", "hip", "stuck"], "not on the joint hip"),
         (vec!["fault", "L1", "ankle", "motor-off"], "acts on a joint"),
-        (vec!["fault", "L1", "knee", "shaft-shear"], "not modelled"),
+        (vec!["fault", "L1", "knee", "shaft-shear", "2"], "takes no value"),
         (vec!["clear", "R7", "ankle"], "R7"),
     ] {
         let args: Vec<&str> = args.into_iter().chain(ns).collect();

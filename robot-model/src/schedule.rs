@@ -5,8 +5,9 @@
 //!
 //! The optional run settings (`world`, `seed`, `duration_s`) and the `[[expect]]` checks are for
 //! campaigns; a run takes its settings from its flags, but an event after `duration_s` is an
-//! error. Process events (`kill`, `stop`, `cont`, `restart`) are named as such and refused: the
-//! launcher does not play them yet.
+//! error. A fault event's target is a channel (sensor faults) or a joint (`motor-off`,
+//! `shaft-shear`). Process events (`kill`, `stop`, `cont`, `restart`) are named as such and
+//! refused: the launcher does not play them yet.
 
 use std::path::Path;
 
@@ -156,13 +157,7 @@ fn event_request(e: &RawEvent) -> Result<FaultRequest, String> {
     }
     let leg: Leg = field("leg", &e.leg)?.parse().map_err(|x| format!("{x}"))?;
     let target: FaultTarget = field("target", &e.target)?.parse().map_err(|x| format!("{x}"))?;
-    let request = FaultRequest::new(leg, target, action).map_err(|x| x.to_string())?;
-    if let FaultTarget::Joint(_) = target {
-        return Err(format!(
-            "{request}: actuator faults (motor-off, shaft-shear) are not modelled by body-sim yet"
-        ));
-    }
-    Ok(request)
+    FaultRequest::new(leg, target, action).map_err(|x| x.to_string())
 }
 
 #[cfg(test)]
@@ -242,10 +237,13 @@ kind = "sensor-broken"
             ),
             ("action = \"kill\"\nprocess = \"leg-L2\"\n", "process event"),
             (
-                "action = \"fault\"\nleg = \"L1\"\ntarget = \"knee\"\nmode = \"motor-off\"\n",
-                "not modelled",
+                "action = \"fault\"\nleg = \"L1\"\ntarget = \"knee\"\nmode = \"noise\"\nvalue = 0.1\n",
+                "not on the joint knee",
             ),
-            ("action = \"clear\"\nleg = \"L1\"\ntarget = \"hip\"\n", "not modelled"),
+            (
+                "action = \"fault\"\nleg = \"L1\"\ntarget = \"hip-pos\"\nmode = \"shaft-shear\"\n",
+                "acts on a joint",
+            ),
         ] {
             let text = format!("# a timeline\n{head}{body}");
             let e = error(&text);

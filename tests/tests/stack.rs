@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use ipc_types::bus::{Bus, Signals, list_nodes, remove_namespace_leftovers};
-use ipc_types::msg::{AppliedFault, FaultCommand, GroundTruth, Stamp};
+use ipc_types::msg::{AppliedFault, FaultCommand, FaultTarget, GroundTruth, Stamp};
 use ipc_types::{Channel, FaultMode, Leg, Namespace, Topic};
 use serde_json::Value;
 
@@ -630,20 +630,52 @@ mode = "offset"
 value = 20.0
 
 [[events]]
+at_s = 2.0
+action = "fault"
+leg = "L2"
+target = "knee"
+mode = "motor-off"
+
+[[events]]
+at_s = 2.5
+action = "fault"
+leg = "R1"
+target = "hip"
+mode = "shaft-shear"
+
+[[events]]
 at_s = 3.0
 action = "clear"
 leg = "L1"
 target = "ankle"
+
+[[events]]
+at_s = 3.5
+action = "clear"
+leg = "L2"
+target = "knee"
+
+[[events]]
+at_s = 3.5
+action = "clear"
+leg = "R1"
+target = "hip"
 "#,
     )
     .unwrap();
     let timeline_s = timeline.display().to_string();
-    let out = run_lockstep_with(&ns, &dir, Some("worlds/flat.toml"), 4.0, &["--faults", &timeline_s]);
+    let out = run_lockstep_with(
+        &ns,
+        &dir,
+        Some("worlds/flat.toml"),
+        4.0,
+        &["--faults", &timeline_s, "--record-drives"],
+    );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s = summary(&dir);
     let frame = 0.005 + 1e-6;
     let injected = events_of(&s, "fault-injected");
-    assert_eq!(injected.len(), 2, "{injected:?}");
+    assert_eq!(injected.len(), 4, "{injected:?}");
     let (t, leg, target, detail) = &injected[0];
     assert!((1.0..1.0 + frame).contains(t), "injected at {t}");
     assert_eq!(
@@ -656,14 +688,38 @@ target = "ankle"
         (leg.as_str(), target.as_str(), detail.as_str()),
         ("R3", "shoulder-force", "offset 20")
     );
+    let what = |e: &(f64, String, String, String)| (e.1.clone(), e.2.clone(), e.3.clone());
+    assert_eq!(what(&injected[2]), ("L2".into(), "knee".into(), "motor-off".into()));
+    assert_eq!(what(&injected[3]), ("R1".into(), "hip".into(), "shaft-shear".into()));
     let cleared = events_of(&s, "fault-cleared");
-    assert_eq!(cleared.len(), 1, "{cleared:?}");
+    assert_eq!(cleared.len(), 3, "{cleared:?}");
     assert!(
         (3.0..3.0 + frame).contains(&cleared[0].0),
         "cleared at {}",
         cleared[0].0
     );
-    assert_eq!(cleared[0].3, "repaired");
+    assert!(cleared.iter().all(|c| c.3 == "repaired"), "{cleared:?}");
+    // The physics was driven so: L2's knee without drive and R1's hip free while their faults
+    // were in, both driven by their leg-procs before and after.
+    use body_sim::motor::JointDrive;
+    let log = body_sim::drive_log::DriveLog::read(&dir.join("drives.csv")).unwrap();
+    let kind = |d: JointDrive| match d {
+        JointDrive::Duty(_) => "driven",
+        JointDrive::Unpowered => "off",
+        JointDrive::Sheared => "sheared",
+    };
+    for (from_s, to_s, knee, hip) in [
+        (0.5, 1.9, "driven", "driven"),
+        (2.1, 2.4, "off", "driven"),
+        (2.6, 3.4, "off", "sheared"),
+        (3.6, 3.9, "driven", "driven"),
+    ] {
+        for f in (from_s / 0.005) as usize..(to_s / 0.005) as usize {
+            let frame = &log.frames[f];
+            assert_eq!(kind(frame[Leg::L2.index()][2]), knee, "L2 knee, frame {f}");
+            assert_eq!(kind(frame[Leg::R1.index()][0]), hip, "R1 hip, frame {f}");
+        }
+    }
     assert_eq!(s["fell"], Value::Bool(false));
     assert_clean(&ns);
     let _ = std::fs::remove_dir_all(&dir);
@@ -756,7 +812,7 @@ fn fault_commands_reach_a_running_stack_and_are_recorded() {
     while truth
         .latest()
         .unwrap()
-        .is_none_or(|t| t.fault_on(Leg::L1, Channel::Ankle) != Some(FaultMode::Stuck))
+        .is_none_or(|t| t.fault_on(Leg::L1, FaultTarget::Channel(Channel::Ankle)) != Some(FaultMode::Stuck))
     {
         assert!(Instant::now() < deadline, "ground truth never showed the stuck ankle");
         std::thread::sleep(Duration::from_millis(5));
