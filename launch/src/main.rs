@@ -6,7 +6,8 @@
 //! the latency of the stack's paths beside the raw iceoryx2 floor and a socket-based peer, lockstep
 //! speed, the per-process cost of a paced run, and how it all scales with the number of leg-procs.
 //! `hannibal sweep` walks a world once per sensor-noise seed and tabulates how each run ended.
-//! `hannibal fault` and `hannibal clear` inject and clear faults in a running stack.
+//! `hannibal fault` and `hannibal clear` inject and clear faults in a running stack; `hannibal
+//! kill|stop|cont` signal one of its processes.
 
 mod bench;
 mod fault;
@@ -15,6 +16,7 @@ mod floor;
 mod physics_bound;
 mod placement;
 mod procfs;
+mod signal;
 mod stack;
 mod summary;
 mod sweep;
@@ -64,6 +66,12 @@ enum Cmd {
     Fault(fault::FaultArgs),
     /// Clear (repair) the fault of a channel or joint in a running stack: LEG TARGET.
     Clear(fault::ClearArgs),
+    /// SIGKILL to one process of a running stack (a leg-proc: a local-processor failure).
+    Kill(signal::SignalArgs),
+    /// SIGSTOP to one process of a running stack (hangs it).
+    Stop(signal::SignalArgs),
+    /// SIGCONT to a stopped process of a running stack.
+    Cont(signal::SignalArgs),
     /// List the processes of a running set, with their PIDs and state.
     Ps {
         #[arg(long = "ns", default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
@@ -178,6 +186,9 @@ fn main() -> ExitCode {
         Cmd::Ps { namespace } => ps(&namespace),
         Cmd::Fault(args) => fault::inject(args),
         Cmd::Clear(args) => fault::clear(args),
+        Cmd::Kill(args) => signal::send(signal::Action::Kill, args),
+        Cmd::Stop(args) => signal::send(signal::Action::Stop, args),
+        Cmd::Cont(args) => signal::send(signal::Action::Cont, args),
         Cmd::Bench { quick, json } => bench::run(quick, &json),
         Cmd::Sweep(args) => stop_flag()
             .and_then(|stop| sweep::run(args, stop))

@@ -21,6 +21,7 @@ use ipc_types::{Finding, LEG_COUNT, Leg, Namespace, Topic, Transport};
 use serde::Serialize;
 
 use crate::placement::Placement;
+use crate::procfs;
 
 /// How long stopping waits for the processes to exit after SIGTERM.
 pub const STOP_GRACE: Duration = Duration::from_secs(2);
@@ -98,6 +99,8 @@ pub struct ChildProcess {
     pub pid: i32,
     pub restarts: u32,
     pub exit: Option<ExitInfo>,
+    /// Last seen stopped (SIGSTOP, `hannibal stop`).
+    stopped: bool,
 }
 
 impl ChildProcess {
@@ -119,6 +122,7 @@ impl ChildProcess {
         self.pid = child.id() as i32;
         self.process = Some(child);
         self.exit = None;
+        self.stopped = false;
         for warning in placement.apply(&self.name, self.pid) {
             tracing::warn!(process = %self.name, "{warning}");
         }
@@ -348,6 +352,7 @@ impl Stack {
                 pid: 0,
                 restarts: 0,
                 exit: None,
+                stopped: false,
             };
             if let Err(e) = child.spawn(&stack.options.placement) {
                 stack.children.push(child);
@@ -430,6 +435,21 @@ impl Stack {
                 ));
             }
         }
+        // A process stopped (SIGSTOP) or continued since the last look.
+        for child in self.children.iter_mut().filter(|c| c.is_running()) {
+            let stopped = procfs::state(child.pid) == "stopped";
+            if stopped != child.stopped {
+                child.stopped = stopped;
+                let (kind, detail) = if stopped {
+                    ("process-stopped", "stopped: it runs no more until continued")
+                } else {
+                    ("process-continued", "running again")
+                };
+                tracing::warn!(process = %child.name, "{detail}");
+                self.events
+                    .push(Event::of_process(now, kind, &child.name, detail.into()));
+            }
+        }
         Ok(())
     }
 
@@ -452,6 +472,8 @@ impl Stack {
     fn stop_processes(&mut self) {
         for c in &self.children {
             c.signal(libc::SIGTERM);
+            // A stopped process takes the SIGTERM in once it runs again.
+            c.signal(libc::SIGCONT);
         }
         let deadline = Instant::now() + STOP_GRACE;
         while Instant::now() < deadline && self.children.iter().any(ChildProcess::is_running) {

@@ -261,3 +261,17 @@ fn a_malformed_fault_timeline_is_named_exits_2_and_starts_nothing() {
         let _ = std::fs::remove_file(p);
     }
 }
+
+#[test]
+fn a_signal_to_an_unknown_or_absent_process_is_named() {
+    let out = hannibal(&["stop", "leg-L9", "--ns", "cli-launch-signal"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("unknown process `leg-L9`") && err.contains("leg-R3"),
+        "{err}"
+    );
+    let out = hannibal(&["kill", "main", "--ns", "cli-launch-signal"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no main runs"));
+}

@@ -725,6 +725,20 @@ target = "hip"
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Runs `hannibal ARGS --ns NS`, which must succeed; returns what it printed.
+fn command_in(ns: &Namespace, args: &[&str]) -> String {
+    let mut args = args.to_vec();
+    args.extend(["--ns", ns.as_str()]);
+    let out = hannibal(&args).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{args:?}: {text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
 /// A launcher run without a duration: stopped (SIGINT, then SIGKILL) if the test fails before it
 /// waited for it, so that its processes do not outlive the test.
 struct StopOnDrop(Child);
@@ -756,18 +770,7 @@ fn fault_commands_reach_a_running_stack_and_are_recorded() {
         &dir,
         &["--lockstep", "--world", "worlds/flat.toml"],
     ));
-    let command = |args: &[&str]| {
-        let mut args = args.to_vec();
-        args.extend(["--ns", ns.as_str()]);
-        let out = hannibal(&args).output().unwrap();
-        let text = String::from_utf8_lossy(&out.stdout).to_string();
-        assert!(
-            out.status.success(),
-            "{args:?}: {text}{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        text
-    };
+    let command = |args: &[&str]| command_in(&ns, args);
     assert!(command(&["fault", "L2", "knee-vel", "noise", "0.5"]).contains("noise 0.5 on L2 knee-vel: injected at"));
     assert!(command(&["fault", "R1", "hip-pos", "drift", "-2"]).contains("injected at"));
     assert!(command(&["clear", "L2", "knee-vel"]).contains("cleared at"));
@@ -833,6 +836,62 @@ fn fault_commands_reach_a_running_stack_and_are_recorded() {
     all.sort_by(|a, b| a.0.total_cmp(&b.0));
     let order: Vec<&str> = all.iter().map(|e| e.3.as_str()).collect();
     assert_eq!(order, ["noise 0.5", "drift -2", "repaired", "it had no fault", "stuck"]);
+    assert_clean(&ns);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A hung leg-proc (`hannibal stop`) loses its leg's drive and gets it back when continued; the
+/// launcher records both.
+#[test]
+fn a_stopped_leg_proc_goes_limp_and_walks_on_when_continued() {
+    let _one = serial();
+    let ns = namespace("stop-cont");
+    let dir = run_dir(&ns);
+    let mut launcher = StopOnDrop(start_launcher(
+        &ns,
+        &dir,
+        &["--lockstep", "--world", "worlds/flat.toml"],
+    ));
+    let observer = Bus::open(&ns, "test-observer", Signals::Ignore).unwrap();
+    let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
+    let wait_driven = |driven: u8| {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while truth
+            .latest()
+            .unwrap()
+            .is_none_or(|t| t.leg_driven[Leg::L2.index()] != driven)
+        {
+            assert!(Instant::now() < deadline, "leg L2 never became driven = {driven}");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    };
+    let command = |args: &[&str]| command_in(&ns, args);
+    wait_driven(1);
+    assert!(command(&["stop", "leg-L2"]).contains("SIGSTOP sent to leg-L2"));
+    // body-sim gives up waiting for it (the lockstep timeout) and its leg goes limp.
+    wait_driven(0);
+    assert!(command(&["cont", "leg-L2"]).contains("SIGCONT sent to leg-L2"));
+    wait_driven(1);
+    drop((truth, observer));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(launcher.0.id() as i32, libc::SIGINT) };
+    assert!(wait_exit(&mut launcher.0, Duration::from_secs(30)).success());
+    let s = summary(&dir);
+    let of = |kind: &str| -> Vec<String> {
+        s["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|e| e["kind"] == kind)
+            .map(|e| e["process"].as_str().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(of("process-stopped"), ["leg-L2"]);
+    assert_eq!(of("process-continued"), ["leg-L2"]);
+    for (name, status, died) in processes(&s) {
+        assert_eq!(status, Some(0), "{name}");
+        assert!(!died, "{name}");
+    }
     assert_clean(&ns);
     let _ = std::fs::remove_dir_all(&dir);
 }

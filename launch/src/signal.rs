@@ -1,0 +1,81 @@
+//! `hannibal kill|stop|cont PROCESS [--ns NAME]` (DESIGN §9.1): SIGKILL, SIGSTOP or SIGCONT to one
+//! process of a running stack, found by its iceoryx2 node. `kill` of a leg-proc is the paper's
+//! local-processor failure; `stop` hangs it and `cont` lets it run on. The launcher sees each and
+//! records it in `summary.json` (`process-died`, `process-stopped`, `process-continued`).
+
+use std::process::ExitCode;
+
+use anyhow::{Result, bail};
+use ipc_types::bus::list_nodes;
+use ipc_types::process::parse_namespace;
+use ipc_types::service::DEFAULT_NAMESPACE;
+use ipc_types::{Leg, Namespace};
+
+use crate::BadInput;
+
+/// Which signal a command sends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    Kill,
+    Stop,
+    Cont,
+}
+
+impl Action {
+    fn signal(self) -> (libc::c_int, &'static str) {
+        match self {
+            Action::Kill => (libc::SIGKILL, "SIGKILL"),
+            Action::Stop => (libc::SIGSTOP, "SIGSTOP"),
+            Action::Cont => (libc::SIGCONT, "SIGCONT"),
+        }
+    }
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct SignalArgs {
+    /// The process: leg-L1 ... leg-R3, main or body.
+    process: String,
+    /// The stack's namespace.
+    #[arg(long = "ns", default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
+    namespace: Namespace,
+}
+
+/// The process names of a stack (DESIGN §9.1).
+fn process_names() -> Vec<String> {
+    Leg::ALL
+        .iter()
+        .map(|l| format!("leg-{l}"))
+        .chain(["main".to_string(), "body".to_string()])
+        .collect()
+}
+
+/// Sends `action`'s signal to the process.
+pub fn send(action: Action, args: SignalArgs) -> Result<ExitCode> {
+    let names = process_names();
+    if !names.contains(&args.process) {
+        bail!(BadInput(format!(
+            "unknown process `{}` (expected one of: {})",
+            args.process,
+            names.join(" ")
+        )));
+    }
+    let ns = &args.namespace;
+    let Some(node) = list_nodes(ns)
+        .into_iter()
+        .find(|n| n.process == args.process && n.alive)
+    else {
+        bail!("no {} runs in namespace `{ns}`", args.process);
+    };
+    let (signal, name) = action.signal();
+    // SAFETY: kill(2) with a pid read from the process's own iceoryx2 node, which is alive.
+    if unsafe { libc::kill(node.pid, signal) } != 0 {
+        bail!(
+            "cannot send {name} to {} (pid {}): {}",
+            args.process,
+            node.pid,
+            std::io::Error::last_os_error()
+        );
+    }
+    println!("{name} sent to {} (pid {})", args.process, node.pid);
+    Ok(ExitCode::SUCCESS)
+}
