@@ -276,6 +276,7 @@ fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duratio
         namespace,
         world: None,
         faults: None,
+        process_events: Vec::new(),
         config: None,
         lockstep,
         duration: Some(duration),

@@ -35,7 +35,7 @@ use ipc_types::bus::list_nodes;
 use ipc_types::process::{init_tracing, parse_namespace};
 use ipc_types::service::DEFAULT_NAMESPACE;
 use ipc_types::{Leg, Namespace, Transport};
-use robot_model::schedule::FaultSchedule;
+use robot_model::schedule::{FaultSchedule, ProcessAction};
 use robot_model::{StackConfig, World};
 
 use crate::placement::Placement;
@@ -186,9 +186,9 @@ fn main() -> ExitCode {
         Cmd::Ps { namespace } => ps(&namespace),
         Cmd::Fault(args) => fault::inject(args),
         Cmd::Clear(args) => fault::clear(args),
-        Cmd::Kill(args) => signal::send(signal::Action::Kill, args),
-        Cmd::Stop(args) => signal::send(signal::Action::Stop, args),
-        Cmd::Cont(args) => signal::send(signal::Action::Cont, args),
+        Cmd::Kill(args) => signal::send(ProcessAction::Kill, args),
+        Cmd::Stop(args) => signal::send(ProcessAction::Stop, args),
+        Cmd::Cont(args) => signal::send(ProcessAction::Cont, args),
         Cmd::Bench { quick, json } => bench::run(quick, &json),
         Cmd::Sweep(args) => stop_flag()
             .and_then(|stop| sweep::run(args, stop))
@@ -217,19 +217,18 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         return Err(BadInput(format!("--duration must be a positive number of seconds, not {d}")).into());
     }
     World::load_or_default(args.world.as_deref()).map_err(|e| BadInput(e.to_string()))?;
-    if let Some(path) = &args.faults {
-        let schedule = FaultSchedule::load(path).map_err(|e| BadInput(e.to_string()))?;
-        if let (Some(last), Some(d)) = (schedule.last(), args.duration)
-            && last.at_s > d
-        {
-            return Err(BadInput(format!(
-                "fault timeline {}, line {}: the event at {} s comes after the run's --duration {d} s",
-                path.display(),
-                last.line,
-                last.at_s
-            ))
-            .into());
-        }
+    let schedule = match &args.faults {
+        Some(path) => FaultSchedule::load(path).map_err(|e| BadInput(e.to_string()))?,
+        None => FaultSchedule::default(),
+    };
+    if let (Some((at_s, line)), Some(d), Some(path)) = (schedule.last(), args.duration, &args.faults)
+        && at_s > d
+    {
+        return Err(BadInput(format!(
+            "fault timeline {}, line {line}: the event at {at_s} s comes after the run's --duration {d} s",
+            path.display()
+        ))
+        .into());
     }
     let config = StackConfig::load_or_default(args.config.as_deref()).map_err(|e| BadInput(e.to_string()))?;
     let placement = Placement::parse(&args.cpus, &args.realtime, &placement::allowed_cpus()).map_err(BadInput)?;
@@ -250,6 +249,7 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         namespace: args.namespace.clone(),
         world: args.world.as_ref().map(absolute),
         faults: args.faults.as_ref().map(absolute),
+        process_events: schedule.process_events,
         config: args.config.as_ref().map(absolute),
         lockstep: args.lockstep,
         duration: args.duration,

@@ -6,28 +6,20 @@
 use std::process::ExitCode;
 
 use anyhow::{Result, bail};
+use ipc_types::Namespace;
 use ipc_types::bus::list_nodes;
 use ipc_types::process::parse_namespace;
 use ipc_types::service::DEFAULT_NAMESPACE;
-use ipc_types::{Leg, Namespace};
+use robot_model::schedule::{ProcessAction, process_names};
 
 use crate::BadInput;
 
-/// Which signal a command sends.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Action {
-    Kill,
-    Stop,
-    Cont,
-}
-
-impl Action {
-    fn signal(self) -> (libc::c_int, &'static str) {
-        match self {
-            Action::Kill => (libc::SIGKILL, "SIGKILL"),
-            Action::Stop => (libc::SIGSTOP, "SIGSTOP"),
-            Action::Cont => (libc::SIGCONT, "SIGCONT"),
-        }
+/// The signal of an action, and its name.
+pub fn signal_of(action: ProcessAction) -> (libc::c_int, &'static str) {
+    match action {
+        ProcessAction::Kill => (libc::SIGKILL, "SIGKILL"),
+        ProcessAction::Stop => (libc::SIGSTOP, "SIGSTOP"),
+        ProcessAction::Cont => (libc::SIGCONT, "SIGCONT"),
     }
 }
 
@@ -40,17 +32,8 @@ pub struct SignalArgs {
     namespace: Namespace,
 }
 
-/// The process names of a stack (DESIGN §9.1).
-fn process_names() -> Vec<String> {
-    Leg::ALL
-        .iter()
-        .map(|l| format!("leg-{l}"))
-        .chain(["main".to_string(), "body".to_string()])
-        .collect()
-}
-
 /// Sends `action`'s signal to the process.
-pub fn send(action: Action, args: SignalArgs) -> Result<ExitCode> {
+pub fn send(action: ProcessAction, args: SignalArgs) -> Result<ExitCode> {
     let names = process_names();
     if !names.contains(&args.process) {
         bail!(BadInput(format!(
@@ -66,7 +49,7 @@ pub fn send(action: Action, args: SignalArgs) -> Result<ExitCode> {
     else {
         bail!("no {} runs in namespace `{ns}`", args.process);
     };
-    let (signal, name) = action.signal();
+    let (signal, name) = signal_of(action);
     // SAFETY: kill(2) with a pid read from the process's own iceoryx2 node, which is alive.
     if unsafe { libc::kill(node.pid, signal) } != 0 {
         bail!(

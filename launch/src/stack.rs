@@ -22,6 +22,8 @@ use serde::Serialize;
 
 use crate::placement::Placement;
 use crate::procfs;
+use crate::signal::signal_of;
+use robot_model::schedule::ScheduledSignal;
 
 /// How long stopping waits for the processes to exit after SIGTERM.
 pub const STOP_GRACE: Duration = Duration::from_secs(2);
@@ -39,6 +41,8 @@ pub struct StackOptions {
     pub world: Option<PathBuf>,
     /// The fault timeline body-sim plays (`--faults`).
     pub faults: Option<PathBuf>,
+    /// Its process events, in time order, which the launcher plays.
+    pub process_events: Vec<ScheduledSignal>,
     pub config: Option<PathBuf>,
     pub lockstep: bool,
     pub duration: Option<f64>,
@@ -248,6 +252,8 @@ pub struct Stack {
     pub status: [Option<LegStatus>; LEG_COUNT],
     pub events: Vec<Event>,
     pub started: Instant,
+    /// How many of the timeline's process events have been played.
+    process_events_played: usize,
 }
 
 /// The directory of the stack's executables: the launcher's own.
@@ -340,6 +346,7 @@ impl Stack {
             status: [None; LEG_COUNT],
             events: Vec::new(),
             started: Instant::now(),
+            process_events_played: 0,
             options,
         };
         for (name, program, args) in specs {
@@ -415,6 +422,7 @@ impl Stack {
             }
         }
         let now = self.sim_time_s();
+        self.play_process_events(now);
         for i in 0..self.children.len() {
             let Some(exit) = self.children[i].reap(true).cloned() else {
                 continue;
@@ -451,6 +459,28 @@ impl Stack {
             }
         }
         Ok(())
+    }
+
+    /// Sends the signals of the timeline's process events whose time has come (`now`, simulated);
+    /// what they do is recorded as it is seen (`process-died`, `process-stopped` ...).
+    fn play_process_events(&mut self, now: f64) {
+        while let Some(event) = self.options.process_events.get(self.process_events_played)
+            && event.at_s <= now
+        {
+            self.process_events_played += 1;
+            let (signal, name) = signal_of(event.action);
+            match self.children.iter().find(|c| c.name == event.process && c.is_running()) {
+                Some(child) => {
+                    tracing::info!(process = %child.name, at_s = event.at_s, sim_s = now, "timeline: {name}");
+                    child.signal(signal);
+                }
+                None => tracing::warn!(
+                    process = %event.process,
+                    at_s = event.at_s,
+                    "timeline: {name} not sent, the process does not run"
+                ),
+            }
+        }
     }
 
     /// True once the run's duration is reached.

@@ -6,8 +6,10 @@
 //! The optional run settings (`world`, `seed`, `duration_s`) and the `[[expect]]` checks are for
 //! campaigns; a run takes its settings from its flags, but an event after `duration_s` is an
 //! error. A fault event's target is a channel (sensor faults) or a joint (`motor-off`,
-//! `shaft-shear`). Process events (`kill`, `stop`, `cont`, `restart`) are named as such and
-//! refused: the launcher does not play them yet.
+//! `shaft-shear`). Process events (`kill`, `stop`, `cont` of a `process`) are the launcher's to
+//! play ([`ScheduledSignal`]): it sends the signal once ground truth shows their time has come, so
+//! they act within a poll of the launcher after it (the events it records carry the time they
+//! did). `restart` is refused: the launcher does not restart on request yet.
 
 use std::path::Path;
 
@@ -35,10 +37,40 @@ pub struct ScheduledFault {
     pub line: usize,
 }
 
-/// A checked fault timeline, in time order (events of the same time in file order).
+/// What a process event of a timeline does to its process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProcessAction {
+    /// SIGKILL: a local-processor failure, for a leg-proc.
+    Kill,
+    /// SIGSTOP: the process hangs.
+    Stop,
+    /// SIGCONT: a stopped process runs on.
+    Cont,
+}
+
+/// One timed process event, played by the launcher.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScheduledSignal {
+    pub at_s: f64,
+    pub action: ProcessAction,
+    /// `leg-L1` ... `leg-R3`, `main` or `body`.
+    pub process: String,
+    /// The line of the file the event starts on.
+    pub line: usize,
+}
+
+/// A checked fault timeline, each list in time order (events of the same time in file order).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct FaultSchedule {
+    /// The fault events, played by body-sim.
     pub events: Vec<ScheduledFault>,
+    /// The process events, played by the launcher.
+    pub process_events: Vec<ScheduledSignal>,
+}
+
+/// The names of a stack's processes (DESIGN §9.1).
+pub fn process_names() -> Vec<String> {
+    ipc_types::bus::Wake::all().map(|w| w.process_name()).collect()
 }
 
 #[derive(Debug, Deserialize)]
@@ -69,8 +101,6 @@ struct RawEvent {
     process: Option<String>,
 }
 
-const PROCESS_ACTIONS: [&str; 4] = ["kill", "stop", "cont", "restart"];
-
 impl FaultSchedule {
     pub fn load(path: &Path) -> Result<Self, ScheduleError> {
         let text = std::fs::read_to_string(path).map_err(|source| ScheduleError::Read {
@@ -89,6 +119,7 @@ impl FaultSchedule {
         let _ = (&raw.world, raw.seed, &raw.expect);
         let line_of = |offset: usize| text[..offset.min(text.len())].matches('\n').count() + 1;
         let mut events = Vec::new();
+        let mut process_events = Vec::new();
         for spanned in &raw.events {
             let line = line_of(spanned.span().start);
             let invalid = |message: String| ScheduleError::Invalid {
@@ -105,6 +136,15 @@ impl FaultSchedule {
             {
                 return Err(invalid(format!("at_s {} is after duration_s {d}", e.at_s)));
             }
+            if let Some(action) = process_action(e).map_err(invalid)? {
+                process_events.push(ScheduledSignal {
+                    at_s: e.at_s,
+                    action,
+                    process: e.process.clone().unwrap_or_default(),
+                    line,
+                });
+                continue;
+            }
             let request = event_request(e).map_err(invalid)?;
             events.push(ScheduledFault {
                 at_s: e.at_s,
@@ -113,12 +153,44 @@ impl FaultSchedule {
             });
         }
         events.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
-        Ok(FaultSchedule { events })
+        process_events.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        Ok(FaultSchedule { events, process_events })
     }
 
-    /// The last event, if there is one.
-    pub fn last(&self) -> Option<&ScheduledFault> {
-        self.events.last()
+    /// The time and line of the last event of either kind, if there is one.
+    pub fn last(&self) -> Option<(f64, usize)> {
+        let faults = self.events.last().map(|e| (e.at_s, e.line));
+        let signals = self.process_events.last().map(|e| (e.at_s, e.line));
+        faults.into_iter().chain(signals).max_by(|a, b| a.0.total_cmp(&b.0))
+    }
+}
+
+/// The action of a process event (`None` for a fault event), checked: a process that exists,
+/// and no fault fields.
+fn process_action(e: &RawEvent) -> Result<Option<ProcessAction>, String> {
+    let action = match e.action.as_str() {
+        "kill" => ProcessAction::Kill,
+        "stop" => ProcessAction::Stop,
+        "cont" => ProcessAction::Cont,
+        "restart" => {
+            return Err("action `restart` is not played by a timeline yet (kill, stop and cont are)".into());
+        }
+        _ => return Ok(None),
+    };
+    let given = [
+        ("leg", e.leg.is_some()),
+        ("target", e.target.is_some()),
+        ("mode", e.mode.is_some()),
+        ("value", e.value.is_some()),
+    ];
+    if let Some((name, _)) = given.iter().find(|(_, g)| *g) {
+        return Err(format!("action `{}` takes no `{name}`", e.action));
+    }
+    let names = process_names();
+    match &e.process {
+        None => Err(format!("action `{}` needs `process`", e.action)),
+        Some(p) if !names.contains(p) => Err(format!("unknown process `{p}` (expected one of: {})", names.join(" "))),
+        Some(_) => Ok(Some(action)),
     }
 }
 
@@ -140,11 +212,6 @@ fn event_request(e: &RawEvent) -> Result<FaultRequest, String> {
                 }
             }
             FaultAction::Clear
-        }
-        a if PROCESS_ACTIONS.contains(&a) => {
-            return Err(format!(
-                "action `{a}` (a process event) is not played by a fault timeline yet; only `fault` and `clear` are"
-            ));
         }
         a => {
             return Err(format!(
@@ -199,7 +266,30 @@ kind = "sensor-broken"
         );
         assert_eq!(s.events[1].request.target, FaultTarget::Channel(Channel::ShoulderForce));
         assert_eq!(s.events[1].request.action, FaultAction::Clear);
-        assert_eq!(s.last().map(|e| (e.at_s, e.line)), Some((30.0, 4)));
+        assert_eq!(s.last(), Some((30.0, 4)));
+    }
+
+    #[test]
+    fn process_events_are_the_launchers_and_count_for_the_end() {
+        let text = "[[events]]\nat_s = 5.0\naction = \"cont\"\nprocess = \"leg-R2\"\n\n\
+                    [[events]]\nat_s = 2.0\naction = \"stop\"\nprocess = \"leg-R2\"\n\n\
+                    [[events]]\nat_s = 3.0\naction = \"clear\"\nleg = \"L1\"\ntarget = \"ankle\"\n";
+        let s = FaultSchedule::parse(text, "t.toml").unwrap();
+        assert_eq!(s.events.len(), 1);
+        let signals: Vec<(f64, ProcessAction, &str)> = s
+            .process_events
+            .iter()
+            .map(|e| (e.at_s, e.action, e.process.as_str()))
+            .collect();
+        assert_eq!(
+            signals,
+            [
+                (2.0, ProcessAction::Stop, "leg-R2"),
+                (5.0, ProcessAction::Cont, "leg-R2")
+            ]
+        );
+        assert_eq!(s.last(), Some((5.0, 1)));
+        assert!(process_names().contains(&"body".to_string()));
     }
 
     fn error(text: &str) -> String {
@@ -235,7 +325,13 @@ kind = "sensor-broken"
                 "action = \"explode\"\nleg = \"L1\"\ntarget = \"ankle\"\n",
                 "unknown action `explode`",
             ),
-            ("action = \"kill\"\nprocess = \"leg-L2\"\n", "process event"),
+            ("action = \"kill\"\nprocess = \"leg-L7\"\n", "unknown process `leg-L7`"),
+            ("action = \"stop\"\n", "needs `process`"),
+            (
+                "action = \"cont\"\nprocess = \"main\"\nleg = \"L1\"\n",
+                "takes no `leg`",
+            ),
+            ("action = \"restart\"\nprocess = \"main\"\n", "`restart` is not played"),
             (
                 "action = \"fault\"\nleg = \"L1\"\ntarget = \"knee\"\nmode = \"noise\"\nvalue = 0.1\n",
                 "not on the joint knee",

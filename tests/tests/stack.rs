@@ -896,6 +896,59 @@ fn a_stopped_leg_proc_goes_limp_and_walks_on_when_continued() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A timeline's process events: the launcher hangs, continues and kills leg-procs at their times.
+#[test]
+fn a_timeline_stops_continues_and_kills_leg_procs_at_their_times() {
+    let _one = serial();
+    let ns = namespace("timeline-procs");
+    let dir = run_dir(&ns);
+    std::fs::create_dir_all(&dir).unwrap();
+    let timeline = dir.join("processes.toml");
+    std::fs::write(
+        &timeline,
+        "[[events]]\nat_s = 1.0\naction = \"stop\"\nprocess = \"leg-R2\"\n\n\
+         [[events]]\nat_s = 2.0\naction = \"cont\"\nprocess = \"leg-R2\"\n\n\
+         [[events]]\nat_s = 3.0\naction = \"kill\"\nprocess = \"leg-L3\"\n",
+    )
+    .unwrap();
+    let timeline_s = timeline.display().to_string();
+    let out = run_lockstep_with(&ns, &dir, Some("worlds/flat.toml"), 5.0, &["--faults", &timeline_s]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&dir);
+    let at = |kind: &str, process: &str| -> Vec<f64> {
+        s["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|e| e["kind"] == kind && e["process"] == process)
+            .map(|e| e["sim_time_s"].as_f64().unwrap())
+            .collect()
+    };
+    // Played once ground truth shows the time has come: at it, or a launcher's poll after.
+    for (kind, process, at_s) in [
+        ("process-stopped", "leg-R2", 1.0),
+        ("process-continued", "leg-R2", 2.0),
+        ("process-died", "leg-L3", 3.0),
+    ] {
+        let times = at(kind, process);
+        assert_eq!(times.len(), 1, "{kind} {process}: {times:?}");
+        assert!(
+            (at_s..at_s + 1.5).contains(&times[0]),
+            "{kind} {process} at {} s, due at {at_s} s",
+            times[0]
+        );
+    }
+    for (name, status, died) in processes(&s) {
+        if name == "leg-L3" {
+            assert!(died && status.is_none(), "leg-L3 was killed by a signal");
+        } else {
+            assert_eq!(status, Some(0), "{name}");
+        }
+    }
+    assert_clean(&ns);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn bad_input_is_named_exits_2_and_starts_nothing() {
     let _one = serial();
