@@ -118,7 +118,12 @@ impl Topic {
             Topic::Servo | Topic::Gait | Topic::Fault => Some(Wake::BodySim),
             Topic::LegStatus | Topic::Body => Some(Wake::MainProc),
             // Findings wait in body-sim's queue for the gait command that follows them.
-            Topic::Injury | Topic::Truth | Topic::Finding | Topic::FindingVerdict | Topic::AppliedFault => None,
+            Topic::Injury
+            | Topic::Truth
+            | Topic::Finding
+            | Topic::FindingVerdict
+            | Topic::AppliedFault
+            | Topic::ProcessRequest => None,
         }
     }
 
@@ -137,7 +142,9 @@ impl Topic {
                 .collect(),
             // Fault commands come from short-lived commands that do not know the stack's
             // transport: they stay on iceoryx2, and body-sim takes them in with every frame.
-            Topic::Truth | Topic::FindingVerdict | Topic::AppliedFault | Topic::Fault => Vec::new(),
+            Topic::Truth | Topic::FindingVerdict | Topic::AppliedFault | Topic::Fault | Topic::ProcessRequest => {
+                Vec::new()
+            }
         }
     }
 

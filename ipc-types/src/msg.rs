@@ -771,6 +771,36 @@ crate::plain!(FaultCommand {
     reserved2: [u8; 4],
 });
 
+/// A request to the launcher, from `hannibal restart`: restart one process of the stack.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.ProcessRequest")]
+pub struct ProcessRequest {
+    pub stamp: Stamp,
+    /// The process: its index in [`crate::bus::Wake::all`] (body, main, L1 ... R3).
+    pub process: u8,
+    pub reserved: [u8; 7],
+}
+
+impl ProcessRequest {
+    /// The process it is for.
+    pub fn validate(&self) -> Result<crate::bus::Wake, InvalidMessage> {
+        crate::bus::Wake::all()
+            .nth(self.process as usize)
+            .ok_or(InvalidMessage::BadCode {
+                message: "process request",
+                field: "process",
+                code: self.process,
+            })
+    }
+}
+
+crate::plain!(ProcessRequest {
+    stamp: Stamp,
+    process: u8,
+    reserved: [u8; 7],
+});
+
 crate::plain!(AppliedFault {
     stamp: Stamp,
     command: FaultCommand,
@@ -814,6 +844,7 @@ mod tests {
         assert_eq!(size_of::<BodyFrame>(), 32);
         assert_eq!(size_of::<GroundTruth>(), 328);
         assert_eq!(size_of::<AppliedFault>(), 72);
+        assert_eq!(size_of::<ProcessRequest>(), 32);
         assert_eq!(size_of::<FaultCommand>(), 40);
         assert_eq!(size_of::<WalkFinding>(), 32);
         assert_eq!(size_of::<JudgedFinding>(), 48);
@@ -985,5 +1016,17 @@ mod tests {
                 .to_string()
                 .contains("hip-pos")
         );
+    }
+
+    #[test]
+    fn a_process_request_names_a_process_of_the_stack_or_is_rejected() {
+        let r = |process: u8| ProcessRequest {
+            process,
+            ..Default::default()
+        };
+        assert_eq!(r(0).validate().unwrap().process_name(), "body");
+        assert_eq!(r(2).validate().unwrap().process_name(), "leg-L1");
+        assert_eq!(r(7).validate().unwrap().process_name(), "leg-R3");
+        assert!(r(8).validate().unwrap_err().to_string().contains("`process`"));
     }
 }

@@ -99,6 +99,8 @@ pub enum Topic {
     Fault,
     /// [`crate::msg::AppliedFault`]: body-sim → evaluators (a fault command as carried out).
     AppliedFault,
+    /// [`crate::msg::ProcessRequest`]: commands → the launcher (restart a process).
+    ProcessRequest,
     /// [`crate::msg::WalkFinding`]: main-proc → body-sim, which judges it against ground truth.
     Finding,
     /// [`crate::msg::JudgedFinding`]: body-sim → evaluators (a walk finding and whether truth
@@ -118,6 +120,7 @@ impl Topic {
             Topic::Truth => "truth".into(),
             Topic::Fault => "fault".into(),
             Topic::AppliedFault => "truth/fault".into(),
+            Topic::ProcessRequest => "launcher/request".into(),
             Topic::Finding => "walk-finding".into(),
             Topic::FindingVerdict => "truth/finding".into(),
         }
@@ -172,6 +175,13 @@ impl Topic {
                 subscribers: 8,
                 buffer: FINDING_BUFFER,
                 history: 0,
+            },
+            // Sent by a command that may come before the launcher subscribes: kept in history.
+            Topic::ProcessRequest => Qos {
+                publishers: 8,
+                subscribers: 2,
+                buffer: 16,
+                history: 4,
             },
             // As rare as findings, and none may be lost either.
             Topic::AppliedFault => Qos {

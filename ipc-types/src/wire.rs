@@ -92,7 +92,7 @@ pub const MAX_DATAGRAM: usize = HEADER_LEN + MAX_PAYLOAD;
 const _: () = assert!(LAYOUT_VERSION <= u16::MAX as u32, "the layout version travels as a u16");
 
 /// Number of topic tags (sensor frames of each leg, then the other topics).
-pub const TOPIC_TAGS: usize = LEG_COUNT + 10;
+pub const TOPIC_TAGS: usize = LEG_COUNT + 11;
 
 impl Topic {
     /// The topic's tag in a datagram header.
@@ -109,6 +109,7 @@ impl Topic {
             Topic::Finding => LEG_COUNT as u16 + 7,
             Topic::FindingVerdict => LEG_COUNT as u16 + 8,
             Topic::AppliedFault => LEG_COUNT as u16 + 9,
+            Topic::ProcessRequest => LEG_COUNT as u16 + 10,
         }
     }
 
@@ -129,6 +130,7 @@ impl Topic {
             7 => Topic::Finding,
             8 => Topic::FindingVerdict,
             9 => Topic::AppliedFault,
+            10 => Topic::ProcessRequest,
             _ => return None,
         })
     }
@@ -333,6 +335,7 @@ mod tests {
             Topic::Finding,
             Topic::FindingVerdict,
             Topic::AppliedFault,
+            Topic::ProcessRequest,
         ]);
         assert_eq!(topics.len(), TOPIC_TAGS);
         for (i, t) in topics.iter().enumerate() {

@@ -72,6 +72,9 @@ enum Cmd {
     Stop(signal::SignalArgs),
     /// SIGCONT to a stopped process of a running stack.
     Cont(signal::SignalArgs),
+    /// Restart one process of a running stack (the launcher stops it if it runs and starts it
+    /// again): the repair of a killed leg-proc.
+    Restart(signal::SignalArgs),
     /// List the processes of a running set, with their PIDs and state.
     Ps {
         #[arg(long = "ns", default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
@@ -189,6 +192,7 @@ fn main() -> ExitCode {
         Cmd::Kill(args) => signal::send(ProcessAction::Kill, args),
         Cmd::Stop(args) => signal::send(ProcessAction::Stop, args),
         Cmd::Cont(args) => signal::send(ProcessAction::Cont, args),
+        Cmd::Restart(args) => signal::send(ProcessAction::Restart, args),
         Cmd::Bench { quick, json } => bench::run(quick, &json),
         Cmd::Sweep(args) => stop_flag()
             .and_then(|stop| sweep::run(args, stop))

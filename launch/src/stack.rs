@@ -15,7 +15,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use ipc_types::bus::{Bus, Inbox, Signals, list_nodes, remove_namespace_leftovers};
-use ipc_types::msg::{AppliedFault, FaultAction, FaultRequest, GaitCommand, GroundTruth, JudgedFinding, LegStatus};
+use ipc_types::msg::{
+    AppliedFault, FaultAction, FaultRequest, GaitCommand, GroundTruth, JudgedFinding, LegStatus, ProcessRequest,
+};
 use ipc_types::process::RejectLog;
 use ipc_types::{Finding, LEG_COUNT, Leg, Namespace, Topic, Transport};
 use serde::Serialize;
@@ -105,6 +107,8 @@ pub struct ChildProcess {
     pub exit: Option<ExitInfo>,
     /// Last seen stopped (SIGSTOP, `hannibal stop`).
     stopped: bool,
+    /// Asked to stop so that it is started again (`hannibal restart`, a timeline's restart).
+    restart_requested: bool,
 }
 
 impl ChildProcess {
@@ -127,6 +131,7 @@ impl ChildProcess {
         self.process = Some(child);
         self.exit = None;
         self.stopped = false;
+        self.restart_requested = false;
         for warning in placement.apply(&self.name, self.pid) {
             tracing::warn!(process = %self.name, "{warning}");
         }
@@ -245,7 +250,8 @@ pub struct Stack {
     status_in: Option<Inbox<LegStatus>>,
     verdict_in: Option<Inbox<JudgedFinding>>,
     applied_in: Option<Inbox<AppliedFault>>,
-    /// Judged findings and fault reports that failed validation.
+    request_in: Option<Inbox<ProcessRequest>>,
+    /// Judged findings, fault reports and requests that failed validation.
     rejected: RejectLog,
     pub truth: Option<GroundTruth>,
     pub gait: Option<GaitCommand>,
@@ -332,6 +338,7 @@ impl Stack {
         let status_in = bus.inbox(Topic::LegStatus)?;
         let verdict_in = bus.inbox(Topic::FindingVerdict)?;
         let applied_in = bus.inbox(Topic::AppliedFault)?;
+        let request_in = bus.inbox(Topic::ProcessRequest)?;
         let mut stack = Stack {
             children: Vec::new(),
             bus: Some(bus),
@@ -340,6 +347,7 @@ impl Stack {
             status_in: Some(status_in),
             verdict_in: Some(verdict_in),
             applied_in: Some(applied_in),
+            request_in: Some(request_in),
             rejected: RejectLog::default(),
             truth: None,
             gait: None,
@@ -360,6 +368,7 @@ impl Stack {
                 restarts: 0,
                 exit: None,
                 stopped: false,
+                restart_requested: false,
             };
             if let Err(e) = child.spawn(&stack.options.placement) {
                 stack.children.push(child);
@@ -422,12 +431,37 @@ impl Stack {
             }
         }
         let now = self.sim_time_s();
-        self.play_process_events(now);
+        self.play_process_events(now)?;
+        let mut requested = Vec::new();
+        if let Some(inbox) = &self.request_in {
+            while let Some(r) = inbox.receive()? {
+                match r.validate() {
+                    Ok(wake) => requested.push(wake.process_name()),
+                    Err(e) => self.rejected.reject(&e),
+                }
+            }
+        }
+        for name in requested {
+            self.restart(&name, now, "on request")?;
+        }
         for i in 0..self.children.len() {
             let Some(exit) = self.children[i].reap(true).cloned() else {
                 continue;
             };
             let name = self.children[i].name.clone();
+            if self.children[i].restart_requested {
+                let child = &mut self.children[i];
+                child.restarts += 1;
+                child.spawn(&self.options.placement)?;
+                tracing::info!(process = %name, "restarted ({})", exit.describe());
+                self.events.push(Event::of_process(
+                    now,
+                    "process-restarted",
+                    &name,
+                    format!("restart {}, asked for (it {})", child.restarts, exit.describe()),
+                ));
+                continue;
+            }
             tracing::warn!(process = %name, "process died: {}", exit.describe());
             self.events
                 .push(Event::of_process(now, "process-died", &name, exit.describe()));
@@ -463,12 +497,16 @@ impl Stack {
 
     /// Sends the signals of the timeline's process events whose time has come (`now`, simulated);
     /// what they do is recorded as it is seen (`process-died`, `process-stopped` ...).
-    fn play_process_events(&mut self, now: f64) {
+    fn play_process_events(&mut self, now: f64) -> Result<()> {
         while let Some(event) = self.options.process_events.get(self.process_events_played)
             && event.at_s <= now
         {
             self.process_events_played += 1;
-            let (signal, name) = signal_of(event.action);
+            let Some((signal, name)) = signal_of(event.action) else {
+                let process = event.process.clone();
+                self.restart(&process, now, "by the timeline")?;
+                continue;
+            };
             match self.children.iter().find(|c| c.name == event.process && c.is_running()) {
                 Some(child) => {
                     tracing::info!(process = %child.name, at_s = event.at_s, sim_s = now, "timeline: {name}");
@@ -481,6 +519,33 @@ impl Stack {
                 ),
             }
         }
+        Ok(())
+    }
+
+    /// Restarts a process: one that runs is asked to stop (SIGTERM, and SIGCONT should it be
+    /// stopped) and started again once it has exited; one that does not run (killed, without
+    /// respawn) is started at once.
+    fn restart(&mut self, name: &str, now: f64, why: &str) -> Result<()> {
+        let Some(child) = self.children.iter_mut().find(|c| c.name == name) else {
+            tracing::warn!(process = %name, "restart {why}: no such process in this set");
+            return Ok(());
+        };
+        if child.is_running() {
+            tracing::info!(process = %name, "restart {why}: stopping it");
+            child.restart_requested = true;
+            child.signal(libc::SIGTERM);
+            child.signal(libc::SIGCONT);
+            return Ok(());
+        }
+        child.restarts += 1;
+        child.spawn(&self.options.placement)?;
+        self.events.push(Event::of_process(
+            now,
+            "process-restarted",
+            name,
+            format!("restart {}, asked for {why}", child.restarts),
+        ));
+        Ok(())
     }
 
     /// True once the run's duration is reached.
@@ -533,6 +598,7 @@ impl Stack {
         self.status_in = None;
         self.verdict_in = None;
         self.applied_in = None;
+        self.request_in = None;
         if let Some(bus) = self.bus.take() {
             bus.cleanup_dead_nodes();
         }

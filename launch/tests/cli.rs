@@ -274,4 +274,13 @@ fn a_signal_to_an_unknown_or_absent_process_is_named() {
     let out = hannibal(&["kill", "main", "--ns", "cli-launch-signal"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no main runs"));
+    let out = hannibal(&["restart", "leg-L1", "--ns", "cli-launch-signal"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no launcher runs"));
+    assert_eq!(
+        hannibal(&["restart", "leg-X1", "--ns", "cli-launch-signal"])
+            .status
+            .code(),
+        Some(2)
+    );
 }

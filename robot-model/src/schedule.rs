@@ -6,10 +6,9 @@
 //! The optional run settings (`world`, `seed`, `duration_s`) and the `[[expect]]` checks are for
 //! campaigns; a run takes its settings from its flags, but an event after `duration_s` is an
 //! error. A fault event's target is a channel (sensor faults) or a joint (`motor-off`,
-//! `shaft-shear`). Process events (`kill`, `stop`, `cont` of a `process`) are the launcher's to
-//! play ([`ScheduledSignal`]): it sends the signal once ground truth shows their time has come, so
-//! they act within a poll of the launcher after it (the events it records carry the time they
-//! did). `restart` is refused: the launcher does not restart on request yet.
+//! `shaft-shear`). Process events (`kill`, `stop`, `cont`, `restart` of a `process`) are the
+//! launcher's to play ([`ScheduledSignal`]): it acts once ground truth shows their time has come,
+//! so within a poll of the launcher after it (the events it records carry the time they did).
 
 use std::path::Path;
 
@@ -46,6 +45,8 @@ pub enum ProcessAction {
     Stop,
     /// SIGCONT: a stopped process runs on.
     Cont,
+    /// Stop the process (if it runs) and start it again: the repair of a local-processor failure.
+    Restart,
 }
 
 /// One timed process event, played by the launcher.
@@ -172,9 +173,7 @@ fn process_action(e: &RawEvent) -> Result<Option<ProcessAction>, String> {
         "kill" => ProcessAction::Kill,
         "stop" => ProcessAction::Stop,
         "cont" => ProcessAction::Cont,
-        "restart" => {
-            return Err("action `restart` is not played by a timeline yet (kill, stop and cont are)".into());
-        }
+        "restart" => ProcessAction::Restart,
         _ => return Ok(None),
     };
     let given = [
@@ -331,7 +330,6 @@ kind = "sensor-broken"
                 "action = \"cont\"\nprocess = \"main\"\nleg = \"L1\"\n",
                 "takes no `leg`",
             ),
-            ("action = \"restart\"\nprocess = \"main\"\n", "`restart` is not played"),
             (
                 "action = \"fault\"\nleg = \"L1\"\ntarget = \"knee\"\nmode = \"noise\"\nvalue = 0.1\n",
                 "not on the joint knee",

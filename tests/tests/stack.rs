@@ -7,7 +7,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use ipc_types::bus::{Bus, Signals, list_nodes, remove_namespace_leftovers};
+use ipc_types::bus::{Bus, Inbox, Signals, list_nodes, remove_namespace_leftovers};
 use ipc_types::msg::{AppliedFault, FaultCommand, FaultTarget, GroundTruth, Stamp};
 use ipc_types::{Channel, FaultMode, Leg, Namespace, Topic};
 use serde_json::Value;
@@ -821,10 +821,7 @@ fn fault_commands_reach_a_running_stack_and_are_recorded() {
         std::thread::sleep(Duration::from_millis(5));
     }
     drop((truth, observer));
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(launcher.0.id() as i32, libc::SIGINT) };
-    assert!(wait_exit(&mut launcher.0, Duration::from_secs(30)).success());
-    let s = summary(&dir);
+    let s = stop_launcher(&mut launcher, &dir);
     let injected = events_of(&s, "fault-injected");
     let details: Vec<&str> = injected.iter().map(|e| e.3.as_str()).collect();
     assert_eq!(details, ["noise 0.5", "drift -2", "stuck"], "{injected:?}");
@@ -838,6 +835,37 @@ fn fault_commands_reach_a_running_stack_and_are_recorded() {
     assert_eq!(order, ["noise 0.5", "drift -2", "repaired", "it had no fault", "stuck"]);
     assert_clean(&ns);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Waits until ground truth shows `leg` driven (1) or limp (0).
+fn wait_driven(truth: &Inbox<GroundTruth>, leg: Leg, driven: u8) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while truth
+        .latest()
+        .unwrap()
+        .is_none_or(|t| t.leg_driven[leg.index()] != driven)
+    {
+        assert!(Instant::now() < deadline, "leg {leg} never became driven = {driven}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// SIGINT to a launcher started without a duration; its summary once it has exited.
+fn stop_launcher(launcher: &mut StopOnDrop, dir: &Path) -> Value {
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(launcher.0.id() as i32, libc::SIGINT) };
+    assert!(wait_exit(&mut launcher.0, Duration::from_secs(30)).success());
+    summary(dir)
+}
+
+/// Every process of the summary exited with status 0 at the end, and nothing of the namespace is
+/// left; removes the run folder.
+fn every_process_exited_cleanly(s: &Value, ns: &Namespace, dir: &Path) {
+    for (name, status, _) in processes(s) {
+        assert_eq!(status, Some(0), "{name}");
+    }
+    assert_clean(ns);
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 /// A hung leg-proc (`hannibal stop`) loses its leg's drive and gets it back when continued; the
@@ -854,29 +882,15 @@ fn a_stopped_leg_proc_goes_limp_and_walks_on_when_continued() {
     ));
     let observer = Bus::open(&ns, "test-observer", Signals::Ignore).unwrap();
     let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
-    let wait_driven = |driven: u8| {
-        let deadline = Instant::now() + Duration::from_secs(60);
-        while truth
-            .latest()
-            .unwrap()
-            .is_none_or(|t| t.leg_driven[Leg::L2.index()] != driven)
-        {
-            assert!(Instant::now() < deadline, "leg L2 never became driven = {driven}");
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    };
     let command = |args: &[&str]| command_in(&ns, args);
-    wait_driven(1);
+    wait_driven(&truth, Leg::L2, 1);
     assert!(command(&["stop", "leg-L2"]).contains("SIGSTOP sent to leg-L2"));
     // body-sim gives up waiting for it (the lockstep timeout) and its leg goes limp.
-    wait_driven(0);
+    wait_driven(&truth, Leg::L2, 0);
     assert!(command(&["cont", "leg-L2"]).contains("SIGCONT sent to leg-L2"));
-    wait_driven(1);
+    wait_driven(&truth, Leg::L2, 1);
     drop((truth, observer));
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(launcher.0.id() as i32, libc::SIGINT) };
-    assert!(wait_exit(&mut launcher.0, Duration::from_secs(30)).success());
-    let s = summary(&dir);
+    let s = stop_launcher(&mut launcher, &dir);
     let of = |kind: &str| -> Vec<String> {
         s["events"]
             .as_array()
@@ -908,7 +922,8 @@ fn a_timeline_stops_continues_and_kills_leg_procs_at_their_times() {
         &timeline,
         "[[events]]\nat_s = 1.0\naction = \"stop\"\nprocess = \"leg-R2\"\n\n\
          [[events]]\nat_s = 2.0\naction = \"cont\"\nprocess = \"leg-R2\"\n\n\
-         [[events]]\nat_s = 3.0\naction = \"kill\"\nprocess = \"leg-L3\"\n",
+         [[events]]\nat_s = 3.0\naction = \"kill\"\nprocess = \"leg-L3\"\n\n\
+         [[events]]\nat_s = 4.0\naction = \"restart\"\nprocess = \"leg-L3\"\n",
     )
     .unwrap();
     let timeline_s = timeline.display().to_string();
@@ -929,6 +944,7 @@ fn a_timeline_stops_continues_and_kills_leg_procs_at_their_times() {
         ("process-stopped", "leg-R2", 1.0),
         ("process-continued", "leg-R2", 2.0),
         ("process-died", "leg-L3", 3.0),
+        ("process-restarted", "leg-L3", 4.0),
     ] {
         let times = at(kind, process);
         assert_eq!(times.len(), 1, "{kind} {process}: {times:?}");
@@ -938,15 +954,45 @@ fn a_timeline_stops_continues_and_kills_leg_procs_at_their_times() {
             times[0]
         );
     }
-    for (name, status, died) in processes(&s) {
-        if name == "leg-L3" {
-            assert!(died && status.is_none(), "leg-L3 was killed by a signal");
-        } else {
-            assert_eq!(status, Some(0), "{name}");
-        }
-    }
-    assert_clean(&ns);
-    let _ = std::fs::remove_dir_all(&dir);
+    // The restarted leg-L3 ran to the end like the others.
+    every_process_exited_cleanly(&s, &ns, &dir);
+}
+
+/// `hannibal restart`: a killed leg-proc is started again and its leg is driven again; a running
+/// one is stopped and started again. Neither needs any clean-up by hand.
+#[test]
+fn a_killed_leg_proc_restarted_on_request_drives_its_leg_again() {
+    let _one = serial();
+    let ns = namespace("restart");
+    let dir = run_dir(&ns);
+    let mut launcher = StopOnDrop(start_launcher(
+        &ns,
+        &dir,
+        &["--lockstep", "--world", "worlds/flat.toml"],
+    ));
+    let observer = Bus::open(&ns, "test-observer", Signals::Ignore).unwrap();
+    let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
+    wait_driven(&truth, Leg::L2, 1);
+    assert!(command_in(&ns, &["kill", "leg-L2"]).contains("SIGKILL sent"));
+    wait_driven(&truth, Leg::L2, 0);
+    assert!(command_in(&ns, &["restart", "leg-L2"]).contains("leg-L2 started again"));
+    wait_driven(&truth, Leg::L2, 1);
+    assert!(command_in(&ns, &["restart", "leg-R1"]).contains("leg-R1 restarted (pid"));
+    wait_driven(&truth, Leg::R1, 1);
+    drop((truth, observer));
+    let s = stop_launcher(&mut launcher, &dir);
+    let kinds_of = |process: &str| -> Vec<String> {
+        s["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|e| e["process"] == process && e["kind"].as_str().unwrap().starts_with("process-"))
+            .map(|e| e["kind"].as_str().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(kinds_of("leg-L2"), ["process-died", "process-restarted"]);
+    assert_eq!(kinds_of("leg-R1"), ["process-restarted"]);
+    every_process_exited_cleanly(&s, &ns, &dir);
 }
 
 #[test]
