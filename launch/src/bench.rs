@@ -281,7 +281,7 @@ fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duratio
         lockstep,
         duration: Some(duration),
         seed: 1,
-        respawn: false,
+        restart: robot_model::config::RestartParams::default(),
         legs: Leg::ALL.iter().copied().take(legs).collect(),
         transport,
         latency_logs: true,

@@ -131,12 +131,19 @@ pub struct RunArgs {
     /// Run folder for the logs and summary.json (default: runs/<time>-<ns>).
     #[arg(long)]
     run_dir: Option<PathBuf>,
-    /// Restart a process that dies.
+    /// Restart a process that dies (every process without a policy of its own in the config's
+    /// `[restart.processes]`).
     #[arg(long, overrides_with = "no_respawn")]
     respawn: bool,
     /// Do not restart a process that dies (the default).
     #[arg(long)]
     no_respawn: bool,
+    /// Restarts after which a process that keeps dying stays down (default: restart.max_restarts).
+    #[arg(long)]
+    max_restarts: Option<u32>,
+    /// Wall-clock seconds from a death to the restart (default: restart.restart_delay_s).
+    #[arg(long)]
+    restart_delay: Option<f64>,
     /// Seed of the sensor noise.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -244,6 +251,19 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         )
         .into());
     }
+    let mut restart = config.restart.clone();
+    if args.respawn || args.no_respawn {
+        restart.respawn = args.respawn && !args.no_respawn;
+    }
+    if let Some(n) = args.max_restarts {
+        restart.max_restarts = n;
+    }
+    if let Some(d) = args.restart_delay {
+        if !(d.is_finite() && d >= 0.0) {
+            return Err(BadInput(format!("--restart-delay must be a number of seconds >= 0, not {d}")).into());
+        }
+        restart.restart_delay_s = d;
+    }
     let run_dir = match &args.run_dir {
         Some(d) => d.clone(),
         None => PathBuf::from("runs").join(format!("{}-{}", now_s(), args.namespace)),
@@ -258,7 +278,7 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         lockstep: args.lockstep,
         duration: args.duration,
         seed: args.seed,
-        respawn: args.respawn && !args.no_respawn,
+        restart,
         legs: args.legs.clone().unwrap_or_else(|| Leg::ALL.to_vec()),
         transport: args.transport,
         latency_logs: args.latency_logs,
@@ -305,7 +325,7 @@ fn run_stack(options: StackOptions, headless: bool, stop: &AtomicBool) -> Result
         if stop.load(Ordering::SeqCst) || stack.finished() {
             break;
         }
-        if stack.body_lost() && !stack.options.respawn {
+        if stack.body_lost() {
             lost_body = true;
             break;
         }

@@ -25,6 +25,7 @@ use serde::Serialize;
 use crate::placement::Placement;
 use crate::procfs;
 use crate::signal::signal_of;
+use robot_model::config::RestartParams;
 use robot_model::schedule::ScheduledSignal;
 
 /// How long stopping waits for the processes to exit after SIGTERM.
@@ -50,7 +51,8 @@ pub struct StackOptions {
     pub duration: Option<f64>,
     pub seed: u64,
     pub run_dir: PathBuf,
-    pub respawn: bool,
+    /// What is done when a process dies.
+    pub restart: RestartParams,
     /// Which leg processors to start (all six normally).
     pub legs: Vec<Leg>,
     /// What carries the control topics.
@@ -109,6 +111,8 @@ pub struct ChildProcess {
     stopped: bool,
     /// Asked to stop so that it is started again (`hannibal restart`, a timeline's restart).
     restart_requested: bool,
+    /// It died and its restart policy starts it again at this time.
+    respawn_at: Option<Instant>,
 }
 
 impl ChildProcess {
@@ -132,6 +136,7 @@ impl ChildProcess {
         self.exit = None;
         self.stopped = false;
         self.restart_requested = false;
+        self.respawn_at = None;
         for warning in placement.apply(&self.name, self.pid) {
             tracing::warn!(process = %self.name, "{warning}");
         }
@@ -369,6 +374,7 @@ impl Stack {
                 exit: None,
                 stopped: false,
                 restart_requested: false,
+                respawn_at: None,
             };
             if let Err(e) = child.spawn(&stack.options.placement) {
                 stack.children.push(child);
@@ -462,17 +468,32 @@ impl Stack {
                 ));
                 continue;
             }
-            tracing::warn!(process = %name, "process died: {}", exit.describe());
-            self.events
-                .push(Event::of_process(now, "process-died", &name, exit.describe()));
-            if self.options.respawn {
-                let child = &mut self.children[i];
+            let policy = self.options.restart.of(&name);
+            let child = &mut self.children[i];
+            let after = if !policy.respawn {
+                "not restarted (respawn is off)".to_string()
+            } else if child.restarts >= policy.max_restarts {
+                format!("not restarted: it was restarted {} times already", child.restarts)
+            } else {
+                child.respawn_at = Some(Instant::now() + Duration::from_secs_f64(policy.restart_delay_s));
+                format!("restarted in {} s", policy.restart_delay_s)
+            };
+            tracing::warn!(process = %name, "process died: {}; {after}", exit.describe());
+            self.events.push(Event::of_process(
+                now,
+                "process-died",
+                &name,
+                format!("{}; {after}", exit.describe()),
+            ));
+        }
+        for child in &mut self.children {
+            if child.respawn_at.is_some_and(|t| Instant::now() >= t) {
                 child.restarts += 1;
                 child.spawn(&self.options.placement)?;
                 self.events.push(Event::of_process(
                     now,
                     "process-restarted",
-                    &name,
+                    &child.name,
                     format!("restart {}", child.restarts),
                 ));
             }
@@ -555,7 +576,9 @@ impl Stack {
 
     /// True if body-sim is gone and will not come back: nothing can go on.
     pub fn body_lost(&self) -> bool {
-        self.children.iter().any(|c| c.name == "body" && !c.is_running())
+        self.children
+            .iter()
+            .any(|c| c.name == "body" && !c.is_running() && c.respawn_at.is_none() && !c.restart_requested)
     }
 
     /// The child process called `name` (`body`, `main`, `leg-L1` ...).

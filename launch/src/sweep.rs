@@ -84,6 +84,8 @@ fn run_args(args: &SweepArgs, seed: u64, dir: &Path) -> Result<RunArgs> {
         run_dir: Some(dir.join(format!("seed-{seed}"))),
         respawn: false,
         no_respawn: true,
+        max_restarts: None,
+        restart_delay: None,
         seed,
         legs: Some(Leg::ALL.to_vec()),
         transport: Transport::default(),

@@ -284,3 +284,25 @@ fn a_signal_to_an_unknown_or_absent_process_is_named() {
         Some(2)
     );
 }
+
+#[test]
+fn a_bad_restart_delay_or_policy_is_named_and_exits_2() {
+    let out = hannibal(&[
+        "run",
+        "--headless",
+        "--ns",
+        "cli-launch-policy",
+        "--restart-delay",
+        "nan",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--restart-delay"));
+    let config = std::env::temp_dir().join(format!("hannibal-cli-{}-policy.toml", std::process::id()));
+    std::fs::write(&config, "[restart.processes.leg-Q1]\nrespawn = true\n").unwrap();
+    let config_s = config.display().to_string();
+    let out = hannibal(&["run", "--headless", "--ns", "cli-launch-policy", "--config", &config_s]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("unknown process `leg-Q1`"), "{err}");
+    let _ = std::fs::remove_file(config);
+}

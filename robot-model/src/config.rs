@@ -1,6 +1,7 @@
 //! The one typed configuration of the stack: every rate, dimension, gain and threshold lives
 //! here with its default, and a TOML file may override any of them (unknown keys are errors).
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -30,6 +31,7 @@ pub struct StackConfig {
     pub gait: GaitParams,
     pub contact: ContactParams,
     pub network: NetworkParams,
+    pub restart: RestartParams,
 }
 
 impl StackConfig {
@@ -63,6 +65,7 @@ impl StackConfig {
         check_finite(self)?;
         self.check_ranges()?;
         self.network.check()?;
+        self.restart.check()?;
         let r = &self.rates;
         if r.physics_hz == 0 || r.sensor_hz == 0 || !r.physics_hz.is_multiple_of(r.sensor_hz) {
             return Err(ConfigError::Invalid(format!(
@@ -704,6 +707,85 @@ impl Default for ContactParams {
     }
 }
 
+/// What the launcher does when a process of the set dies: the default for every process, and a
+/// process's own where `processes` names it (`[restart.processes.leg-L2]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RestartParams {
+    /// Start a process that died again (`hannibal run --respawn` sets it for every process).
+    pub respawn: bool,
+    /// Wall-clock seconds from the death to the new start, so that a process that dies at once
+    /// does not keep the machine busy restarting it.
+    pub restart_delay_s: f64,
+    /// Restarts after which a process that keeps dying stays down.
+    pub max_restarts: u32,
+    /// Per process (`leg-L1` ... `leg-R3`, `main`, `body`): what differs from the default.
+    pub processes: BTreeMap<String, ProcessRestart>,
+}
+
+/// One process's restart policy, where it differs from the default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProcessRestart {
+    pub respawn: Option<bool>,
+    pub restart_delay_s: Option<f64>,
+    pub max_restarts: Option<u32>,
+}
+
+/// The restart policy of one process.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RestartPolicy {
+    pub respawn: bool,
+    pub restart_delay_s: f64,
+    pub max_restarts: u32,
+}
+
+impl Default for RestartParams {
+    fn default() -> Self {
+        RestartParams {
+            respawn: false,
+            restart_delay_s: 0.2,
+            max_restarts: 5,
+            processes: BTreeMap::new(),
+        }
+    }
+}
+
+impl RestartParams {
+    /// The policy of `process`.
+    pub fn of(&self, process: &str) -> RestartPolicy {
+        let own = self.processes.get(process).cloned().unwrap_or_default();
+        RestartPolicy {
+            respawn: own.respawn.unwrap_or(self.respawn),
+            restart_delay_s: own.restart_delay_s.unwrap_or(self.restart_delay_s),
+            max_restarts: own.max_restarts.unwrap_or(self.max_restarts),
+        }
+    }
+
+    fn check(&self) -> Result<(), ConfigError> {
+        let names = crate::schedule::process_names();
+        for (name, own) in &self.processes {
+            if !names.contains(name) {
+                return Err(ConfigError::Invalid(format!(
+                    "restart.processes: unknown process `{name}` (expected one of: {})",
+                    names.join(" ")
+                )));
+            }
+            if own.restart_delay_s.is_some_and(|d| d < 0.0) {
+                return Err(ConfigError::Invalid(format!(
+                    "restart.processes.{name}.restart_delay_s must be at least 0"
+                )));
+            }
+        }
+        if self.restart_delay_s < 0.0 {
+            return Err(ConfigError::Invalid(
+                "restart.restart_delay_s must be at least 0".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The low-level fault-tolerance network of each leg-proc (DESIGN §6, paper §7.2): every
 /// sensor's pain and its injury agent.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -808,6 +890,34 @@ mod tests {
                 .to_string()
                 .contains("network.working_at (12)")
         );
+        let c: StackConfig = toml::from_str("[restart.processes.leg-L9]\nrespawn = true\n").unwrap();
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("unknown process `leg-L9`")
+        );
+        let c: StackConfig = toml::from_str("[restart.processes.main]\nrestart_delay_s = nan\n").unwrap();
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("restart.processes.main.restart_delay_s")
+        );
+    }
+
+    #[test]
+    fn a_process_of_its_own_overrides_the_default_restart_policy_where_it_says() {
+        let c: StackConfig = toml::from_str(
+            "[restart]\nrespawn = true\nmax_restarts = 2\n[restart.processes.leg-L2]\nrespawn = false\n",
+        )
+        .unwrap();
+        c.validate().unwrap();
+        let l2 = c.restart.of("leg-L2");
+        let main = c.restart.of("main");
+        assert!(!l2.respawn && main.respawn);
+        assert_eq!((l2.max_restarts, main.max_restarts), (2, 2));
+        assert_eq!(l2.restart_delay_s, RestartParams::default().restart_delay_s);
     }
 
     #[test]

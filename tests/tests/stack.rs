@@ -995,6 +995,82 @@ fn a_killed_leg_proc_restarted_on_request_drives_its_leg_again() {
     every_process_exited_cleanly(&s, &ns, &dir);
 }
 
+/// The restart policy: the default respawns a killed leg-proc up to its maximum, a process with a
+/// policy of its own stays down.
+#[test]
+fn the_restart_policy_respawns_up_to_its_maximum_and_per_process() {
+    let _one = serial();
+    let ns = namespace("policy");
+    let dir = run_dir(&ns);
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("restart.toml");
+    std::fs::write(&config, "[restart.processes.leg-R3]\nrespawn = false\n").unwrap();
+    let config_s = config.display().to_string();
+    let mut launcher = StopOnDrop(start_launcher(
+        &ns,
+        &dir,
+        &[
+            "--lockstep",
+            "--world",
+            "worlds/flat.toml",
+            "--config",
+            &config_s,
+            "--respawn",
+            "--max-restarts",
+            "1",
+            "--restart-delay",
+            "0",
+        ],
+    ));
+    let observer = Bus::open(&ns, "test-observer", Signals::Ignore).unwrap();
+    let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
+    let pid_of = |process: &str| {
+        list_nodes(&ns)
+            .into_iter()
+            .find(|n| n.process == process && n.alive)
+            .map(|n| n.pid)
+    };
+    wait_driven(&truth, Leg::L2, 1);
+    let first = pid_of("leg-L2").unwrap();
+    command_in(&ns, &["kill", "leg-L2"]);
+    // Respawned: a new leg-L2 is up.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while pid_of("leg-L2").is_none_or(|p| p == first) {
+        assert!(Instant::now() < deadline, "leg-L2 was not respawned");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // At its maximum of one restart: it stays down and its leg goes limp.
+    command_in(&ns, &["kill", "leg-L2"]);
+    wait_driven(&truth, Leg::L2, 0);
+    // Its own policy: no respawn.
+    command_in(&ns, &["kill", "leg-R3"]);
+    wait_driven(&truth, Leg::R3, 0);
+    drop((truth, observer));
+    let s = stop_launcher(&mut launcher, &dir);
+    let details = |kind: &str, process: &str| -> Vec<String> {
+        s["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|e| e["kind"] == kind && e["process"] == process)
+            .map(|e| e["detail"].as_str().unwrap().to_string())
+            .collect()
+    };
+    let died = details("process-died", "leg-L2");
+    assert_eq!(died.len(), 2, "{died:?}");
+    assert!(died[0].ends_with("restarted in 0 s"), "{died:?}");
+    assert!(
+        died[1].contains("not restarted: it was restarted 1 times already"),
+        "{died:?}"
+    );
+    assert_eq!(details("process-restarted", "leg-L2"), ["restart 1"]);
+    let r3 = details("process-died", "leg-R3");
+    assert!(r3.len() == 1 && r3[0].contains("respawn is off"), "{r3:?}");
+    assert!(details("process-restarted", "leg-R3").is_empty());
+    assert_clean(&ns);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn bad_input_is_named_exits_2_and_starts_nothing() {
     let _one = serial();
