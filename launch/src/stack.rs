@@ -109,8 +109,9 @@ pub struct ChildProcess {
     pub exit: Option<ExitInfo>,
     /// Last seen stopped (SIGSTOP, `hannibal stop`).
     stopped: bool,
-    /// Asked to stop so that it is started again (`hannibal restart`, a timeline's restart).
-    restart_requested: bool,
+    /// Asked to stop so that it is started again (`hannibal restart`, a timeline's restart), at
+    /// this time: past [`STOP_GRACE`] it gets SIGKILL.
+    restart_requested: Option<Instant>,
     /// It died and its restart policy starts it again at this time.
     respawn_at: Option<Instant>,
 }
@@ -135,7 +136,7 @@ impl ChildProcess {
         self.process = Some(child);
         self.exit = None;
         self.stopped = false;
-        self.restart_requested = false;
+        self.restart_requested = None;
         self.respawn_at = None;
         for warning in placement.apply(&self.name, self.pid) {
             tracing::warn!(process = %self.name, "{warning}");
@@ -373,7 +374,7 @@ impl Stack {
                 restarts: 0,
                 exit: None,
                 stopped: false,
-                restart_requested: false,
+                restart_requested: None,
                 respawn_at: None,
             };
             if let Err(e) = child.spawn(&stack.options.placement) {
@@ -455,7 +456,7 @@ impl Stack {
                 continue;
             };
             let name = self.children[i].name.clone();
-            if self.children[i].restart_requested {
+            if self.children[i].restart_requested.is_some() {
                 let child = &mut self.children[i];
                 child.restarts += 1;
                 child.spawn(&self.options.placement)?;
@@ -487,6 +488,11 @@ impl Stack {
             ));
         }
         for child in &mut self.children {
+            // Asked to restart, but it does not stop: killed.
+            if child.is_running() && child.restart_requested.is_some_and(|t| t.elapsed() > STOP_GRACE) {
+                tracing::warn!(process = %child.name, "did not stop within {STOP_GRACE:?} for its restart: SIGKILL");
+                child.signal(libc::SIGKILL);
+            }
             if child.respawn_at.is_some_and(|t| Instant::now() >= t) {
                 child.restarts += 1;
                 child.spawn(&self.options.placement)?;
@@ -553,7 +559,7 @@ impl Stack {
         };
         if child.is_running() {
             tracing::info!(process = %name, "restart {why}: stopping it");
-            child.restart_requested = true;
+            child.restart_requested = Some(Instant::now());
             child.signal(libc::SIGTERM);
             child.signal(libc::SIGCONT);
             return Ok(());
@@ -578,7 +584,7 @@ impl Stack {
     pub fn body_lost(&self) -> bool {
         self.children
             .iter()
-            .any(|c| c.name == "body" && !c.is_running() && c.respawn_at.is_none() && !c.restart_requested)
+            .any(|c| c.name == "body" && !c.is_running() && c.respawn_at.is_none() && c.restart_requested.is_none())
     }
 
     /// The child process called `name` (`body`, `main`, `leg-L1` ...).
