@@ -101,18 +101,6 @@ impl StackConfig {
                 "gait.cycle_s must be > 0 and 0 < tripod_duty_factor < 1".into(),
             ));
         }
-        if !(g.slip_window_s.is_finite() && g.slip_window_s > 0.0) {
-            return Err(ConfigError::Invalid(format!(
-                "gait.slip_window_s must be a time > 0 (it is {})",
-                g.slip_window_s
-            )));
-        }
-        if !(g.known_hole_keep_out_m.is_finite() && g.known_hole_keep_out_m >= 0.0) {
-            return Err(ConfigError::Invalid(format!(
-                "gait.known_hole_keep_out_m must be a distance >= 0 (it is {})",
-                g.known_hole_keep_out_m
-            )));
-        }
         for leg in ipc_types::Leg::ALL {
             let kin = crate::kinematics::LegKinematics::new(*leg, &self.body);
             let neutral = kin.neutral_foot(&self.gait);
@@ -130,8 +118,9 @@ impl StackConfig {
     /// The ranges of the numbers the stack divides by, or takes as probabilities, time constants,
     /// lengths and masses.
     fn check_ranges(&self) -> Result<(), ConfigError> {
-        let (b, m, s, r) = (&self.body, &self.motor, &self.sensors, &self.rates);
+        let (b, m, s, r, g) = (&self.body, &self.motor, &self.sensors, &self.rates, &self.gait);
         let positive = [
+            ("gait.slip_window_s", g.slip_window_s),
             ("rates.injury_period_s", r.injury_period_s as f32),
             ("rates.leg_pain_decay_period_s", r.leg_pain_decay_period_s as f32),
             ("body.body_mass_kg", b.body_mass_kg),
@@ -161,6 +150,7 @@ impl StackConfig {
             }
         }
         let not_negative = [
+            ("gait.known_hole_keep_out_m", g.known_hole_keep_out_m),
             ("body.foot_friction", b.foot_friction),
             ("motor.gearbox_drag_nm_s", m.gearbox_drag_nm_s),
             ("sensors.noise_counts", s.noise_counts),
@@ -866,6 +856,15 @@ mod tests {
             ("[gait]\nreplace_offsets_m = []\n", "gait.replace_offsets_m"),
             ("[timing]\nidle_wake_ms = 0\n", "timing.idle_wake_ms"),
             ("[gait]\nfoot_reach_m = 3.0\n", "neutral foot place"),
+            ("[network]\nworking_at = 12\n", "network.working_at (12)"),
+            (
+                "[restart.processes.leg-L9]\nrespawn = true\n",
+                "unknown process `leg-L9`",
+            ),
+            (
+                "[restart.processes.main]\nrestart_delay_s = nan\n",
+                "restart.processes.main.restart_delay_s",
+            ),
         ] {
             let c: StackConfig = toml::from_str(text).unwrap();
             let e = c.validate().unwrap_err().to_string();
@@ -877,33 +876,8 @@ mod tests {
         assert!(e.contains("sensors.range for ankle"), "{e}");
         let mut c = StackConfig::default();
         c.motor.limits_rad[1] = [1.0, -1.0];
-        assert!(
-            c.validate()
-                .unwrap_err()
-                .to_string()
-                .contains("motor.limits_rad for the shoulder")
-        );
-        let c: StackConfig = toml::from_str("[network]\nworking_at = 12\n").unwrap();
-        assert!(
-            c.validate()
-                .unwrap_err()
-                .to_string()
-                .contains("network.working_at (12)")
-        );
-        let c: StackConfig = toml::from_str("[restart.processes.leg-L9]\nrespawn = true\n").unwrap();
-        assert!(
-            c.validate()
-                .unwrap_err()
-                .to_string()
-                .contains("unknown process `leg-L9`")
-        );
-        let c: StackConfig = toml::from_str("[restart.processes.main]\nrestart_delay_s = nan\n").unwrap();
-        assert!(
-            c.validate()
-                .unwrap_err()
-                .to_string()
-                .contains("restart.processes.main.restart_delay_s")
-        );
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("motor.limits_rad for the shoulder"), "{e}");
     }
 
     #[test]

@@ -585,23 +585,53 @@ fn a_killed_leg_proc_leaves_the_rest_walking(transport: &str) {
     assert_clean(&ns);
 }
 
-/// The events of `kind` in a summary, as (time, leg, target, detail).
-fn events_of(s: &Value, kind: &str) -> Vec<(f64, String, String, String)> {
+/// One entry of a summary's `events`; a text field it does not have is empty.
+#[derive(Debug)]
+struct Logged {
+    sim_time_s: f64,
+    kind: String,
+    process: String,
+    leg: String,
+    target: String,
+    detail: String,
+}
+
+/// Every entry of a summary's `events`, in order.
+fn logged(s: &Value) -> Vec<Logged> {
     let text = |e: &Value, k: &str| e[k].as_str().unwrap_or_default().to_string();
     s["events"]
         .as_array()
         .unwrap()
         .iter()
-        .filter(|e| e["kind"] == kind)
-        .map(|e| {
-            (
-                e["sim_time_s"].as_f64().unwrap(),
-                text(e, "leg"),
-                text(e, "target"),
-                text(e, "detail"),
-            )
+        .map(|e| Logged {
+            sim_time_s: e["sim_time_s"].as_f64().unwrap(),
+            kind: text(e, "kind"),
+            process: text(e, "process"),
+            leg: text(e, "leg"),
+            target: text(e, "target"),
+            detail: text(e, "detail"),
         })
         .collect()
+}
+
+/// The events of `kind` in a summary, as (time, leg, target, detail).
+fn events_of(s: &Value, kind: &str) -> Vec<(f64, String, String, String)> {
+    logged(s)
+        .into_iter()
+        .filter(|e| e.kind == kind)
+        .map(|e| (e.sim_time_s, e.leg, e.target, e.detail))
+        .collect()
+}
+
+/// A lockstep stack on flat ground run with `args` and no duration (stopped when dropped), and
+/// an observer of its ground truth.
+fn observed_stack(ns: &Namespace, dir: &Path, args: &[&str]) -> (StopOnDrop, Bus, Inbox<GroundTruth>) {
+    let mut all = vec!["--lockstep", "--world", "worlds/flat.toml"];
+    all.extend(args);
+    let launcher = StopOnDrop(start_launcher(ns, dir, &all));
+    let observer = Bus::open(ns, "test-observer", Signals::Ignore).unwrap();
+    let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
+    (launcher, observer, truth)
 }
 
 #[test]
@@ -875,13 +905,7 @@ fn a_stopped_leg_proc_goes_limp_and_walks_on_when_continued() {
     let _one = serial();
     let ns = namespace("stop-cont");
     let dir = run_dir(&ns);
-    let mut launcher = StopOnDrop(start_launcher(
-        &ns,
-        &dir,
-        &["--lockstep", "--world", "worlds/flat.toml"],
-    ));
-    let observer = Bus::open(&ns, "test-observer", Signals::Ignore).unwrap();
-    let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
+    let (mut launcher, observer, truth) = observed_stack(&ns, &dir, &[]);
     let command = |args: &[&str]| command_in(&ns, args);
     wait_driven(&truth, Leg::L2, 1);
     assert!(command(&["stop", "leg-L2"]).contains("SIGSTOP sent to leg-L2"));
@@ -892,12 +916,10 @@ fn a_stopped_leg_proc_goes_limp_and_walks_on_when_continued() {
     drop((truth, observer));
     let s = stop_launcher(&mut launcher, &dir);
     let of = |kind: &str| -> Vec<String> {
-        s["events"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|e| e["kind"] == kind)
-            .map(|e| e["process"].as_str().unwrap().to_string())
+        logged(&s)
+            .into_iter()
+            .filter(|e| e.kind == kind)
+            .map(|e| e.process)
             .collect()
     };
     assert_eq!(of("process-stopped"), ["leg-L2"]);
@@ -931,12 +953,10 @@ fn a_timeline_stops_continues_and_kills_leg_procs_at_their_times() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s = summary(&dir);
     let at = |kind: &str, process: &str| -> Vec<f64> {
-        s["events"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|e| e["kind"] == kind && e["process"] == process)
-            .map(|e| e["sim_time_s"].as_f64().unwrap())
+        logged(&s)
+            .into_iter()
+            .filter(|e| e.kind == kind && e.process == process)
+            .map(|e| e.sim_time_s)
             .collect()
     };
     // Played once ground truth shows the time has come: at it, or a launcher's poll after.
@@ -965,13 +985,7 @@ fn a_killed_leg_proc_restarted_on_request_drives_its_leg_again() {
     let _one = serial();
     let ns = namespace("restart");
     let dir = run_dir(&ns);
-    let mut launcher = StopOnDrop(start_launcher(
-        &ns,
-        &dir,
-        &["--lockstep", "--world", "worlds/flat.toml"],
-    ));
-    let observer = Bus::open(&ns, "test-observer", Signals::Ignore).unwrap();
-    let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
+    let (mut launcher, observer, truth) = observed_stack(&ns, &dir, &[]);
     wait_driven(&truth, Leg::L2, 1);
     assert!(command_in(&ns, &["kill", "leg-L2"]).contains("SIGKILL sent"));
     wait_driven(&truth, Leg::L2, 0);
@@ -982,12 +996,10 @@ fn a_killed_leg_proc_restarted_on_request_drives_its_leg_again() {
     drop((truth, observer));
     let s = stop_launcher(&mut launcher, &dir);
     let kinds_of = |process: &str| -> Vec<String> {
-        s["events"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|e| e["process"] == process && e["kind"].as_str().unwrap().starts_with("process-"))
-            .map(|e| e["kind"].as_str().unwrap().to_string())
+        logged(&s)
+            .into_iter()
+            .filter(|e| e.process == process && e.kind.starts_with("process-"))
+            .map(|e| e.kind)
             .collect()
     };
     assert_eq!(kinds_of("leg-L2"), ["process-died", "process-restarted"]);
@@ -1006,13 +1018,10 @@ fn the_restart_policy_respawns_up_to_its_maximum_and_per_process() {
     let config = dir.join("restart.toml");
     std::fs::write(&config, "[restart.processes.leg-R3]\nrespawn = false\n").unwrap();
     let config_s = config.display().to_string();
-    let mut launcher = StopOnDrop(start_launcher(
+    let (mut launcher, observer, truth) = observed_stack(
         &ns,
         &dir,
         &[
-            "--lockstep",
-            "--world",
-            "worlds/flat.toml",
             "--config",
             &config_s,
             "--respawn",
@@ -1021,9 +1030,7 @@ fn the_restart_policy_respawns_up_to_its_maximum_and_per_process() {
             "--restart-delay",
             "0",
         ],
-    ));
-    let observer = Bus::open(&ns, "test-observer", Signals::Ignore).unwrap();
-    let truth = observer.inbox::<GroundTruth>(Topic::Truth).unwrap();
+    );
     let pid_of = |process: &str| {
         list_nodes(&ns)
             .into_iter()
@@ -1048,12 +1055,10 @@ fn the_restart_policy_respawns_up_to_its_maximum_and_per_process() {
     drop((truth, observer));
     let s = stop_launcher(&mut launcher, &dir);
     let details = |kind: &str, process: &str| -> Vec<String> {
-        s["events"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .filter(|e| e["kind"] == kind && e["process"] == process)
-            .map(|e| e["detail"].as_str().unwrap().to_string())
+        logged(&s)
+            .into_iter()
+            .filter(|e| e.kind == kind && e.process == process)
+            .map(|e| e.detail)
             .collect()
     };
     let died = details("process-died", "leg-L2");

@@ -15,14 +15,14 @@ pub enum Injury {
     Working,
 }
 
-/// One sensor's pain level and its injury agent.
+/// One sensor's injury agent and the pain level it watches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct SensorHealth {
+pub struct InjuryAgent {
     pain: u8,
     broken: bool,
 }
 
-impl SensorHealth {
+impl InjuryAgent {
     /// The pain level, 0..=`pain_max`.
     pub fn pain(&self) -> u8 {
         self.pain
@@ -71,7 +71,7 @@ mod tests {
     #[test]
     fn a_sensor_that_keeps_failing_is_broken_and_its_pain_stops_at_the_maximum() {
         let p = params();
-        let mut h = SensorHealth::default();
+        let mut h = InjuryAgent::default();
         let verdicts: Vec<Option<Injury>> = (0..6).map(|_| h.excite(&p)).collect();
         // 3, 6, 9 (not above 9), 12: broken.
         assert_eq!(verdicts, [None, None, None, Some(Injury::Broken), None, None]);
@@ -82,7 +82,7 @@ mod tests {
     #[test]
     fn a_single_error_is_averaged_out_by_the_checks_that_follow() {
         let p = params();
-        let mut h = SensorHealth::default();
+        let mut h = InjuryAgent::default();
         for _ in 0..200 {
             // One discrepancy in four checks: 3 up, 3 down.
             assert_eq!(h.excite(&p), None);
@@ -97,7 +97,7 @@ mod tests {
     #[test]
     fn a_repaired_sensor_is_working_again_once_its_pain_has_fallen_back() {
         let p = params();
-        let mut h = SensorHealth::default();
+        let mut h = InjuryAgent::default();
         for _ in 0..5 {
             h.excite(&p);
         }
