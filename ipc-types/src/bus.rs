@@ -1019,6 +1019,7 @@ pub fn remove_namespace_leftovers(ns: &Namespace) -> bool {
         return false;
     }
     remove_socket_dir(ns);
+    remove_stale_node_files(ns, &config);
     if let Ok(entries) = std::fs::read_dir("/dev/shm") {
         for entry in entries.flatten() {
             // The node counter, and what iceoryx2 itself does not clean after a SIGKILL (the
@@ -1029,6 +1030,41 @@ pub fn remove_namespace_leftovers(ns: &Namespace) -> bool {
         }
     }
     true
+}
+
+/// Removes what a dead node of `ns` whose clean-up was done only in part leaves in iceoryx2's
+/// node folder, where [`Node::list`] no longer sees a node (seen when the eight processes of a set
+/// exit at once and each cleans up the nodes of processes killed earlier): `{prefix}{node id}.*`
+/// monitor files, and in a `{node id}/` folder its details and service tags, every file named
+/// with the namespace's prefix. Called only when no node of the namespace is alive.
+fn remove_stale_node_files(ns: &Namespace, config: &Config) {
+    let nodes =
+        std::path::PathBuf::from(config.global.root_path().to_string()).join(config.global.node.directory.to_string());
+    let prefix = ns.file_prefix();
+    let is_node_id = |id: &str| !id.is_empty() && id.bytes().all(|b| b.is_ascii_digit());
+    let Ok(entries) = std::fs::read_dir(&nodes) else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().to_string();
+        if is_node_id(&name) {
+            // A node's folder: ours if it holds files of the namespace, and then removed once
+            // empty (an empty one may be another namespace's node being created).
+            let mut ours = false;
+            if let Ok(files) = std::fs::read_dir(entry.path()) {
+                for file in files.flatten() {
+                    if file.file_name().to_string_lossy().starts_with(&prefix) {
+                        ours |= std::fs::remove_file(file.path()).is_ok();
+                    }
+                }
+            }
+            if ours {
+                let _ = std::fs::remove_dir(entry.path());
+            }
+        } else if let Some((id, _)) = name.strip_prefix(&prefix).and_then(|rest| rest.split_once('.'))
+            && is_node_id(id)
+        {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
 }
 
 /// True for a file iceoryx2 made for namespace `ns`: the namespace's prefix, then the 40 hex
@@ -1064,6 +1100,30 @@ mod tests {
         assert!(!dir.join(&ours).exists());
         assert!(dir.join(&theirs).exists());
         std::fs::remove_file(dir.join(&theirs)).unwrap();
+    }
+
+    /// Guards the clean-up of a node that died and was cleaned up only in part: its files in
+    /// iceoryx2's node folder go, another namespace's stay.
+    #[test]
+    fn a_half_cleaned_dead_node_leaves_nothing_of_its_namespace() {
+        let ns = Namespace::new(&format!("unit-node-{}", std::process::id())).unwrap();
+        let config = namespace_config(&ns);
+        let nodes = std::path::PathBuf::from(config.global.root_path().to_string())
+            .join(config.global.node.directory.to_string());
+        std::fs::create_dir_all(&nodes).unwrap();
+        let id = format!("9{}", std::process::id());
+        let monitor = nodes.join(format!("{}{id}.node_monitor", ns.file_prefix()));
+        let folder = nodes.join(&id);
+        std::fs::create_dir_all(&folder).unwrap();
+        let details = folder.join(format!("{}node.details", ns.file_prefix()));
+        let other = nodes.join(format!("{}x_{id}.node_monitor", ns.file_prefix()));
+        for f in [&monitor, &details, &other] {
+            std::fs::write(f, b"").unwrap();
+        }
+        assert!(remove_namespace_leftovers(&ns));
+        assert!(!monitor.exists() && !details.exists() && !folder.exists());
+        assert!(other.exists(), "a file of namespace {ns}_x");
+        std::fs::remove_file(other).unwrap();
     }
 
     /// Guards the paced-mode stall: a receive timeout that rounds down to zero blocked forever.
