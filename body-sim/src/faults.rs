@@ -11,6 +11,7 @@
 //! fault leaves the sensor noise of every other reading, and of the run after a clear, as it
 //! would have been without it.
 
+use ipc_types::msg::{FaultAction, FaultRequest, FaultTarget};
 use ipc_types::{CHANNELS_PER_LEG, Channel, FaultMode, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -248,6 +249,30 @@ impl ActuatorFaults {
     /// Each joint's fault mode code plus one (0: none), for ground truth.
     pub fn mode_codes(&self) -> [[u8; JOINTS_PER_LEG]; LEG_COUNT] {
         self.faults.map(|leg| leg.map(|f| f.map_or(0, |f| f.mode() as u8 + 1)))
+    }
+}
+
+/// Carries out a validated fault request on the sensor and actuator faults; returns whether a
+/// clear found a fault to clear, or why the request cannot be carried out.
+pub fn carry_out(
+    sensors: &mut SensorFaults,
+    actuators: &mut ActuatorFaults,
+    request: &FaultRequest,
+) -> Result<bool, String> {
+    let leg = request.leg;
+    match (request.target, request.action) {
+        (FaultTarget::Channel(channel), FaultAction::Inject { mode, value }) => {
+            let fault = SensorFault::new(mode, value).map_err(|e| e.to_string())?;
+            sensors.inject(leg, channel, fault);
+            Ok(false)
+        }
+        (FaultTarget::Channel(channel), FaultAction::Clear) => Ok(sensors.clear(leg, channel).is_some()),
+        (FaultTarget::Joint(joint), FaultAction::Inject { mode, .. }) => {
+            let fault = ActuatorFault::of(mode).ok_or_else(|| format!("{mode} is not an actuator fault"))?;
+            actuators.inject(leg, joint, fault);
+            Ok(false)
+        }
+        (FaultTarget::Joint(joint), FaultAction::Clear) => Ok(actuators.clear(leg, joint).is_some()),
     }
 }
 

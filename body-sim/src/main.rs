@@ -32,7 +32,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use body_sim::drive_log::{self, DriveLog, DriveRecorder};
-use body_sim::faults::{ActuatorFault, ActuatorFaults, SensorFault};
+use body_sim::faults::{self, ActuatorFaults};
 use body_sim::hexapod::Hexapod;
 use body_sim::motor::JointDrive;
 use body_sim::sensors::SensorPipeline;
@@ -41,8 +41,8 @@ use clap::Parser;
 use ipc_types::bus::{Bus, Inbox, Outbox, Wake, Waker, Woken};
 use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{
-    AppliedFault, BodyFrame, FaultAction, FaultCommand, FaultRequest, FaultTarget, GaitCommand, GroundTruth,
-    JudgedFinding, NO_SUCH_PLACE_M, SensorFrame, ServoCommand, Stamp, WalkFinding,
+    AppliedFault, BodyFrame, FaultCommand, FaultRequest, GaitCommand, GroundTruth, JudgedFinding, NO_SUCH_PLACE_M,
+    SensorFrame, ServoCommand, Stamp, WalkFinding,
 };
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{Finding, LEG_COUNT, Leg, Topic, monotonic_ns};
@@ -379,23 +379,7 @@ impl Body {
     /// Injects or clears a fault (from the next physics step for an actuator); for a clear, true
     /// if the target had a fault.
     fn carry_out(&mut self, request: &FaultRequest) -> Result<bool, String> {
-        let leg = request.leg;
-        match (request.target, request.action) {
-            (FaultTarget::Channel(channel), FaultAction::Inject { mode, value }) => {
-                let fault = SensorFault::new(mode, value).map_err(|e| e.to_string())?;
-                self.sensors.faults.inject(leg, channel, fault);
-                Ok(false)
-            }
-            (FaultTarget::Channel(channel), FaultAction::Clear) => {
-                Ok(self.sensors.faults.clear(leg, channel).is_some())
-            }
-            (FaultTarget::Joint(joint), FaultAction::Inject { mode, .. }) => {
-                let fault = ActuatorFault::of(mode).ok_or_else(|| format!("{mode} is not an actuator fault"))?;
-                self.actuator_faults.inject(leg, joint, fault);
-                Ok(false)
-            }
-            (FaultTarget::Joint(joint), FaultAction::Clear) => Ok(self.actuator_faults.clear(leg, joint).is_some()),
-        }
+        faults::carry_out(&mut self.sensors.faults, &mut self.actuator_faults, request)
     }
 
     /// Takes in every answer that has arrived.

@@ -206,6 +206,17 @@ impl SensorPipeline {
         }
     }
 
+    /// How far one channel's reading is off its nominal calibration's zero right now (counts):
+    /// its own calibration offset, its wander and an injected offset or drift. What a perfect
+    /// recalibration of its DC offset would find.
+    pub fn true_offset_counts(&self, leg: usize, channel: Channel) -> f32 {
+        let c = channel.index();
+        let nominal = ChannelCalibration::nominal(&self.params, channel);
+        self.channels[leg][c].calibration.offset - nominal.offset
+            + self.wander[leg][c].counts
+            + self.faults.analog_shift_counts(leg, c)
+    }
+
     /// The current natural offset wander of one channel (counts).
     pub fn wander_counts(&self, leg: usize, channel: Channel) -> f32 {
         self.wander[leg][channel.index()].counts

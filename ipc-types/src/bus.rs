@@ -123,6 +123,7 @@ impl Topic {
             | Topic::Finding
             | Topic::FindingVerdict
             | Topic::AppliedFault
+            | Topic::SensorInjury
             | Topic::ProcessRequest => None,
         }
     }
@@ -142,9 +143,12 @@ impl Topic {
                 .collect(),
             // Fault commands come from short-lived commands that do not know the stack's
             // transport: they stay on iceoryx2, and body-sim takes them in with every frame.
-            Topic::Truth | Topic::FindingVerdict | Topic::AppliedFault | Topic::Fault | Topic::ProcessRequest => {
-                Vec::new()
-            }
+            Topic::Truth
+            | Topic::FindingVerdict
+            | Topic::AppliedFault
+            | Topic::SensorInjury
+            | Topic::Fault
+            | Topic::ProcessRequest => Vec::new(),
         }
     }
 
@@ -153,7 +157,12 @@ impl Topic {
     pub fn observed(self) -> bool {
         matches!(
             self,
-            Topic::Truth | Topic::FindingVerdict | Topic::AppliedFault | Topic::Gait | Topic::LegStatus
+            Topic::Truth
+                | Topic::FindingVerdict
+                | Topic::AppliedFault
+                | Topic::SensorInjury
+                | Topic::Gait
+                | Topic::LegStatus
         )
     }
 }

@@ -184,6 +184,8 @@ pub struct LegStatus {
     pub foot_position: [f32; 3],
     /// Duty cycles sent with the matching servo command.
     pub duty: [f32; JOINTS_PER_LEG],
+    /// Per channel, the DC offset recalibration has found (counts, subtracted from the reading).
+    pub offset_counts: [f32; CHANNELS_PER_LEG],
 }
 
 impl LegStatus {
@@ -199,6 +201,23 @@ impl LegStatus {
         check_finite("leg status", "joint_angle", &self.joint_angle)?;
         check_finite("leg status", "foot_position", &self.foot_position)?;
         check_range("leg status", "duty", &self.duty, -1.0, 1.0)?;
+        check_finite("leg status", "offset_counts", &self.offset_counts)?;
+        if let Some(&pain) = self.pain.iter().find(|p| **p > MAX_PAIN) {
+            return Err(InvalidMessage::BadCode {
+                message: "leg status",
+                field: "pain",
+                code: pain,
+            });
+        }
+        if self.broken_channels >> CHANNELS_PER_LEG != 0 {
+            return Err(InvalidMessage::Inconsistent {
+                message: "leg status",
+                detail: format!(
+                    "broken_channels {:#x} names a channel beyond the ten",
+                    self.broken_channels
+                ),
+            });
+        }
         Ok(leg)
     }
 
@@ -223,7 +242,70 @@ pub struct InjuryMessage {
 
 impl InjuryMessage {
     pub fn validate(&self) -> Result<Leg, InvalidMessage> {
-        check_leg("injury message", self.leg)
+        let leg = check_leg("injury message", self.leg)?;
+        if let Some(&pain) = self.potentiometer_pain.iter().find(|p| **p > MAX_PAIN) {
+            return Err(InvalidMessage::BadCode {
+                message: "injury message",
+                field: "potentiometer_pain",
+                code: pain,
+            });
+        }
+        if let Some(&b) = self.potentiometer_broken.iter().find(|b| **b > 1) {
+            return Err(InvalidMessage::BadCode {
+                message: "injury message",
+                field: "potentiometer_broken",
+                code: b,
+            });
+        }
+        Ok(leg)
+    }
+}
+
+/// The highest pain level a message may carry (the paper's pain runs from 0 to 15).
+pub const MAX_PAIN: u8 = 15;
+
+/// A sensor's injury agent changed its verdict: leg-proc → evaluators (the launcher's summary and
+/// events, `hannibal status`). Sent once per change, on the frame it was decided on.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.SensorInjury")]
+pub struct SensorInjury {
+    /// The sensor frame the verdict was made on.
+    pub stamp: Stamp,
+    pub leg: u8,
+    /// [`Channel`] code.
+    pub channel: u8,
+    /// 1: declared broken; 0: working again (reintegrated).
+    pub broken: u8,
+    /// The pain that made the verdict, 0..=15.
+    pub pain: u8,
+    pub reserved: [u8; 4],
+}
+
+impl SensorInjury {
+    pub fn validate(&self) -> Result<(Leg, Channel), InvalidMessage> {
+        const M: &str = "sensor injury";
+        let leg = check_leg(M, self.leg)?;
+        let channel = Channel::from_index(self.channel as usize).ok_or(InvalidMessage::BadCode {
+            message: M,
+            field: "channel",
+            code: self.channel,
+        })?;
+        if self.broken > 1 {
+            return Err(InvalidMessage::BadCode {
+                message: M,
+                field: "broken",
+                code: self.broken,
+            });
+        }
+        if self.pain > MAX_PAIN {
+            return Err(InvalidMessage::BadCode {
+                message: M,
+                field: "pain",
+                code: self.pain,
+            });
+        }
+        Ok((leg, channel))
     }
 }
 
@@ -263,7 +345,12 @@ pub struct GaitCommand {
     pub walk_state: u8,
     /// Bit i set: leg i is lesioned.
     pub lesioned_legs: u8,
-    pub reserved: [u8; 2],
+    /// Bit i set: leg i takes part in the gait.
+    pub usable_legs: u8,
+    pub reserved: [u8; 1],
+    /// The gait's duty factor: the fraction of the step cycle a leg spends in stance.
+    pub duty_factor: f32,
+    pub reserved2: [u8; 4],
 }
 
 impl GaitCommand {
@@ -288,6 +375,7 @@ impl GaitCommand {
             check_range(M, "legs.foothold_dx", &[leg.foothold_dx], -0.5, 0.5)?;
             check_range(M, "legs.stride", &[leg.stride], -0.5, 0.5)?;
         }
+        check_range(M, "duty_factor", &[self.duty_factor], 0.0, 1.0)?;
         Ok(())
     }
 
@@ -704,6 +792,7 @@ crate::plain!(LegStatus {
     joint_angle: [f32; JOINTS_PER_LEG],
     foot_position: [f32; 3],
     duty: [f32; JOINTS_PER_LEG],
+    offset_counts: [f32; CHANNELS_PER_LEG],
 });
 crate::plain!(InjuryMessage {
     stamp: Stamp,
@@ -711,6 +800,14 @@ crate::plain!(InjuryMessage {
     potentiometer_broken: [u8; JOINTS_PER_LEG],
     potentiometer_pain: [u8; JOINTS_PER_LEG],
     reserved: [u8; 1],
+});
+crate::plain!(SensorInjury {
+    stamp: Stamp,
+    leg: u8,
+    channel: u8,
+    broken: u8,
+    pain: u8,
+    reserved: [u8; 4],
 });
 crate::plain!(LegCommand {
     phase: u8,
@@ -728,7 +825,10 @@ crate::plain!(GaitCommand {
     hole_replacements: u32,
     walk_state: u8,
     lesioned_legs: u8,
-    reserved: [u8; 2],
+    usable_legs: u8,
+    reserved: [u8; 1],
+    duty_factor: f32,
+    reserved2: [u8; 4],
 });
 crate::plain!(BodyFrame {
     stamp: Stamp,
@@ -837,10 +937,11 @@ mod tests {
         assert_eq!(size_of::<Stamp>(), 24);
         assert_eq!(size_of::<SensorFrame>(), 40);
         assert_eq!(size_of::<ServoCommand>(), 48);
-        assert_eq!(size_of::<LegStatus>(), 96);
+        assert_eq!(size_of::<LegStatus>(), 136);
         assert_eq!(size_of::<InjuryMessage>(), 32);
+        assert_eq!(size_of::<SensorInjury>(), 32);
         assert_eq!(size_of::<LegCommand>(), 16);
-        assert_eq!(size_of::<GaitCommand>(), 144);
+        assert_eq!(size_of::<GaitCommand>(), 152);
         assert_eq!(size_of::<BodyFrame>(), 32);
         assert_eq!(size_of::<GroundTruth>(), 328);
         assert_eq!(size_of::<AppliedFault>(), 72);

@@ -9,7 +9,7 @@ use crate::NameError;
 use crate::names::Leg;
 
 /// Bumped whenever a payload's layout changes (see the size test in `msg`).
-pub const LAYOUT_VERSION: u32 = 4;
+pub const LAYOUT_VERSION: u32 = 5;
 
 /// The namespace used when none is given.
 pub const DEFAULT_NAMESPACE: &str = "default";
@@ -106,6 +106,9 @@ pub enum Topic {
     /// [`crate::msg::JudgedFinding`]: body-sim → evaluators (a walk finding and whether truth
     /// agrees with it).
     FindingVerdict,
+    /// [`crate::msg::SensorInjury`]: every leg-proc → evaluators (a sensor declared broken or
+    /// working again).
+    SensorInjury,
 }
 
 impl Topic {
@@ -123,6 +126,7 @@ impl Topic {
             Topic::ProcessRequest => "launcher/request".into(),
             Topic::Finding => "walk-finding".into(),
             Topic::FindingVerdict => "truth/finding".into(),
+            Topic::SensorInjury => "sensor-injury".into(),
         }
     }
 
@@ -190,6 +194,14 @@ impl Topic {
                 buffer: FINDING_BUFFER,
                 history: 0,
             },
+            // One publisher a leg-proc (and one of a restarted leg-proc before the dead one is
+            // cleaned up).
+            Topic::SensorInjury => Qos {
+                publishers: 16,
+                subscribers: 8,
+                buffer: FINDING_BUFFER,
+                history: 0,
+            },
         }
     }
 }
@@ -240,12 +252,12 @@ mod tests {
         let ns = Namespace::new("t-42").unwrap();
         assert_eq!(
             ns.service_name(Topic::Sensor(Leg::R2)),
-            "hannibal/v4/t-42/leg/R2/sensor"
+            "hannibal/v5/t-42/leg/R2/sensor"
         );
-        assert_eq!(ns.event_name(Topic::Servo), "hannibal/v4/t-42/servo/event");
-        assert_eq!(ns.service_name(Topic::FindingVerdict), "hannibal/v4/t-42/truth/finding");
-        assert_eq!(ns.service_name(Topic::Finding), "hannibal/v4/t-42/walk-finding");
-        assert_eq!(ns.service_name(Topic::AppliedFault), "hannibal/v4/t-42/truth/fault");
+        assert_eq!(ns.event_name(Topic::Servo), "hannibal/v5/t-42/servo/event");
+        assert_eq!(ns.service_name(Topic::FindingVerdict), "hannibal/v5/t-42/truth/finding");
+        assert_eq!(ns.service_name(Topic::Finding), "hannibal/v5/t-42/walk-finding");
+        assert_eq!(ns.service_name(Topic::AppliedFault), "hannibal/v5/t-42/truth/fault");
         assert_eq!(ns.file_prefix(), "hannibal_t-42_");
         assert_eq!(ns.node_name("leg-L1"), "hannibal/t-42/leg-L1");
     }

@@ -92,7 +92,7 @@ pub const MAX_DATAGRAM: usize = HEADER_LEN + MAX_PAYLOAD;
 const _: () = assert!(LAYOUT_VERSION <= u16::MAX as u32, "the layout version travels as a u16");
 
 /// Number of topic tags (sensor frames of each leg, then the other topics).
-pub const TOPIC_TAGS: usize = LEG_COUNT + 11;
+pub const TOPIC_TAGS: usize = LEG_COUNT + 12;
 
 impl Topic {
     /// The topic's tag in a datagram header.
@@ -110,6 +110,7 @@ impl Topic {
             Topic::FindingVerdict => LEG_COUNT as u16 + 8,
             Topic::AppliedFault => LEG_COUNT as u16 + 9,
             Topic::ProcessRequest => LEG_COUNT as u16 + 10,
+            Topic::SensorInjury => LEG_COUNT as u16 + 11,
         }
     }
 
@@ -131,6 +132,7 @@ impl Topic {
             8 => Topic::FindingVerdict,
             9 => Topic::AppliedFault,
             10 => Topic::ProcessRequest,
+            11 => Topic::SensorInjury,
             _ => return None,
         })
     }
@@ -336,6 +338,7 @@ mod tests {
             Topic::FindingVerdict,
             Topic::AppliedFault,
             Topic::ProcessRequest,
+            Topic::SensorInjury,
         ]);
         assert_eq!(topics.len(), TOPIC_TAGS);
         for (i, t) in topics.iter().enumerate() {

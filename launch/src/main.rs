@@ -18,6 +18,7 @@ mod placement;
 mod procfs;
 mod signal;
 mod stack;
+mod status;
 mod summary;
 mod sweep;
 mod view;
@@ -75,6 +76,9 @@ enum Cmd {
     /// Restart one process of a running stack (the launcher stops it if it runs and starts it
     /// again): the repair of a killed leg-proc.
     Restart(signal::SignalArgs),
+    /// Every leg's health in a running stack: its leg-proc, lesion, and each sensor's pain,
+    /// injury state and recalibrated offset (`--json`: DESIGN §9.3).
+    Status(status::StatusArgs),
     /// List the processes of a running set, with their PIDs and state.
     Ps {
         #[arg(long = "ns", default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
@@ -194,6 +198,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Cmd::Run(args) => run(args),
         Cmd::Ps { namespace } => ps(&namespace),
+        Cmd::Status(args) => status::run(args),
         Cmd::Fault(args) => fault::inject(args),
         Cmd::Clear(args) => fault::clear(args),
         Cmd::Kill(args) => signal::send(ProcessAction::Kill, args),

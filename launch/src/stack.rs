@@ -17,9 +17,10 @@ use anyhow::{Context, Result, bail};
 use ipc_types::bus::{Bus, Inbox, Signals, list_nodes, remove_namespace_leftovers};
 use ipc_types::msg::{
     AppliedFault, FaultAction, FaultRequest, GaitCommand, GroundTruth, JudgedFinding, LegStatus, ProcessRequest,
+    SensorInjury,
 };
 use ipc_types::process::RejectLog;
-use ipc_types::{Finding, LEG_COUNT, Leg, Namespace, Topic, Transport};
+use ipc_types::{Channel, Finding, LEG_COUNT, Leg, Namespace, Topic, Transport};
 use serde::Serialize;
 
 use crate::placement::Placement;
@@ -63,6 +64,18 @@ pub struct StackOptions {
     pub record_drives: Option<PathBuf>,
     /// The CPUs and priority of each process.
     pub placement: Placement,
+}
+
+/// True if the events record a sensor fault on `channel` of `leg` in force at `sim_s`: the last
+/// `fault-injected` or `fault-cleared` of that channel at or before it was an injection.
+pub fn fault_active(events: &[Event], leg: Leg, channel: Channel, sim_s: f64) -> bool {
+    let (leg, channel) = (leg.to_string(), channel.to_string());
+    events
+        .iter()
+        .filter(|e| e.sim_time_s <= sim_s + 1e-9)
+        .filter(|e| e.leg.as_deref() == Some(leg.as_str()) && e.target.as_deref() == Some(channel.as_str()))
+        .rfind(|e| e.kind == "fault-injected" || e.kind == "fault-cleared")
+        .is_some_and(|e| e.kind == "fault-injected")
 }
 
 /// How a process ended.
@@ -218,6 +231,35 @@ impl Event {
         }
     }
 
+    /// The event of a sensor's injury agent changing its verdict (`sensor-broken`,
+    /// `sensor-working`); `faulty`: truth has a fault on that channel at the verdict's time. A
+    /// sensor declared broken without one is a false alarm.
+    pub fn of_sensor_injury(report: &SensorInjury, leg: Leg, channel: Channel, faulty: bool) -> Self {
+        let broken = report.broken != 0;
+        Event {
+            sim_time_s: report.stamp.sim_seconds(),
+            kind: if broken { "sensor-broken" } else { "sensor-working" }.into(),
+            process: format!("leg-{leg}"),
+            leg: Some(leg.to_string()),
+            target: Some(channel.to_string()),
+            false_alarm: broken.then_some(!faulty),
+            detail: format!(
+                "pain {}; {}",
+                report.pain,
+                if faulty {
+                    "a fault is on it"
+                } else {
+                    "no fault is on it"
+                }
+            ),
+        }
+    }
+
+    /// True for the events of sensors declared broken without a fault on them.
+    pub fn is_false_sensor_alarm(&self) -> bool {
+        self.kind == "sensor-broken" && self.false_alarm == Some(true)
+    }
+
     /// The event of a walk finding (main-proc's) as body-sim judged it against ground truth.
     pub fn of_finding(kind: Finding, leg: Leg, verdict: &JudgedFinding) -> Self {
         let [x, y, z] = verdict.foot_world;
@@ -256,6 +298,7 @@ pub struct Stack {
     status_in: Option<Inbox<LegStatus>>,
     verdict_in: Option<Inbox<JudgedFinding>>,
     applied_in: Option<Inbox<AppliedFault>>,
+    sensor_injury_in: Option<Inbox<SensorInjury>>,
     request_in: Option<Inbox<ProcessRequest>>,
     /// Judged findings, fault reports and requests that failed validation.
     rejected: RejectLog,
@@ -344,6 +387,7 @@ impl Stack {
         let status_in = bus.inbox(Topic::LegStatus)?;
         let verdict_in = bus.inbox(Topic::FindingVerdict)?;
         let applied_in = bus.inbox(Topic::AppliedFault)?;
+        let sensor_injury_in = bus.inbox(Topic::SensorInjury)?;
         let request_in = bus.inbox(Topic::ProcessRequest)?;
         let mut stack = Stack {
             children: Vec::new(),
@@ -353,6 +397,7 @@ impl Stack {
             status_in: Some(status_in),
             verdict_in: Some(verdict_in),
             applied_in: Some(applied_in),
+            sensor_injury_in: Some(sensor_injury_in),
             request_in: Some(request_in),
             rejected: RejectLog::default(),
             truth: None,
@@ -433,6 +478,18 @@ impl Stack {
                 }
                 match report.command.validate() {
                     Ok(request) => self.events.push(Event::of_fault(&report, &request)),
+                    Err(e) => self.rejected.reject(&e),
+                }
+            }
+        }
+        // After the faults: a verdict is judged against the faults applied up to its frame.
+        if let Some(inbox) = &self.sensor_injury_in {
+            while let Some(report) = inbox.receive()? {
+                match report.validate() {
+                    Ok((leg, channel)) => {
+                        let faulty = fault_active(&self.events, leg, channel, report.stamp.sim_seconds());
+                        self.events.push(Event::of_sensor_injury(&report, leg, channel, faulty));
+                    }
                     Err(e) => self.rejected.reject(&e),
                 }
             }
@@ -627,6 +684,7 @@ impl Stack {
         self.status_in = None;
         self.verdict_in = None;
         self.applied_in = None;
+        self.sensor_injury_in = None;
         self.request_in = None;
         if let Some(bus) = self.bus.take() {
             bus.cleanup_dead_nodes();

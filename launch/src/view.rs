@@ -1,8 +1,9 @@
-//! The live view: one block per refresh, a line for the body and one per leg.
+//! The live view: one block per refresh, a line for the body and gait, and one per leg with its
+//! broken sensors and every channel's pain.
 
 use std::fmt::Write;
 
-use ipc_types::{Leg, StepPhase};
+use ipc_types::{CHANNELS_PER_LEG, Channel, Leg, StepPhase};
 
 use crate::stack::Stack;
 
@@ -28,7 +29,25 @@ pub fn render(stack: &Stack) -> String {
     );
     let _ = writeln!(
         out,
-        "leg  process             phase      contact  in-hole  drive    sensors"
+        "gait: {} legs, duty factor {:.2}{}",
+        gait.usable_legs.count_ones(),
+        gait.duty_factor,
+        match gait.lesioned_legs {
+            0 => String::new(),
+            bits => format!(
+                "  lesioned: {}",
+                Leg::ALL
+                    .iter()
+                    .filter(|l| bits >> l.index() & 1 == 1)
+                    .map(|l| l.name())
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            ),
+        }
+    );
+    let _ = writeln!(
+        out,
+        "leg  process             phase      contact  in-hole  drive    contact sensors  broken sensors             pain (hip-pos ... ankle)"
     );
     for leg in Leg::ALL {
         let name = format!("leg-{leg}");
@@ -40,9 +59,17 @@ pub fn render(stack: &Stack) -> String {
         let status = stack.status[leg.index()];
         let phase = status.map(|s| s.phase()).unwrap_or(StepPhase::Stance);
         let yes = |b: bool| if b { "yes" } else { "no" };
+        let broken = status.map(|s| {
+            let names: Vec<&str> = (0..CHANNELS_PER_LEG)
+                .filter(|i| s.broken_channels >> i & 1 == 1)
+                .map(|i| Channel::ALL[i].name())
+                .collect();
+            if names.is_empty() { "-".into() } else { names.join(" ") }
+        });
+        let pains = status.map(|s| s.pain.map(|p| format!("{p:>2}")).join(" "));
         let _ = writeln!(
             out,
-            "{leg}   {process:<19} {phase:<10} {:<8} {:<8} {:<8} {}",
+            "{leg}   {process:<19} {phase:<10} {:<8} {:<8} {:<8} {:<16} {:<26} {}",
             status.map(|s| yes(s.ground_contact != 0)).unwrap_or("-"),
             yes(truth.foot_in_hole[leg.index()] != 0),
             if truth.leg_driven[leg.index()] != 0 {
@@ -53,6 +80,8 @@ pub fn render(stack: &Stack) -> String {
             status
                 .map(|s| format!("{} working", s.contact_sensors_used))
                 .unwrap_or_else(|| "-".into()),
+            broken.unwrap_or_else(|| "-".into()),
+            pains.unwrap_or_default(),
         );
     }
     for c in &stack.children {

@@ -1,15 +1,17 @@
 //! One leg's whole per-frame computation: decode the sensors, follow the commanded step phase,
-//! run the virtual sensors, and close the servo.
+//! run the low-level fault-tolerance network, run the virtual sensors on the sensors it declares
+//! working, and close the servo.
 
 use ipc_types::msg::LegCommand;
 use ipc_types::{CHANNELS_PER_LEG, Leg, StepPhase};
 use robot_model::StackConfig;
 use robot_model::kinematics::{LegKinematics, Vec3};
 
+use crate::network::{InjuryEvent, LowLevelNetwork, NetworkInput};
 use crate::sensing::{Decoder, SensedLeg};
 use crate::servo::{JointServo, PlantedFootFilter};
 use crate::trajectory::FootTrajectory;
-use crate::virtual_sensors::{ContactDecision, ContactSensorsWorking, GroundContactSensor, LegContext, step_in_hole};
+use crate::virtual_sensors::{ContactDecision, GroundContactSensor, LegContext, step_in_hole};
 
 /// The result of one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,8 +21,16 @@ pub struct LegOutput {
     pub ground_contact: bool,
     pub step_in_hole: bool,
     pub contact: ContactDecision,
+    /// What the leg was doing, as the virtual sensors saw it.
+    pub context: LegContext,
     pub sensed: SensedLeg,
     pub foot_target: Vec3,
+    /// Bit i set: channel i is declared broken by its injury agent.
+    pub broken_channels: u16,
+    /// Every channel's pain, 0..=15.
+    pub pain: [u8; CHANNELS_PER_LEG],
+    /// Every channel's recalibrated DC offset (counts).
+    pub offset_counts: [f32; CHANNELS_PER_LEG],
 }
 
 /// A leg processor's controller, free of IPC.
@@ -31,8 +41,12 @@ pub struct LegController {
     servo: JointServo,
     trajectory: FootTrajectory,
     ground_contact: GroundContactSensor,
-    working: ContactSensorsWorking,
+    network: LowLevelNetwork,
     last_contact: bool,
+    last_hole: bool,
+    /// Frames the step-down command has been taking the foot down.
+    descending_frames: u32,
+    position_follow_frames: u32,
     planted_foot: PlantedFootFilter,
     frame_dt: f32,
     stance_filter_s: f32,
@@ -50,8 +64,11 @@ impl LegController {
             servo: JointServo::new(config.servo.clone(), &config.motor),
             trajectory: FootTrajectory::new(config.gait.clone(), neutral),
             ground_contact: GroundContactSensor::new(config.contact.clone()),
-            working: ContactSensorsWorking::ALL,
+            network: LowLevelNetwork::new(config),
             last_contact: false,
+            last_hole: false,
+            descending_frames: 0,
+            position_follow_frames: config.contact.position_follow_frames,
             planted_foot: PlantedFootFilter::default(),
             frame_dt: config.rates.frame_dt() as f32,
             stance_filter_s: config.servo.stance_filter_s,
@@ -59,28 +76,59 @@ impl LegController {
         }
     }
 
-    /// Which contact sensors the virtual sensors may use (set from the injury agents).
-    pub fn set_working(&mut self, working: ContactSensorsWorking) {
-        self.working = working;
+    /// The leg's low-level network (pains, injury states, offsets).
+    pub fn network(&self) -> &LowLevelNetwork {
+        &self.network
     }
 
     /// One frame: raw counts at simulation time `now_s`, under gait command `cmd`.
     pub fn step(&mut self, counts: &[u8; CHANNELS_PER_LEG], now_s: f64, cmd: &LegCommand) -> LegOutput {
+        self.step_with_events(counts, now_s, cmd).0
+    }
+
+    /// One frame, and what the injury agents declared on it.
+    pub fn step_with_events(
+        &mut self,
+        counts: &[u8; CHANNELS_PER_LEG],
+        now_s: f64,
+        cmd: &LegCommand,
+    ) -> (LegOutput, &[InjuryEvent]) {
         let sensed = self.decoder.decode(counts);
+        let before = self.trajectory.target()[2];
         let foot_target = self.trajectory.update(cmd, now_s, self.last_contact, sensed.foot);
+        let descending = self.trajectory.phase() == StepPhase::StepDown && foot_target[2] < before - 1e-6;
+        self.descending_frames = if descending { self.descending_frames + 1 } else { 0 };
         let previous = self.last_target.map(|(q, _, _)| q).unwrap_or(sensed.joint_angle);
         let target = self.kinematics.inverse(foot_target).unwrap_or(previous);
         let lowest_foot = [foot_target[0], foot_target[1], self.trajectory.lowest_z()];
         let lowest_shoulder = self.kinematics.inverse(lowest_foot).map(|q| q[1]).unwrap_or(target[1]);
+        let ground_foot = [foot_target[0], foot_target[1], self.trajectory.stance_z()];
+        let ground_shoulder = self.kinematics.inverse(ground_foot).map(|q| q[1]).unwrap_or(target[1]);
         let ctx = LegContext {
             phase: self.trajectory.phase(),
             commanded_shoulder: target[1],
             lowest_shoulder,
+            ground_shoulder,
             probe_at_bottom: self.trajectory.probe_at_bottom(),
+            command_descending: self.descending_frames >= self.position_follow_frames,
         };
-        let contact = self.ground_contact.update(&sensed, &ctx, self.working);
-        let hole = step_in_hole(&ctx, &contact, self.working);
+        let filters = self.ground_contact.filters(&sensed, &ctx);
+        self.network.update(&NetworkInput {
+            counts,
+            now_s,
+            phase: ctx.phase,
+            progress: cmd.progress,
+            in_hole: self.last_hole,
+            filters: &filters,
+            joint_angle: sensed.joint_angle,
+            commanded_angle: target,
+        });
+        self.decoder.offset_correction = self.network.offsets();
+        let working = self.network.contact_sensors_working();
+        let contact = self.ground_contact.decide_held(&filters, ctx.phase, working);
+        let hole = step_in_hole(&ctx, &contact, working);
         self.last_contact = contact.contact;
+        self.last_hole = hole;
         let rate = |now: f32, before: f32, dt: f64| (now - before) / dt as f32;
         let (target_velocity, foot_target_velocity) = match self.last_target {
             Some((q, x, t)) if now_s > t => (
@@ -101,14 +149,19 @@ impl LegController {
             self.servo
                 .duty(target, target_velocity, sensed.joint_angle, sensed.joint_velocity)
         };
-        LegOutput {
+        let out = LegOutput {
             duty,
             phase: self.trajectory.phase(),
             ground_contact: contact.contact,
             step_in_hole: hole,
             contact,
+            context: ctx,
             sensed,
             foot_target,
-        }
+            broken_channels: self.network.broken_mask(),
+            pain: self.network.pains(),
+            offset_counts: self.network.offsets(),
+        };
+        (out, self.network.events())
     }
 }

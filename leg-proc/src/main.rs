@@ -1,18 +1,22 @@
 //! `leg-proc --leg L1..R3`: the local processor of one leg. One event loop: wait for this leg's
-//! sensor frame, run the leg controller on it, answer with a servo command and a leg status, and
-//! send the potentiometer injury message every 0.1 s of simulation time.
+//! sensor frame, run the leg controller on it (with its low-level fault-tolerance network), answer
+//! with a servo command and a leg status (every sensor's pain, injury state and recalibrated
+//! offset), and send the potentiometer injury message every 0.1 s of simulation time.
 
 use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Parser;
 use ipc_types::bus::{Wake, Woken};
-use ipc_types::msg::{GaitCommand, InjuryMessage, LegCommand, LegStatus, SensorFrame, ServoCommand, Stamp};
+use ipc_types::msg::{
+    GaitCommand, InjuryMessage, LegCommand, LegStatus, SensorFrame, SensorInjury, ServoCommand, Stamp,
+};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
-use ipc_types::{Leg, StepPhase, Topic, monotonic_ns};
+use ipc_types::{Channel, Joint, Leg, StepPhase, Topic, monotonic_ns};
 use leg_proc::controller::LegController;
+use leg_proc::network::pain::Injury;
 use robot_model::StackConfig;
-use tracing::info;
+use tracing::{info, warn};
 
 /// The local processor of one Hannibal leg.
 #[derive(Debug, Parser)]
@@ -45,6 +49,7 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
     let servo_out = bus.outbox::<ServoCommand>(Topic::Servo)?;
     let status_out = bus.outbox::<LegStatus>(Topic::LegStatus)?;
     let injury_out = bus.outbox::<InjuryMessage>(Topic::Injury)?;
+    let sensor_injury_out = bus.outbox::<SensorInjury>(Topic::SensorInjury)?;
     let waker = bus.waker(Wake::Leg(leg))?;
     let idle = Duration::from_millis(config.timing.idle_wake_ms);
     info!(transport = %bus.transport(), "leg processor up");
@@ -92,7 +97,27 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
         // sample twice, and a lockstep run would depend on how fast the processes started.
         let out = match last_answer {
             Some((seq, out)) if seq == frame.stamp.seq => out,
-            _ => controller.step(&frame.counts, now_s, &gait.1),
+            _ => {
+                let (out, injuries) = controller.step_with_events(&frame.counts, now_s, &gait.1);
+                for event in injuries {
+                    let pain = out.pain[event.channel.index()];
+                    match event.injury {
+                        Injury::Broken => warn!(sim_s = now_s, channel = %event.channel, pain, "sensor broken"),
+                        Injury::Working => info!(sim_s = now_s, channel = %event.channel, pain, "sensor working again"),
+                    }
+                    sensor_injury_out
+                        .send(SensorInjury {
+                            stamp: frame.stamp,
+                            leg: leg as u8,
+                            channel: event.channel as u8,
+                            broken: (event.injury == Injury::Broken) as u8,
+                            pain,
+                            ..Default::default()
+                        })
+                        .context("sensor injury")?;
+                }
+                out
+            }
         };
         last_answer = Some((frame.stamp.seq, out));
         let answer = Stamp {
@@ -119,17 +144,23 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
                 ground_contact: out.ground_contact as u8,
                 step_in_hole: out.step_in_hole as u8,
                 contact_sensors_used: out.contact.sensors_used,
+                broken_channels: out.broken_channels,
+                pain: out.pain,
                 joint_angle: out.sensed.joint_angle,
                 foot_position: out.sensed.foot,
                 duty: out.duty,
+                offset_counts: out.offset_counts,
                 ..Default::default()
             })
             .context("leg status")?;
         if now_s >= next_injury_s {
             next_injury_s = now_s + config.rates.injury_period_s;
+            let pots: [usize; 3] = std::array::from_fn(|j| Channel::position_of(Joint::ALL[j]).index());
             injury_out.publish(InjuryMessage {
                 stamp: answer,
                 leg: leg as u8,
+                potentiometer_broken: pots.map(|c| (out.broken_channels >> c & 1) as u8),
+                potentiometer_pain: pots.map(|c| out.pain[c]),
                 ..Default::default()
             })?;
         }

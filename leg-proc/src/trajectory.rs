@@ -77,6 +77,11 @@ impl FootTrajectory {
         self.target
     }
 
+    /// The foot's height in stance (body frame, m): where the ground is expected.
+    pub fn stance_z(&self) -> f32 {
+        self.params.stance_z_m
+    }
+
     /// The deepest the foot goes in step-down before the leg concludes it is over a hole.
     pub fn lowest_z(&self) -> f32 {
         self.params.stance_z_m - self.params.hole_probe_depth_m

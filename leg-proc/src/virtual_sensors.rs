@@ -49,8 +49,13 @@ pub struct LegContext {
     pub commanded_shoulder: f32,
     /// The shoulder angle at the deepest step-down probe position (rad).
     pub lowest_shoulder: f32,
+    /// The shoulder angle with the foot at the stance height, where the ground is expected (rad).
+    pub ground_shoulder: f32,
     /// True once the step-down command has reached the probe depth.
     pub probe_at_bottom: bool,
+    /// The step-down command has been taking the foot down for a few frames: a thigh that is
+    /// slow now has been stopped by something.
+    pub command_descending: bool,
 }
 
 /// Each filter's output, relaxed and strict.
@@ -100,16 +105,23 @@ impl GroundContactSensor {
         let speed = sensed.joint_velocity[1].abs();
         let loading_phase = matches!(ctx.phase, StepPhase::StepDown | StepPhase::Stance);
         let above_bottom = angle > ctx.lowest_shoulder + p.hole_depth_margin_rad;
-        let held_up = ctx.phase == StepPhase::Stance || angle - ctx.commanded_shoulder > p.position_stall_rad;
+        // Stopped by the ground: held above where the servo drives it, or slow while the command
+        // still takes it down. (This leg is strong enough to lift the body a little on a planted
+        // foot, so the lag alone can stay small.)
+        let held_up = ctx.phase == StepPhase::Stance
+            || angle - ctx.commanded_shoulder > p.position_stall_rad
+            || ctx.command_descending;
         self.stopped_frames = if speed < p.position_stopped_rad_s {
             self.stopped_frames + 1
         } else {
             0
         };
         let stalled = loading_phase && above_bottom && held_up;
+        // In step-down, a foot that has come down to where the ground is expected.
+        let at_ground = ctx.phase == StepPhase::StepDown && above_bottom && angle <= ctx.ground_shoulder;
         let load = sensed.gauge[1];
         ContactFilters {
-            position_relaxed: stalled && speed < p.position_slow_rad_s,
+            position_relaxed: (stalled && speed < p.position_slow_rad_s) || at_ground,
             position_strict: stalled && self.stopped_frames >= p.position_stopped_frames,
             force_relaxed: load > p.force_relaxed_n,
             force_strict: load > p.force_strict_n,
@@ -149,8 +161,18 @@ impl GroundContactSensor {
     /// Filters and decides in one go, holding a touch-down until the leg lifts.
     pub fn update(&mut self, sensed: &SensedLeg, ctx: &LegContext, working: ContactSensorsWorking) -> ContactDecision {
         let filters = self.filters(sensed, ctx);
-        let mut decision = Self::decide(&filters, working);
-        match ctx.phase {
+        self.decide_held(&filters, ctx.phase, working)
+    }
+
+    /// Decides on filters already run, holding a touch-down until the leg lifts.
+    pub fn decide_held(
+        &mut self,
+        filters: &ContactFilters,
+        phase: StepPhase,
+        working: ContactSensorsWorking,
+    ) -> ContactDecision {
+        let mut decision = Self::decide(filters, working);
+        match phase {
             StepPhase::StepDown | StepPhase::Stance => self.touched_down |= decision.contact,
             StepPhase::Lift | StepPhase::Swing => self.touched_down = false,
         }
@@ -183,7 +205,9 @@ mod tests {
             phase,
             commanded_shoulder: -0.3,
             lowest_shoulder: -0.4,
+            ground_shoulder: -0.25,
             probe_at_bottom: false,
+            command_descending: false,
         }
     }
 

@@ -161,6 +161,8 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
             pauses: walker.pauses,
             hole_replacements: walker.hole_replacements,
             walk_state: walker.state() as u8,
+            usable_legs: leg_bits(walker.gait().usable),
+            duty_factor: walker.gait().duty_factor,
             ..Default::default()
         };
         gait_out.send(gait)?;
@@ -175,4 +177,11 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
         "stop requested; main processor exits"
     );
     Ok(())
+}
+
+/// Bit i set where `legs[i]` holds.
+fn leg_bits(legs: [bool; LEG_COUNT]) -> u8 {
+    legs.iter()
+        .enumerate()
+        .fold(0, |bits, (i, &on)| bits | ((on as u8) << i))
 }

@@ -679,6 +679,9 @@ pub struct ContactParams {
     pub position_stopped_frames: u32,
     /// The thigh is within this angle of its deepest probe position: the foot found nothing (rad).
     pub hole_depth_margin_rad: f32,
+    /// The step-down command has taken the foot down for this many frames before a slow thigh
+    /// counts as stopped by the ground (the leg needs a frame or two to follow a new command).
+    pub position_follow_frames: u32,
 }
 
 impl Default for ContactParams {
@@ -693,6 +696,7 @@ impl Default for ContactParams {
             position_stopped_rad_s: 0.2,
             position_stopped_frames: 6,
             hole_depth_margin_rad: 0.05,
+            position_follow_frames: 3,
         }
     }
 }
@@ -786,14 +790,115 @@ pub struct NetworkParams {
     /// Pain added by each discrepancy a sensor monitor or consensus monitor finds. With about a
     /// dozen checks a step cycle, a sensor that fails every check is broken after four.
     pub pain_excite: u8,
-    /// Pain taken off by each check the sensor passes: a third of an excitation, so that an
-    /// occasional error (a glitch, a transient) is averaged out, as the paper's "retry".
+    /// Pain taken off by each check the sensor passes: two thirds of an excitation, so that an
+    /// occasional error (a glitch, a transient) is averaged out, as the paper's "retry", and a
+    /// repaired load sensor, checked eight times a step cycle, is working again within one.
     pub pain_inhibit: u8,
+    /// Pain taken off by a window of samples that holds (off the rails): less than a phase's
+    /// check, for there are about 22 windows a step cycle, and erratic readings pass some of
+    /// theirs. It keeps the pain of a leg that stands still (no phases, so no phase checks) from
+    /// climbing on rare failed windows.
+    pub window_inhibit: u8,
     /// The injury agent declares its sensor broken once the pain rises above this level ...
     pub broken_above: u8,
     /// ... and working again (reintegrated) once it has fallen to this level: below the broken
     /// level, so that a sensor near the threshold does not flap between the two.
     pub working_at: u8,
+
+    /// Sensor monitors check each sensor's samples a window of this many frames at a time:
+    /// 10 frames (0.05 s) give about 22 checks a step cycle, so a broken wire is found in four
+    /// windows and a repaired one is back within a step cycle.
+    pub window_frames: u32,
+    /// The plausible band of each channel's counts, in frame order: a working sensor on a
+    /// walking leg stays inside it, a broken wire (`sensors.disconnected_counts`) does not. Set
+    /// from fault-free walks: the potentiometers and velocities stay within 8..247, the vertical
+    /// force reads 37 or more (zero load is 42.5). The ankle reads 0 unloaded and 255 pressed
+    /// hard, so its band is the whole range: a broken ankle wire is for the consensus to find.
+    /// The hip and knee strain gauges are used by no virtual sensor and are not monitored.
+    pub band_low_counts: [u8; 10],
+    pub band_high_counts: [u8; 10],
+    /// A window fails when this many of its samples lie outside the band (a glitch is one).
+    pub band_violations: u32,
+    /// A sample farther than this from both its neighbours, on the same side, is a spike
+    /// (counts): noise is a count or two, and a fast joint moves a few counts a frame.
+    pub spike_counts: f32,
+    /// A window with more spikes than this fails: a rare glitch is one spike; `noise 0.02` gives
+    /// two in a window about once in a hundred windows, `noise 0.5` several in every window.
+    pub spikes_allowed: u32,
+    /// A load sensor's contact load chatters while its foot is on the ground: there a spike is
+    /// farther than this from both neighbours (counts, per channel in frame order; only the
+    /// vertical force and the ankle use it), and a window fails with more than
+    /// `loaded_spikes_allowed` of them. In fault-free stances (5755 windows) the vertical force
+    /// had two 48-count spikes in a window 8 times and never three; the ankle, whose spring
+    /// chatters from rail to rail, had three 80-count spikes 3 times. `noise 0.5` gives several
+    /// in most windows.
+    pub loaded_spike_counts: [f32; 10],
+    pub loaded_spikes_allowed: u32,
+    /// Sensor model, every phase of a load sensor: at most this many spikes a frame over the
+    /// phase (and at least `phase_spikes_min` allowed). Fault-free, the vertical force has about
+    /// one spike in 80 frames and the ankle one in 120; `noise 0.5` gives one in five.
+    pub phase_spike_rate: f32,
+    pub phase_spikes_min: f32,
+    /// A window fails when the same count has been read this many times in a row, off the rails
+    /// (0 turns the check off): through a count of noise, a live signal repeats a count twenty
+    /// times about once in 10^8 samples; a frozen reading always does. With much less noise than
+    /// the default, a still joint can read steady: raise it then.
+    pub frozen_frames: u32,
+    /// The sensor-state process of a load sensor believes a change of its loaded state after
+    /// this many frames in a row (one glitch changes nothing).
+    pub load_debounce_frames: u32,
+    /// ... and reads a loaded foot as unloaded below this fraction of the contact filter's
+    /// relaxed threshold (hysteresis).
+    pub unloaded_fraction: f32,
+    /// A phase is recorded from this many frames after it began (the leg has just changed what it
+    /// does) ...
+    pub phase_settle_frames: u32,
+    /// ... to this many frames into the next phase (a foot that lands as the walker moves on
+    /// still belongs to the step-down). At least 1.
+    pub phase_grace_frames: u32,
+    /// A phase recorded for fewer frames than this is not judged.
+    pub phase_min_frames: u32,
+    /// Sensor model, lift: the foot is unloaded within this many frames of the lift's start
+    /// (fault-free walks: within 5).
+    pub lift_unload_frames: u32,
+    /// Sensor model, swing: a load for at most this many frames in a row (nothing in the worlds
+    /// is hit in a swing; a swing that starts off a lightly loaded foot reads a few).
+    pub swing_exception_frames: u32,
+    /// Sensor model, stance: the foot carries load for at least this many frames in a row
+    /// (fault-free walks: 9 or more in every stance).
+    pub stance_loaded_frames: u32,
+    /// The position sensor votes "where the servo holds it" while its thigh is within this of
+    /// the commanded angle (rad) outside the step-down.
+    pub position_track_rad: f32,
+    /// Joint-rate election: a potentiometer and a velocity sensor agree within this (rad/s) over
+    /// a window. A potentiometer count is 0.01 rad, so over 0.05 s its rate is good to about
+    /// 0.3 rad/s (one s.d.).
+    pub rate_tolerance_rad_s: f32,
+    /// ... and the command sides with a sensor within this (rad/s): the servo lags its command.
+    pub rate_command_tolerance_rad_s: f32,
+    /// Two windows in a row whose velocity residuals agree within this (counts), both beyond the
+    /// tolerance, are a DC step of the velocity sensor's offset: it is recalibrated, not punished.
+    pub rate_step_agree_counts: f32,
+    /// Recalibration of a load sensor takes the median of a swing's last eight in-band samples
+    /// once it has this many (a median of three already ignores a glitch).
+    pub recalibration_min_samples: u32,
+    /// ... and only while those samples lie within this of each other (counts): a steady
+    /// reading, not erratic ones (noise of a count spreads eight samples over about four).
+    pub recalibration_spread_counts: f32,
+    /// An offset beyond this (counts; 25 % of the range) is not a decalibration but a fault.
+    pub recalibration_max_counts: f32,
+    /// The drift rate a load sensor's recalibration follows at most (counts/s), ...
+    pub recalibration_max_drift_counts_s: f32,
+    /// ... how much of a new swing's drift measurement it takes (0..1), ...
+    pub recalibration_drift_gain: f32,
+    /// ... and for how long past its last swing it extrapolates the drift (s).
+    pub recalibration_extrapolate_s: f32,
+    /// A velocity sensor's offset is measured once a step cycle, from at least this many frames
+    /// of it, ...
+    pub recalibration_min_cycle_frames: u32,
+    /// ... and this much of a new cycle's measurement is taken (its drift with
+    /// `recalibration_drift_gain`): a cycle's mean is good to a fraction of a count.
+    pub rate_recalibration_gain: f32,
 }
 
 impl Default for NetworkParams {
@@ -801,9 +906,41 @@ impl Default for NetworkParams {
         NetworkParams {
             pain_max: 15,
             pain_excite: 3,
-            pain_inhibit: 1,
+            pain_inhibit: 2,
+            window_inhibit: 1,
             broken_above: 9,
             working_at: 3,
+            window_frames: 10,
+            band_low_counts: [3, 3, 3, 3, 3, 3, 0, 20, 0, 0],
+            band_high_counts: [252, 252, 252, 252, 252, 252, 255, 255, 255, 255],
+            band_violations: 2,
+            spike_counts: 24.0,
+            spikes_allowed: 1,
+            loaded_spike_counts: [64.0, 64.0, 64.0, 64.0, 64.0, 64.0, 64.0, 48.0, 64.0, 64.0],
+            loaded_spikes_allowed: 2,
+            phase_spike_rate: 0.1,
+            phase_spikes_min: 3.0,
+            frozen_frames: 20,
+            load_debounce_frames: 2,
+            unloaded_fraction: 0.5,
+            phase_settle_frames: 3,
+            phase_grace_frames: 6,
+            phase_min_frames: 4,
+            lift_unload_frames: 15,
+            swing_exception_frames: 6,
+            stance_loaded_frames: 5,
+            position_track_rad: 0.15,
+            rate_tolerance_rad_s: 1.2,
+            rate_command_tolerance_rad_s: 2.0,
+            rate_step_agree_counts: 6.0,
+            recalibration_min_samples: 3,
+            recalibration_spread_counts: 10.0,
+            recalibration_max_counts: 64.0,
+            recalibration_max_drift_counts_s: 6.0,
+            recalibration_drift_gain: 0.5,
+            recalibration_extrapolate_s: 3.0,
+            recalibration_min_cycle_frames: 100,
+            rate_recalibration_gain: 0.7,
         }
     }
 }
@@ -821,6 +958,66 @@ impl NetworkParams {
             return Err(ConfigError::Invalid(
                 "network.pain_excite and network.pain_inhibit must be at least 1".into(),
             ));
+        }
+        if !(4..=32).contains(&n.window_frames) {
+            return Err(ConfigError::Invalid(format!(
+                "network.window_frames must be 4 to 32 (it is {})",
+                n.window_frames
+            )));
+        }
+        if let Some(i) = (0..10).find(|&i| n.band_low_counts[i] > n.band_high_counts[i]) {
+            return Err(ConfigError::Invalid(format!(
+                "network.band_low_counts[{i}] ({}) is above network.band_high_counts[{i}] ({})",
+                n.band_low_counts[i], n.band_high_counts[i]
+            )));
+        }
+        let at_least_one = [
+            ("network.band_violations", n.band_violations),
+            ("network.load_debounce_frames", n.load_debounce_frames),
+            ("network.phase_grace_frames", n.phase_grace_frames),
+            ("network.phase_min_frames", n.phase_min_frames),
+            ("network.recalibration_min_samples", n.recalibration_min_samples),
+            (
+                "network.recalibration_min_cycle_frames",
+                n.recalibration_min_cycle_frames,
+            ),
+        ];
+        if let Some((key, v)) = at_least_one.into_iter().find(|(_, v)| *v == 0) {
+            return Err(ConfigError::Invalid(format!("{key} must be at least 1 (it is {v})")));
+        }
+        let positive = [
+            ("network.spike_counts", n.spike_counts),
+            ("network.phase_spike_rate", n.phase_spike_rate),
+            ("network.phase_spikes_min", n.phase_spikes_min),
+            ("network.position_track_rad", n.position_track_rad),
+            ("network.rate_tolerance_rad_s", n.rate_tolerance_rad_s),
+            ("network.rate_command_tolerance_rad_s", n.rate_command_tolerance_rad_s),
+            ("network.rate_step_agree_counts", n.rate_step_agree_counts),
+            ("network.recalibration_spread_counts", n.recalibration_spread_counts),
+            ("network.recalibration_max_counts", n.recalibration_max_counts),
+            (
+                "network.recalibration_max_drift_counts_s",
+                n.recalibration_max_drift_counts_s,
+            ),
+            ("network.recalibration_extrapolate_s", n.recalibration_extrapolate_s),
+        ];
+        if let Some((key, v)) = positive.into_iter().find(|(_, v)| *v <= 0.0) {
+            return Err(ConfigError::Invalid(format!(
+                "{key} must be greater than 0 (it is {v})"
+            )));
+        }
+        if let Some(v) = n.loaded_spike_counts.iter().find(|v| **v <= 0.0) {
+            return Err(ConfigError::Invalid(format!(
+                "network.loaded_spike_counts must be greater than 0 (one is {v})"
+            )));
+        }
+        let fractions = [
+            ("network.unloaded_fraction", n.unloaded_fraction),
+            ("network.recalibration_drift_gain", n.recalibration_drift_gain),
+            ("network.rate_recalibration_gain", n.rate_recalibration_gain),
+        ];
+        if let Some((key, v)) = fractions.into_iter().find(|(_, v)| !(0.0..=1.0).contains(v)) {
+            return Err(ConfigError::Invalid(format!("{key} must be 0 to 1 (it is {v})")));
         }
         Ok(())
     }

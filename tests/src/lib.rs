@@ -4,16 +4,18 @@
 //! from frame N-1). The closed-loop tests and the `walk_sweep` example use it; the system tests in
 //! `tests/` guard the IPC.
 
+use body_sim::faults::{self, ActuatorFaults};
 use body_sim::hexapod::Hexapod;
 use body_sim::motor::JointDrive;
 use body_sim::sensors::SensorPipeline;
 use body_sim::truth::{TruthTracker, judge_finding};
 use ipc_types::msg::Stamp;
 use ipc_types::{Finding, LEG_COUNT, Leg};
-use leg_proc::controller::LegController;
+use leg_proc::controller::{LegController, LegOutput};
 use main_proc::observer::{LegReport, Observer};
 use main_proc::odometry::LegOdometry;
 use main_proc::walking::{LegObservation, Walker};
+use robot_model::schedule::ScheduledFault;
 use robot_model::{StackConfig, World};
 
 /// A finding of the walking behaviour, with the true foot position when it was made and the
@@ -31,6 +33,8 @@ pub struct FindingAt {
 /// How a closed-loop walk went.
 pub struct Outcome {
     pub truth: TruthTracker,
+    /// The six leg controllers as the walk left them (their networks' pains and tallies).
+    pub legs: Vec<LegController>,
     pub walker: Walker,
     pub findings: Vec<FindingAt>,
     /// Final body position (m) and yaw (degrees).
@@ -57,8 +61,43 @@ impl Outcome {
 /// A contact decision with the foot this far above its support (truth) was made too early (m).
 pub const CONTACT_TRUTH_M: f32 = 0.005;
 
+/// One leg's frame of a closed-loop walk, with the truth to judge it by.
+pub struct LegFrame<'a> {
+    /// Simulation time of the frame (s).
+    pub sim_s: f64,
+    pub leg: Leg,
+    /// The counts the leg controller read.
+    pub counts: &'a [u8; ipc_types::CHANNELS_PER_LEG],
+    /// What the leg controller made of them.
+    pub out: &'a LegOutput,
+    /// True physical value of each channel (`Hexapod::channel_values`).
+    pub true_values: [f32; ipc_types::CHANNELS_PER_LEG],
+    /// The true foot touches the ground.
+    pub true_contact: bool,
+    /// The true foot's height above the ground under it (m; `None` over a hole).
+    pub true_clearance_m: Option<f32>,
+    /// Which channels of this leg have an injected fault.
+    pub faulty: [bool; ipc_types::CHANNELS_PER_LEG],
+    /// How far each channel reads off its nominal zero (counts; what recalibration should find).
+    pub true_offset_counts: [f32; ipc_types::CHANNELS_PER_LEG],
+}
+
 /// Walks `world` for `seconds` with sensor seed `seed`.
 pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Outcome {
+    walk_with(world, config, seconds, seed, &[], &mut |_| {})
+}
+
+/// Walks as [`walk`] does, injecting and clearing the faults of `faults` (in time order) at the
+/// first frame at or after their times, as body-sim does, and showing every leg's every frame to
+/// `on_frame`.
+pub fn walk_with(
+    world: &World,
+    config: &StackConfig,
+    seconds: f64,
+    seed: u64,
+    faults: &[ScheduledFault],
+    on_frame: &mut dyn FnMut(&LegFrame),
+) -> Outcome {
     let mut body = Hexapod::new(world, config);
     let mut sensors = SensorPipeline::new(&config.sensors, &config.rates, seed);
     let mut legs: Vec<LegController> = Leg::ALL.iter().map(|l| LegController::new(*l, config)).collect();
@@ -75,6 +114,8 @@ pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Out
     let frames = (seconds / frame_dt) as u64;
     let mut commands = walker.tick(0.0, &obs);
     let mut true_joint_odometry = LegOdometry::default();
+    let mut actuator_faults = ActuatorFaults::default();
+    let mut next_fault = 0;
     for frame in 0..frames {
         // The time as a frame's stamp carries it (whole nanoseconds of the physics steps).
         let step = frame * steps_per_frame as u64;
@@ -83,13 +124,33 @@ pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Out
             ..Default::default()
         }
         .sim_seconds();
+        while let Some(event) = faults.get(next_fault)
+            && event.at_s <= t + 1e-9
+        {
+            faults::carry_out(&mut sensors.faults, &mut actuator_faults, &event.request)
+                .unwrap_or_else(|e| panic!("fault at {} s: {e}", event.at_s));
+            next_fault += 1;
+        }
         // As body-sim reads them.
         let frame = sensors.read_frame(&body, config.sensors.ankle_stiffness_n_m);
         let counts = frame.legs;
         observer.body_frame(frame.roll_counts, frame.pitch_counts, t);
         for (i, leg) in Leg::ALL.iter().enumerate() {
             let out = legs[i].step(&counts[i], t, &commands[i]);
-            drives[i] = out.duty.map(JointDrive::Duty);
+            drives[i] = std::array::from_fn(|j| actuator_faults.drive(i, j, Some(out.duty[j])));
+            let foot = body.foot_world(*leg);
+            let radius = config.body.foot_radius_m;
+            on_frame(&LegFrame {
+                sim_s: t,
+                leg: *leg,
+                counts: &counts[i],
+                out: &out,
+                true_values: body.channel_values(*leg, config.sensors.ankle_stiffness_n_m),
+                true_contact: body.foot_contact(*leg),
+                true_clearance_m: (!world.is_hole(foot[0], foot[1])).then(|| foot[2] - radius),
+                faulty: std::array::from_fn(|c| sensors.faults.get(*leg, ipc_types::Channel::ALL[c]).is_some()),
+                true_offset_counts: std::array::from_fn(|c| sensors.true_offset_counts(i, ipc_types::Channel::ALL[c])),
+            });
             if out.ground_contact && !contact[i] {
                 touch_downs += 1;
                 // Judged on open ground only (over a hole the foot may rest on its rim).
@@ -145,6 +206,7 @@ pub fn walk(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> Out
     let (body_position, _) = body.body_pose();
     Outcome {
         truth,
+        legs,
         walker,
         findings,
         body_position,

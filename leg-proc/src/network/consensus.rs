@@ -4,6 +4,15 @@
 //! sensors do not vote, and a sensor with nothing to say this time (no state yet) abstains.
 //! Without a majority (a tie) nothing is elected and nobody's pain changes: two sensors that
 //! disagree cannot tell which of them is wrong.
+//!
+//! Two kinds of election run on a leg:
+//!
+//! - the leg state of each phase, among the ground-contact sensors (the position sensor, the
+//!   vertical force strain gauge and the ankle): [`elect`] on their phase outcomes;
+//! - each joint's rate over a window, among its potentiometer (the change of its reading), its
+//!   velocity sensor and the rate the servo was commanded ([`elect_joint_rate`]). The command is
+//!   the model's voice: it has no pain of its own, but when the two sensors disagree it says
+//!   which of them moved as the leg was driven.
 
 /// One vote: which sensor, and the state it read (`None`: it abstains).
 pub type Vote<S> = (usize, Option<S>);
@@ -46,6 +55,49 @@ pub fn elect<S: Copy + Eq>(votes: &[Vote<S>]) -> Option<Election<S>> {
     })
 }
 
+/// The verdict of a joint-rate election on the potentiometer and the velocity sensor
+/// (`None`: no verdict on that sensor this window).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RateVerdict {
+    pub potentiometer: Option<bool>,
+    pub velocity: Option<bool>,
+}
+
+/// Elects a joint's rate over a window (rad/s) from the potentiometer's rate, the velocity
+/// sensor's and the commanded one. Two sensors that agree within `tolerance` both pass; when
+/// they do not, the one that the command agrees with (within `command_tolerance`) passes and the
+/// other fails; when the command agrees with both or neither, nothing is said. A sensor that
+/// cannot vote (`None`: broken) is not judged, and the other is judged against the command.
+pub fn elect_joint_rate(
+    potentiometer: Option<f32>,
+    velocity: Option<f32>,
+    commanded: f32,
+    tolerance: f32,
+    command_tolerance: f32,
+) -> RateVerdict {
+    let near_command = |r: f32| (r - commanded).abs() <= command_tolerance;
+    match (potentiometer, velocity) {
+        (Some(p), Some(v)) if (p - v).abs() <= tolerance => RateVerdict {
+            potentiometer: Some(true),
+            velocity: Some(true),
+        },
+        (Some(p), Some(v)) => match (near_command(p), near_command(v)) {
+            (true, false) => RateVerdict {
+                potentiometer: Some(true),
+                velocity: Some(false),
+            },
+            (false, true) => RateVerdict {
+                potentiometer: Some(false),
+                velocity: Some(true),
+            },
+            _ => RateVerdict::default(),
+        },
+        // Alone, a sensor far from the command is only suspect when the leg should move: a leg
+        // held by the ground or lagging its command is not a broken sensor. Nothing is said.
+        _ => RateVerdict::default(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -86,5 +138,26 @@ mod tests {
     fn a_lone_working_sensor_agrees_with_itself() {
         let e = elect(&[(3, Some(Middle))]).unwrap();
         assert_eq!((e.state, e.agreed, e.dissented), (Middle, vec![3], vec![]));
+    }
+
+    #[test]
+    fn the_command_says_which_of_two_disagreeing_rate_sensors_is_wrong() {
+        let v = elect_joint_rate(Some(2.0), Some(2.3), 1.0, 0.5, 1.5);
+        assert_eq!((v.potentiometer, v.velocity), (Some(true), Some(true)), "agreement");
+        let v = elect_joint_rate(Some(2.0), Some(-8.0), 2.5, 0.5, 1.5);
+        assert_eq!(
+            (v.potentiometer, v.velocity),
+            (Some(true), Some(false)),
+            "a railed velocity"
+        );
+        let v = elect_joint_rate(Some(0.0), Some(3.0), 3.2, 0.5, 1.5);
+        assert_eq!(
+            (v.potentiometer, v.velocity),
+            (Some(false), Some(true)),
+            "a stuck potentiometer"
+        );
+        let v = elect_joint_rate(Some(0.0), Some(3.0), 1.5, 0.5, 1.5);
+        assert_eq!(v, RateVerdict::default(), "the command agrees with both");
+        assert_eq!(elect_joint_rate(None, Some(3.0), 0.0, 0.5, 1.5), RateVerdict::default());
     }
 }

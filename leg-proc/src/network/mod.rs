@@ -1,13 +1,496 @@
 //! The low-level fault-tolerance network of one leg (DESIGN §6, paper §7.1 to §7.4, Fig 2), one
 //! module per mechanism:
 //!
-//! - [`pain`]: each sensor's pain and its injury agent (broken above a threshold, working again,
-//!   reintegrated, once the pain has fallen back);
-//! - [`consensus`]: the consensus monitor of a step-cycle phase, a majority election among the
-//!   working sensors whose outcome excites the dissenters' pain and inhibits the agreers'.
+//! - [`leg_state`]: the sensor-state processes, each sensor's reading as a leg state of the
+//!   current phase (S_start, S_middle, S_end, S_exception);
+//! - [`sensor_model`]: the plausible band of each channel, erratic samples, and the allowed state
+//!   sequence of each phase with its timing windows;
+//! - [`monitor`]: the sensor monitor of each sensor, checking its readings against the model;
+//! - [`consensus`]: the consensus monitors, majority elections among complementary sensors (the
+//!   leg state of each phase among the ground-contact sensors; each joint's rate among its
+//!   potentiometer, its velocity sensor and its command);
+//! - [`pain`]: each sensor's pain and its injury agent (broken, working again: reintegration);
+//!   averaging occasional errors out is the paper's retry;
+//! - [`recalibration`]: dynamic recalibration of each sensor's DC offset.
 //!
-//! The sensor-state processes, the sensor model and its monitors, recalibration and the network
-//! that the leg controller calls come next; these are their building blocks.
+//! [`LowLevelNetwork`] ties them together: the leg controller calls it once a frame, between
+//! decoding the counts and running the virtual sensors, which then use only the sensors its
+//! injury agents declare working (masking and reconfiguration, [`crate::virtual_sensors`]).
+//! Only the channels some virtual sensor or the servo uses are monitored: the three
+//! potentiometers, the three velocity sensors, the vertical force strain gauge and the ankle.
 
 pub mod consensus;
+pub mod leg_state;
+pub mod monitor;
 pub mod pain;
+pub mod recalibration;
+pub mod sensor_model;
+
+use ipc_types::{CHANNELS_PER_LEG, Channel, JOINTS_PER_LEG, Joint, StepPhase};
+use robot_model::StackConfig;
+use robot_model::calibration::ChannelCalibration;
+use robot_model::config::{ContactParams, NetworkParams};
+
+use crate::virtual_sensors::{ContactFilters, ContactSensorsWorking};
+use consensus::{elect, elect_joint_rate};
+use leg_state::{LegState, LoadState};
+use monitor::{Check, PhaseRecorder, SensorMonitor};
+use pain::{Injury, InjuryAgent};
+use recalibration::{RateRecalibration, ZeroLoadRecalibration};
+use sensor_model::{MAX_WINDOW, phase_outcome, phase_plausible};
+
+/// The ground-contact consensus's voters: the position sensor (its pain is the shoulder
+/// potentiometer's), the vertical force strain gauge and the ankle.
+const CONTACT_VOTERS: [Channel; 3] = [Channel::ShoulderPos, Channel::ShoulderForce, Channel::Ankle];
+/// The load sensors among them, with their sensor-state processes and recalibration.
+const LOAD_SENSORS: [Channel; 2] = [Channel::ShoulderForce, Channel::Ankle];
+
+/// The channels the network watches.
+pub fn is_monitored(channel: Channel) -> bool {
+    !matches!(channel, Channel::HipForce | Channel::KneeForce)
+}
+
+/// What the network needs of one frame.
+#[derive(Debug, Clone, Copy)]
+pub struct NetworkInput<'a> {
+    pub counts: &'a [u8; CHANNELS_PER_LEG],
+    /// Simulation time of the frame (s).
+    pub now_s: f64,
+    pub phase: StepPhase,
+    /// Progress through the phase as the walker commands it (0..1).
+    pub progress: f32,
+    /// The step-in-hole virtual sensor's last decision.
+    pub in_hole: bool,
+    /// The ground-contact virtual sensor's filters on this frame.
+    pub filters: &'a ContactFilters,
+    /// Sensed and commanded joint angles (rad).
+    pub joint_angle: [f32; JOINTS_PER_LEG],
+    pub commanded_angle: [f32; JOINTS_PER_LEG],
+}
+
+/// The kinds of check that excite or inhibit a sensor's pain.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CheckKind {
+    /// The sensor monitor's window of samples (band, spikes).
+    Samples = 0,
+    /// The sensor monitor's phase check against the sensor model.
+    Phase = 1,
+    /// The ground-contact consensus of a phase.
+    ContactConsensus = 2,
+    /// The joint-rate consensus of a window.
+    RateConsensus = 3,
+}
+
+/// How many checks of each [`CheckKind`] a sensor failed, and passed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CheckTally {
+    pub failed: [u32; 4],
+    pub passed: [u32; 4],
+}
+
+/// An injury agent's declaration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct InjuryEvent {
+    pub channel: Channel,
+    pub injury: Injury,
+}
+
+/// One window of a joint's potentiometer, velocity and command, for its rate election.
+#[derive(Debug, Clone, Copy)]
+struct RateWindow {
+    potentiometer: [u8; MAX_WINDOW],
+    velocity: [u8; MAX_WINDOW],
+    commanded: [f32; MAX_WINDOW],
+    len: usize,
+    /// The velocity's residual (counts) of the last window, if it failed.
+    failed_residual: Option<f32>,
+}
+
+impl Default for RateWindow {
+    fn default() -> Self {
+        RateWindow {
+            potentiometer: [0; MAX_WINDOW],
+            velocity: [0; MAX_WINDOW],
+            commanded: [0.0; MAX_WINDOW],
+            len: 0,
+            failed_residual: None,
+        }
+    }
+}
+
+fn median3(a: u8, b: u8, c: u8) -> f32 {
+    a.max(b).min(a.min(b).max(c)) as f32
+}
+
+/// The low-level network of one leg.
+#[derive(Debug, Clone)]
+pub struct LowLevelNetwork {
+    params: NetworkParams,
+    contact: ContactParams,
+    calibration: [ChannelCalibration; CHANNELS_PER_LEG],
+    frame_dt: f32,
+    agents: [InjuryAgent; CHANNELS_PER_LEG],
+    monitors: [Option<SensorMonitor>; CHANNELS_PER_LEG],
+    load_states: [LoadState; 2],
+    contact_phases: [PhaseRecorder; 3],
+    load_recalibration: [ZeroLoadRecalibration; 2],
+    rate_windows: [RateWindow; JOINTS_PER_LEG],
+    rate_recalibration: [RateRecalibration; JOINTS_PER_LEG],
+    phase: Option<StepPhase>,
+    frames_in_phase: u32,
+    offsets: [f32; CHANNELS_PER_LEG],
+    events: Vec<InjuryEvent>,
+    tallies: [CheckTally; CHANNELS_PER_LEG],
+    /// A window of the sensor's samples failed since its phase record was last judged, and since
+    /// its last rate window: a sensor giving erratic readings has not behaved through either,
+    /// whatever they come to.
+    erratic_in_phase: [bool; CHANNELS_PER_LEG],
+    erratic_in_window: [bool; CHANNELS_PER_LEG],
+}
+
+impl LowLevelNetwork {
+    pub fn new(config: &StackConfig) -> Self {
+        let params = config.network.clone();
+        let calibration = std::array::from_fn(|i| ChannelCalibration::nominal(&config.sensors, Channel::ALL[i]));
+        let monitors = std::array::from_fn(|i| {
+            is_monitored(Channel::ALL[i]).then(|| {
+                SensorMonitor::new(
+                    params.band_low_counts[i],
+                    params.band_high_counts[i],
+                    params.loaded_spike_counts[i],
+                )
+            })
+        });
+        LowLevelNetwork {
+            load_recalibration: LOAD_SENSORS.map(|c| ZeroLoadRecalibration::new(calibration[c.index()].offset)),
+            params,
+            contact: config.contact.clone(),
+            calibration,
+            frame_dt: config.rates.frame_dt() as f32,
+            agents: Default::default(),
+            monitors,
+            load_states: Default::default(),
+            contact_phases: Default::default(),
+            rate_windows: Default::default(),
+            rate_recalibration: Default::default(),
+            phase: None,
+            frames_in_phase: 0,
+            offsets: [0.0; CHANNELS_PER_LEG],
+            events: Vec::new(),
+            tallies: Default::default(),
+            erratic_in_phase: [false; CHANNELS_PER_LEG],
+            erratic_in_window: [false; CHANNELS_PER_LEG],
+        }
+    }
+
+    /// True while the channel's injury agent holds it broken.
+    pub fn is_broken(&self, channel: Channel) -> bool {
+        self.agents[channel.index()].is_broken()
+    }
+
+    /// Bit i set: channel i is broken.
+    pub fn broken_mask(&self) -> u16 {
+        (0..CHANNELS_PER_LEG).fold(0, |m, i| m | ((self.agents[i].is_broken() as u16) << i))
+    }
+
+    /// Every channel's pain, 0..=15.
+    pub fn pains(&self) -> [u8; CHANNELS_PER_LEG] {
+        self.agents.map(|a| a.pain())
+    }
+
+    /// Every channel's recalibrated DC offset (counts), for the decoder to subtract.
+    pub fn offsets(&self) -> [f32; CHANNELS_PER_LEG] {
+        self.offsets
+    }
+
+    /// Which of the ground-contact virtual sensor's sensors work (masking, reconfiguration).
+    pub fn contact_sensors_working(&self) -> ContactSensorsWorking {
+        ContactSensorsWorking {
+            position: !self.is_broken(Channel::ShoulderPos) && !self.is_broken(Channel::ShoulderVel),
+            force: !self.is_broken(Channel::ShoulderForce),
+            ankle: !self.is_broken(Channel::Ankle),
+        }
+    }
+
+    /// How many checks of each kind a channel failed and passed so far.
+    pub fn tally(&self, channel: Channel) -> CheckTally {
+        self.tallies[channel.index()]
+    }
+
+    fn check(&mut self, channel: Channel, kind: CheckKind, check: Check) {
+        let tally = &mut self.tallies[channel.index()];
+        match check {
+            Check::Passed => tally.passed[kind as usize] += 1,
+            Check::Failed => tally.failed[kind as usize] += 1,
+        }
+        let i = channel.index();
+        match (kind, check) {
+            // A load sensor's failed windows excite its pain once a phase: a burst of chatter
+            // as a foot lets go is one discrepancy, not one per window.
+            (CheckKind::Samples, Check::Failed) if self.erratic_in_phase[i] && LOAD_SENSORS.contains(&channel) => {
+                return;
+            }
+            (CheckKind::Samples, Check::Failed) => {
+                self.erratic_in_phase[i] = true;
+                self.erratic_in_window[i] = true;
+            }
+            (CheckKind::Phase | CheckKind::ContactConsensus, Check::Passed) if self.erratic_in_phase[i] => return,
+            (CheckKind::RateConsensus, Check::Passed) if self.erratic_in_window[i] => return,
+            _ => {}
+        }
+        let agent = &mut self.agents[channel.index()];
+        let injury = match check {
+            Check::Passed if kind == CheckKind::Samples => agent.inhibit_by(self.params.window_inhibit, &self.params),
+            Check::Passed => agent.inhibit(&self.params),
+            Check::Failed => agent.excite(&self.params),
+        };
+        if let Some(injury) = injury {
+            if injury == Injury::Broken
+                && let Some(k) = LOAD_SENSORS.iter().position(|c| *c == channel)
+            {
+                self.load_recalibration[k].forget_drift();
+            }
+            self.events.push(InjuryEvent { channel, injury });
+        }
+    }
+
+    /// What the injury agents declared on the last frame.
+    pub fn events(&self) -> &[InjuryEvent] {
+        &self.events
+    }
+
+    /// One frame; returns what the injury agents declared on it.
+    pub fn update(&mut self, input: &NetworkInput) -> &[InjuryEvent] {
+        self.events.clear();
+        if self.phase != Some(input.phase) {
+            self.phase = Some(input.phase);
+            self.frames_in_phase = 0;
+        }
+        self.frames_in_phase += 1;
+        let in_air = input.phase == StepPhase::Swing && self.frames_in_phase > self.params.phase_settle_frames;
+        self.monitor_samples(input.counts, in_air);
+        self.contact_consensus(input);
+        self.rate_consensus(input);
+        self.recalibrate(input);
+        &self.events
+    }
+
+    /// The sensor monitors' window checks; `in_air`: the foot is in the settled part of a swing.
+    fn monitor_samples(&mut self, counts: &[u8; CHANNELS_PER_LEG], in_air: bool) {
+        for &channel in Channel::ALL {
+            let i = channel.index();
+            let quiet = in_air || !LOAD_SENSORS.contains(&channel);
+            if let Some(check) = self.monitors[i]
+                .as_mut()
+                .and_then(|m| m.sample(counts[i], quiet, &self.params))
+            {
+                self.check(channel, CheckKind::Samples, check);
+            }
+        }
+    }
+
+    fn load_value(&self, channel: Channel, counts: &[u8; CHANNELS_PER_LEG]) -> f32 {
+        let i = channel.index();
+        self.calibration[i].to_value(counts[i] as f32 - self.offsets[i])
+    }
+
+    /// The sensor-state processes of the ground-contact sensors, their phase checks by the sensor
+    /// model, and the consensus monitor of each phase.
+    fn contact_consensus(&mut self, input: &NetworkInput) {
+        let p = &self.params;
+        let thresholds = [self.contact.force_relaxed_n, self.contact.ankle_relaxed_m];
+        let mut loaded = [false; 2];
+        for (k, channel) in LOAD_SENSORS.iter().enumerate() {
+            let value = self.load_value(*channel, input.counts);
+            let on = thresholds[k];
+            loaded[k] = self.load_states[k].update(value, on, on * p.unloaded_fraction, p.load_debounce_frames);
+        }
+        let tracking = (input.joint_angle[1] - input.commanded_angle[1]).abs() < p.position_track_rad;
+        let filters = *input.filters;
+        let position_state = move |phase: StepPhase| match phase {
+            StepPhase::StepDown if filters.position_at_bottom => LegState::Exception,
+            StepPhase::StepDown if filters.position_relaxed => LegState::End,
+            StepPhase::StepDown => LegState::Start,
+            StepPhase::Lift => {
+                if tracking {
+                    LegState::End
+                } else {
+                    LegState::Start
+                }
+            }
+            StepPhase::Swing | StepPhase::Stance => {
+                if tracking {
+                    LegState::Middle
+                } else {
+                    LegState::Exception
+                }
+            }
+        };
+        let in_hole = input.in_hole;
+        let on_rail = |c: Channel| matches!(input.counts[c.index()], 0 | 255);
+        // A stance is judged in halves.
+        let part = (input.phase == StepPhase::Stance && input.progress >= 0.5) as u8;
+        let mut finished = [None; 3];
+        finished[0] = self.contact_phases[0].push(input.phase, part, position_state, on_rail(Channel::ShoulderPos), p);
+        for k in 0..2 {
+            let l = loaded[k];
+            let railed = on_rail(LOAD_SENSORS[k]);
+            finished[k + 1] =
+                self.contact_phases[k + 1].push(input.phase, part, |ph| LegState::of_load(ph, l, in_hole), railed, p);
+        }
+        let Some((phase, _)) = finished[0] else { return };
+        let judged = CONTACT_VOTERS;
+        // The sensor model's check of each load sensor's phase: its sequence of states, and no
+        // more spikes over the phase than a chattering contact load gives.
+        for (k, channel) in LOAD_SENSORS.iter().enumerate() {
+            let spikes = self.monitors[channel.index()].as_mut().map_or(0, |m| m.take_spikes());
+            if let Some((_, record)) = finished[k + 1]
+                && let Some(plausible) = phase_plausible(phase, &record, &self.params)
+            {
+                let allowed = (self.params.phase_spike_rate * record.frames as f32).max(self.params.phase_spikes_min);
+                let ok = plausible && spikes as f32 <= allowed;
+                // A pass read wholly on a rail is no evidence: a dead wire reads it too.
+                if ok && !record.off_rail {
+                    continue;
+                }
+                self.check(*channel, CheckKind::Phase, Check::of(ok));
+            }
+        }
+        // The consensus of the phase: the working sensors elect the leg state; every sensor with
+        // a vote, broken or not, is judged against it (a broken one that agrees again is on its
+        // way to reintegration).
+        let working = self.contact_sensors_working();
+        let works = [working.position, working.force, working.ankle];
+        let outcomes: [Option<LegState>; 3] =
+            std::array::from_fn(|k| finished[k].and_then(|(_, r)| phase_outcome(phase, &r, &self.params)));
+        let votes: Vec<(usize, Option<LegState>)> = (0..3).filter(|&k| works[k]).map(|k| (k, outcomes[k])).collect();
+        if let Some(election) = elect(&votes) {
+            for k in 0..3 {
+                let Some(state) = outcomes[k] else { continue };
+                let agrees = state == election.state;
+                // Agreement read wholly on a rail is no evidence: a dead wire reads it too.
+                let off_rail = finished[k].is_some_and(|(_, r)| r.off_rail);
+                if off_rail || !agrees {
+                    self.check(CONTACT_VOTERS[k], CheckKind::ContactConsensus, Check::of(agrees));
+                }
+            }
+        }
+        for channel in judged {
+            self.erratic_in_phase[channel.index()] = false;
+        }
+    }
+
+    /// Each joint's rate election over a window, and the velocity sensors' recalibration.
+    fn rate_consensus(&mut self, input: &NetworkInput) {
+        let n = (self.params.window_frames as usize).clamp(4, MAX_WINDOW);
+        for &joint in Joint::ALL {
+            let j = joint.index();
+            let (pot, vel) = (Channel::position_of(joint), Channel::velocity_of(joint));
+            let w = &mut self.rate_windows[j];
+            w.potentiometer[w.len] = input.counts[pot.index()];
+            w.velocity[w.len] = input.counts[vel.index()];
+            w.commanded[w.len] = input.commanded_angle[j];
+            w.len += 1;
+            if w.len < n {
+                continue;
+            }
+            w.len = 0;
+            let w = *w;
+            let (pc, vc) = (self.calibration[pot.index()], self.calibration[vel.index()]);
+            // The potentiometer's change between the medians of the window's first and last three
+            // samples, whose middles lie n - 3 frames apart.
+            let span = (n - 3) as f32 * self.frame_dt;
+            let first = median3(w.potentiometer[0], w.potentiometer[1], w.potentiometer[2]);
+            let last = median3(w.potentiometer[n - 3], w.potentiometer[n - 2], w.potentiometer[n - 1]);
+            let pot_rate = (last - first) / pc.gain / span;
+            // The velocity reading between those middles, without its highest and lowest sample.
+            let v = &w.velocity[1..n - 1];
+            let sum: f32 = v.iter().map(|&c| c as f32).sum();
+            let (lo, hi) = (
+                *v.iter().min().unwrap_or(&0) as f32,
+                *v.iter().max().unwrap_or(&0) as f32,
+            );
+            let vel_counts = (sum - lo - hi) / (v.len() - 2) as f32;
+            let residual = vel_counts - vc.offset - pot_rate * vc.gain;
+            let vel_rate = vc.to_value(vel_counts - self.rate_recalibration[j].offset(input.now_s, &self.params));
+            let commanded = (w.commanded[n - 1] - w.commanded[0]) / ((n - 1) as f32 * self.frame_dt);
+            let (pot_ok, vel_ok) = (!self.is_broken(pot), !self.is_broken(vel));
+            let p = &self.params;
+            let mut verdict = elect_joint_rate(
+                pot_ok.then_some(pot_rate),
+                vel_ok.then_some(vel_rate),
+                commanded,
+                p.rate_tolerance_rad_s,
+                p.rate_command_tolerance_rad_s,
+            );
+            // A broken sensor has no vote, but is judged against the working one, so that it is
+            // reintegrated once it agrees again.
+            match (pot_ok, vel_ok) {
+                (true, false) => verdict.velocity = Some((vel_rate - pot_rate).abs() <= p.rate_tolerance_rad_s),
+                (false, true) => verdict.potentiometer = Some((pot_rate - vel_rate).abs() <= p.rate_tolerance_rad_s),
+                _ => {}
+            }
+            let mut velocity_check = verdict.velocity;
+            match verdict.velocity {
+                Some(true) if verdict.potentiometer == Some(true) => {
+                    self.rate_windows[j].failed_residual = None;
+                }
+                Some(false) => {
+                    // A steady residual two windows running is a DC step: recalibrated.
+                    if let Some(before) = self.rate_windows[j].failed_residual
+                        && (residual - before).abs() <= self.params.rate_step_agree_counts
+                        && residual.abs() <= self.params.recalibration_max_counts
+                    {
+                        self.rate_recalibration[j].step_to(0.5 * (residual + before), input.now_s, &self.params);
+                        velocity_check = Some(true);
+                        self.rate_windows[j].failed_residual = None;
+                    } else {
+                        self.rate_windows[j].failed_residual = Some(residual);
+                    }
+                }
+                _ => {}
+            }
+            if let Some(ok) = verdict.potentiometer {
+                self.check(pot, CheckKind::RateConsensus, Check::of(ok));
+            }
+            if let Some(ok) = velocity_check {
+                self.check(vel, CheckKind::RateConsensus, Check::of(ok));
+            }
+            self.erratic_in_window[pot.index()] = false;
+            self.erratic_in_window[vel.index()] = false;
+        }
+    }
+
+    /// The load sensors' recalibration in the air, and every offset for the decoder.
+    fn recalibrate(&mut self, input: &NetworkInput) {
+        let p = &self.params;
+        let in_air = input.phase == StepPhase::Swing && self.frames_in_phase > p.phase_settle_frames;
+        for (k, channel) in LOAD_SENSORS.iter().enumerate() {
+            let i = channel.index();
+            let c = input.counts[i];
+            let usable = !self.agents[i].is_broken() && (p.band_low_counts[i]..=p.band_high_counts[i]).contains(&c);
+            self.load_recalibration[k].update(c, in_air, usable, input.now_s, p);
+            self.offsets[i] = self.load_recalibration[k].offset(input.now_s, p);
+        }
+        // The velocity sensors, cycle by cycle: a cycle begins as the leg lifts.
+        let lift_begins = input.phase == StepPhase::Lift && self.frames_in_phase == 1;
+        for &joint in Joint::ALL {
+            let j = joint.index();
+            let vel = Channel::velocity_of(joint);
+            let i = vel.index();
+            let c = input.counts[i];
+            let r = &mut self.rate_recalibration[j];
+            if lift_begins {
+                let vc = self.calibration[i];
+                r.cycle(input.joint_angle[j], input.now_s, vc.offset, vc.gain, p);
+            }
+            let usable = !self.agents[i].is_broken() && (p.band_low_counts[i]..=p.band_high_counts[i]).contains(&c);
+            if usable {
+                r.sample(c);
+            } else {
+                r.spoil();
+            }
+            self.offsets[i] = r.offset(input.now_s, p);
+        }
+    }
+}

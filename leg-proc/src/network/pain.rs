@@ -43,7 +43,12 @@ impl InjuryAgent {
     /// A check passed: the pain falls by `pain_inhibit`; returns [`Injury::Working`] when that
     /// makes the injury agent declare a broken sensor working again.
     pub fn inhibit(&mut self, params: &NetworkParams) -> Option<Injury> {
-        self.pain = self.pain.saturating_sub(params.pain_inhibit);
+        self.inhibit_by(params.pain_inhibit, params)
+    }
+
+    /// A check passed that weighs less than a phase's: the pain falls by `step`.
+    pub fn inhibit_by(&mut self, step: u8, params: &NetworkParams) -> Option<Injury> {
+        self.pain = self.pain.saturating_sub(step);
         self.judge(params)
     }
 
@@ -84,9 +89,9 @@ mod tests {
         let p = params();
         let mut h = InjuryAgent::default();
         for _ in 0..200 {
-            // One discrepancy in four checks: 3 up, 3 down.
+            // One discrepancy in three checks: 3 up, 2 + 2 down.
             assert_eq!(h.excite(&p), None);
-            for _ in 0..3 {
+            for _ in 0..2 {
                 assert_eq!(h.inhibit(&p), None);
             }
         }
@@ -102,10 +107,10 @@ mod tests {
             h.excite(&p);
         }
         assert!(h.is_broken());
-        // 15 → 3 takes twelve passed checks; the agent holds it broken until then.
-        let verdicts: Vec<Option<Injury>> = (0..12).map(|_| h.inhibit(&p)).collect();
-        assert!(verdicts[..11].iter().all(Option::is_none), "{verdicts:?}");
-        assert_eq!(verdicts[11], Some(Injury::Working));
+        // 15 → 3 takes six passed checks; the agent holds it broken until then.
+        let verdicts: Vec<Option<Injury>> = (0..6).map(|_| h.inhibit(&p)).collect();
+        assert!(verdicts[..5].iter().all(Option::is_none), "{verdicts:?}");
+        assert_eq!(verdicts[5], Some(Injury::Working));
         assert!(!h.is_broken());
         // Between the two thresholds it does not flap back.
         for _ in 0..2 {
@@ -113,5 +118,8 @@ mod tests {
         }
         assert_eq!(h.pain(), 9);
         assert!(!h.is_broken());
+        // A lighter check takes off less.
+        assert_eq!(h.inhibit_by(1, &p), None);
+        assert_eq!(h.pain(), 8);
     }
 }
