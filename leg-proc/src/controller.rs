@@ -50,6 +50,7 @@ pub struct LegController {
     planted_foot: PlantedFootFilter,
     frame_dt: f32,
     stance_filter_s: f32,
+    servo_gains: robot_model::config::ServoGains,
     /// The last frame's joint targets and foot target, and its time.
     last_target: Option<([f32; 3], Vec3, f64)>,
 }
@@ -72,6 +73,7 @@ impl LegController {
             planted_foot: PlantedFootFilter::default(),
             frame_dt: config.rates.frame_dt() as f32,
             stance_filter_s: config.servo.stance_filter_s,
+            servo_gains: config.servo.clone(),
             last_target: None,
         }
     }
@@ -146,8 +148,28 @@ impl LegController {
                 .stance_duty(&self.kinematics, foot_target, foot_target_velocity, foot, &sensed)
         } else {
             self.planted_foot.reset();
-            self.servo
-                .duty(target, target_velocity, sensed.joint_angle, sensed.joint_velocity)
+            let mut duty = self
+                .servo
+                .duty(target, target_velocity, sensed.joint_angle, sensed.joint_velocity);
+            // Reconfiguration: with a ground-contact sensor broken, the step-down probes
+            // compliantly, so that the ground stops the leg (and the position sensor sees it)
+            // instead of the leg lifting the body on a planted foot.
+            if self.trajectory.phase() == StepPhase::StepDown && working.count() < 3 && working.position {
+                let (k, d) = (
+                    self.servo_gains.stance_stiffness_n_m,
+                    self.servo_gains.stance_damping_n_s_m,
+                );
+                duty = self.servo.cartesian_duty(
+                    &self.kinematics,
+                    foot_target,
+                    foot_target_velocity,
+                    sensed.foot,
+                    &sensed,
+                    [k[0], k[1], self.servo_gains.probe_stiffness_z_n_m],
+                    d,
+                );
+            }
+            duty
         };
         let out = LegOutput {
             duty,

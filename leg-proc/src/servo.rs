@@ -86,7 +86,29 @@ impl JointServo {
         foot: Vec3,
         sensed: &SensedLeg,
     ) -> [f32; 3] {
-        let (k, d) = (self.gains.stance_stiffness_n_m, self.gains.stance_damping_n_s_m);
+        self.cartesian_duty(
+            kinematics,
+            foot_target,
+            foot_target_velocity,
+            foot,
+            sensed,
+            self.gains.stance_stiffness_n_m,
+            self.gains.stance_damping_n_s_m,
+        )
+    }
+
+    /// Cartesian space with the given stiffness (N/m) and damping (N·s/m), per body axis.
+    #[allow(clippy::too_many_arguments)]
+    pub fn cartesian_duty(
+        &self,
+        kinematics: &LegKinematics,
+        foot_target: Vec3,
+        foot_target_velocity: Vec3,
+        foot: Vec3,
+        sensed: &SensedLeg,
+        k: [f32; 3],
+        d: [f32; 3],
+    ) -> [f32; 3] {
         let force = std::array::from_fn(|i| {
             k[i] * (foot_target[i] - foot[i]) + d[i] * (foot_target_velocity[i] - sensed.foot_velocity[i])
         });

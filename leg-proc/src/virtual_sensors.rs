@@ -76,6 +76,8 @@ pub struct ContactFilters {
 pub struct GroundContactSensor {
     params: ContactParams,
     stopped_frames: u32,
+    /// Frames in a row the thigh has been held back far behind its command, above the bottom.
+    held_frames: u32,
     /// The foot found the ground in this step-down (cleared when the leg lifts).
     touched_down: bool,
 }
@@ -94,6 +96,7 @@ impl GroundContactSensor {
         GroundContactSensor {
             params,
             stopped_frames: 0,
+            held_frames: 0,
             touched_down: false,
         }
     }
@@ -117,12 +120,21 @@ impl GroundContactSensor {
             0
         };
         let stalled = loading_phase && above_bottom && held_up;
+        // Held back by the ground: down where the ground is expected, and far behind the command
+        // for a while (a compliant probe lets a planted foot creep on, so it need not come to a
+        // full stop; higher up, a thigh that lags is only catching up with its command).
+        let held_back = ctx.phase == StepPhase::StepDown
+            && above_bottom
+            && angle <= ctx.ground_shoulder
+            && angle - ctx.commanded_shoulder > p.position_held_rad;
+        self.held_frames = if held_back { self.held_frames + 1 } else { 0 };
         // In step-down, a foot that has come down to where the ground is expected.
         let at_ground = ctx.phase == StepPhase::StepDown && above_bottom && angle <= ctx.ground_shoulder;
         let load = sensed.gauge[1];
         ContactFilters {
             position_relaxed: (stalled && speed < p.position_slow_rad_s) || at_ground,
-            position_strict: stalled && self.stopped_frames >= p.position_stopped_frames,
+            position_strict: stalled
+                && (self.stopped_frames >= p.position_stopped_frames || self.held_frames >= p.position_stopped_frames),
             force_relaxed: load > p.force_relaxed_n,
             force_strict: load > p.force_strict_n,
             ankle_relaxed: sensed.ankle > p.ankle_relaxed_m,
@@ -140,9 +152,11 @@ impl GroundContactSensor {
         let contact = match (working.position, working.force, working.ankle) {
             // All three: relaxed conditions, two of three agree.
             (true, true, true) => (f.position_relaxed as u8 + f.force_relaxed as u8 + f.ankle_relaxed as u8) >= 2,
-            // Position and one load sensor: the load sensor strict, the position relaxed.
-            (true, true, false) => f.force_strict && f.position_relaxed,
-            (true, false, true) => f.ankle_strict && f.position_relaxed,
+            // Position and one load sensor: the load sensor strict, the position relaxed; or the
+            // position's own strict condition, as reliable as the position sensor alone (a load
+            // sensor that has died, and is not yet declared broken, does not hold the leg up).
+            (true, true, false) => (f.force_strict && f.position_relaxed) || f.position_strict,
+            (true, false, true) => (f.ankle_strict && f.position_relaxed) || f.position_strict,
             // Both load sensors, no position: both strict.
             (false, true, true) => f.force_strict && f.ankle_strict,
             // One sensor alone: its strict condition (position: the leg has come to a stop).

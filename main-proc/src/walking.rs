@@ -227,6 +227,12 @@ impl Walker {
         self.state
     }
 
+    /// The step-cycle clock: step cycles walked, with the fraction of the current one (it stands
+    /// still while the walk pauses).
+    pub fn cycle_clock(&self) -> f64 {
+        self.clock
+    }
+
     pub fn gait(&self) -> &Gait {
         &self.gait
     }

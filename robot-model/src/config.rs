@@ -119,6 +119,7 @@ impl StackConfig {
     /// lengths and masses.
     fn check_ranges(&self) -> Result<(), ConfigError> {
         let (b, m, s, r, g) = (&self.body, &self.motor, &self.sensors, &self.rates, &self.gait);
+        let c = &self.contact;
         let positive = [
             ("gait.slip_window_s", g.slip_window_s),
             ("rates.injury_period_s", r.injury_period_s as f32),
@@ -131,8 +132,10 @@ impl StackConfig {
             ("body.thigh_mass_kg", b.thigh_mass_kg),
             ("body.shin_mass_kg", b.shin_mass_kg),
             ("body.foot_radius_m", b.foot_radius_m),
+            ("servo.probe_stiffness_z_n_m", self.servo.probe_stiffness_z_n_m),
             ("motor.no_load_speed_rad_s", m.no_load_speed_rad_s),
             ("sensors.velocity_filter_s", s.velocity_filter_s),
+            ("contact.position_held_rad", c.position_held_rad),
             ("sensors.ankle_stiffness_n_m", s.ankle_stiffness_n_m),
             ("sensors.roll_range_deg", s.roll_range_deg),
             ("sensors.pitch_range_deg", s.pitch_range_deg),
@@ -513,6 +516,13 @@ pub struct ServoGains {
     /// acts on (s): 30 ms keeps a third of one frame's potentiometer noise, and the filter's
     /// prediction (the target's motion) keeps it from lagging the sweep.
     pub stance_filter_s: f32,
+    /// With a ground-contact sensor broken, a stepping-down foot is servoed in Cartesian space
+    /// like a supporting one, but this soft vertically (N/m): 2.5 cm of probe depth pushes about
+    /// 15 N, so a planted foot is held by the ground and the thigh lags its command, which the
+    /// position sensor sees. The joint servo pushes a planted foot on at full speed, lifting the
+    /// body, and the position sensor alone never finds the ground (paper §7.3.3: "the leg must
+    /// come to a complete stop").
+    pub probe_stiffness_z_n_m: f32,
 }
 
 impl Default for ServoGains {
@@ -523,6 +533,7 @@ impl Default for ServoGains {
             stance_stiffness_n_m: [3000.0, 1500.0, 4000.0],
             stance_damping_n_s_m: [15.0, 15.0, 15.0],
             stance_filter_s: 0.03,
+            probe_stiffness_z_n_m: 600.0,
         }
     }
 }
@@ -673,10 +684,13 @@ pub struct ContactParams {
     /// the servo is taking it (rad) ...
     pub position_stall_rad: f32,
     /// ... and moves slower than this (rad/s) (relaxed), or has stopped: slower than
-    /// `position_stopped_rad_s` for `position_stopped_frames` frames in a row (strict).
+    /// `position_stopped_rad_s` for `position_stopped_frames` frames in a row, or held back by
+    /// more than `position_held_rad` behind a step-down command for as long (strict). In the air
+    /// the servo follows a step-down within about 0.05 rad.
     pub position_slow_rad_s: f32,
     pub position_stopped_rad_s: f32,
     pub position_stopped_frames: u32,
+    pub position_held_rad: f32,
     /// The thigh is within this angle of its deepest probe position: the foot found nothing (rad).
     pub hole_depth_margin_rad: f32,
     /// The step-down command has taken the foot down for this many frames before a slow thigh
@@ -695,6 +709,7 @@ impl Default for ContactParams {
             position_slow_rad_s: 0.6,
             position_stopped_rad_s: 0.2,
             position_stopped_frames: 6,
+            position_held_rad: 0.1,
             hole_depth_margin_rad: 0.05,
             position_follow_frames: 3,
         }

@@ -80,6 +80,8 @@ pub struct LegFrame<'a> {
     pub faulty: [bool; ipc_types::CHANNELS_PER_LEG],
     /// How far each channel reads off its nominal zero (counts; what recalibration should find).
     pub true_offset_counts: [f32; ipc_types::CHANNELS_PER_LEG],
+    /// The walker's step-cycle clock (step cycles walked, with the fraction of the current one).
+    pub cycle_clock: f64,
 }
 
 /// Walks `world` for `seconds` with sensor seed `seed`.
@@ -150,6 +152,7 @@ pub fn walk_with(
                 true_clearance_m: (!world.is_hole(foot[0], foot[1])).then(|| foot[2] - radius),
                 faulty: std::array::from_fn(|c| sensors.faults.get(*leg, ipc_types::Channel::ALL[c]).is_some()),
                 true_offset_counts: std::array::from_fn(|c| sensors.true_offset_counts(i, ipc_types::Channel::ALL[c])),
+                cycle_clock: walker.cycle_clock(),
             });
             if out.ground_contact && !contact[i] {
                 touch_downs += 1;

@@ -867,6 +867,110 @@ fn fault_commands_reach_a_running_stack_and_are_recorded() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Waits until ground truth's simulation time passes `sim_s`.
+fn wait_sim(truth: &Inbox<GroundTruth>, sim_s: f64) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while truth.latest().unwrap().is_none_or(|t| t.stamp.sim_seconds() < sim_s) {
+        assert!(Instant::now() < deadline, "simulation time never reached {sim_s} s");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// `hannibal status --json` of a running stack: the state and pain of one sensor, and the
+/// sensors of the leg that are broken.
+fn sensor_status(ns: &Namespace, leg: Leg, channel: Channel) -> (String, u64, Vec<String>) {
+    let text = command_in(ns, &["status", "--json"]);
+    let v: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"));
+    let legs = v["legs"].as_array().unwrap();
+    assert_eq!(legs.len(), 6, "{text}");
+    let l = &legs[leg.index()];
+    assert_eq!(l["leg"], leg.name());
+    assert!(l["process"]["pid"].as_i64().is_some(), "{text}");
+    let sensors = l["sensors"].as_array().unwrap();
+    assert_eq!(sensors.len(), 10, "{text}");
+    let s = &sensors[channel.index()];
+    assert_eq!(s["channel"], channel.name());
+    assert!(s["offset_counts"].as_f64().is_some(), "{text}");
+    let broken = sensors
+        .iter()
+        .filter(|s| s["state"] == "broken")
+        .map(|s| s["channel"].as_str().unwrap().to_string())
+        .collect();
+    (
+        s["state"].as_str().unwrap().to_string(),
+        s["pain"].as_u64().unwrap(),
+        broken,
+    )
+}
+
+/// The low-level network over the real processes: a disconnected ankle is declared broken by its
+/// leg-proc, `hannibal status` shows it, it is working again after `hannibal clear`, and the
+/// summary records both verdicts against the fault in truth, with no false alarm.
+#[test]
+fn a_disconnected_sensor_is_declared_broken_shown_by_status_and_reintegrated_after_its_clear() {
+    let _one = serial();
+    let ns = namespace("network");
+    let dir = run_dir(&ns);
+    let (mut launcher, observer, truth) = observed_stack(&ns, &dir, &[]);
+    wait_sim(&truth, 2.0);
+    assert!(command_in(&ns, &["fault", "R2", "ankle", "disconnect"]).contains("injected at"));
+    let injected_s = truth.latest().unwrap().map_or(0.0, |t| t.stamp.sim_seconds());
+    // Declared broken within a step cycle or two of simulation time.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let (state, pain, broken) = sensor_status(&ns, Leg::R2, Channel::Ankle);
+        if state == "broken" {
+            assert!(pain > 9, "pain {pain}");
+            assert_eq!(broken, ["ankle"], "no other sensor of R2 is broken");
+            break;
+        }
+        assert!(Instant::now() < deadline, "R2's ankle never shown broken");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(command_in(&ns, &["clear", "R2", "ankle"]).contains("cleared at"));
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while sensor_status(&ns, Leg::R2, Channel::Ankle).0 != "working" {
+        assert!(Instant::now() < deadline, "R2's ankle never working again");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    drop((truth, observer));
+    let s = stop_launcher(&mut launcher, &dir);
+    let verdicts: Vec<Logged> = logged(&s)
+        .into_iter()
+        .filter(|e| e.kind.starts_with("sensor-"))
+        .collect();
+    assert_eq!(verdicts.len(), 2, "{verdicts:?}");
+    let (broken, working) = (&verdicts[0], &verdicts[1]);
+    assert_eq!(
+        (
+            broken.kind.as_str(),
+            broken.leg.as_str(),
+            broken.target.as_str(),
+            broken.process.as_str()
+        ),
+        ("sensor-broken", "R2", "ankle", "leg-R2")
+    );
+    assert!(
+        broken.sim_time_s > injected_s && broken.sim_time_s < injected_s + 3.0,
+        "{broken:?}"
+    );
+    assert_eq!(working.kind, "sensor-working");
+    let event = s["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["kind"] == "sensor-broken")
+        .unwrap();
+    assert_eq!(event["false_alarm"], Value::Bool(false), "a fault was on it");
+    assert_eq!(s["false_alarms"], 0);
+    assert!(
+        s["step_cycle_s"].as_f64().is_some_and(|c| c > 0.5 && c < 2.0),
+        "{}",
+        s["step_cycle_s"]
+    );
+    every_process_exited_cleanly(&s, &ns, &dir);
+}
+
 /// Waits until ground truth shows `leg` driven (1) or limp (0).
 fn wait_driven(truth: &Inbox<GroundTruth>, leg: Leg, driven: u8) {
     let deadline = Instant::now() + Duration::from_secs(60);

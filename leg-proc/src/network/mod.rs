@@ -146,6 +146,8 @@ pub struct LowLevelNetwork {
     /// whatever they come to.
     erratic_in_phase: [bool; CHANNELS_PER_LEG],
     erratic_in_window: [bool; CHANNELS_PER_LEG],
+    /// Each joint's sensed angle on the last frame (rad).
+    last_angle: [f32; JOINTS_PER_LEG],
 }
 
 impl LowLevelNetwork {
@@ -180,6 +182,7 @@ impl LowLevelNetwork {
             tallies: Default::default(),
             erratic_in_phase: [false; CHANNELS_PER_LEG],
             erratic_in_window: [false; CHANNELS_PER_LEG],
+            last_angle: [0.0; JOINTS_PER_LEG],
         }
     }
 
@@ -364,10 +367,21 @@ impl LowLevelNetwork {
         let outcomes: [Option<LegState>; 3] =
             std::array::from_fn(|k| finished[k].and_then(|(_, r)| phase_outcome(phase, &r, &self.params)));
         let votes: Vec<(usize, Option<LegState>)> = (0..3).filter(|&k| works[k]).map(|k| (k, outcomes[k])).collect();
-        if let Some(election) = elect(&votes) {
+        // Two working sensors that disagree tie; the sensor model breaks the tie when it finds
+        // one of their phases plausible and the other's not.
+        let plausible = |k: usize| finished[k].and_then(|(_, r)| phase_plausible(phase, &r, &self.params));
+        let elected = elect(&votes).map(|e| e.state).or_else(|| match votes.as_slice() {
+            [(a, Some(sa)), (b, Some(sb))] if sa != sb => match (plausible(*a), plausible(*b)) {
+                (Some(true), Some(false)) => Some(*sa),
+                (Some(false), Some(true)) => Some(*sb),
+                _ => None,
+            },
+            _ => None,
+        });
+        if let Some(elected) = elected {
             for k in 0..3 {
                 let Some(state) = outcomes[k] else { continue };
-                let agrees = state == election.state;
+                let agrees = state == elected;
                 // Agreement read wholly on a rail is no evidence: a dead wire reads it too.
                 let off_rail = finished[k].is_some_and(|(_, r)| r.off_rail);
                 if off_rail || !agrees {
@@ -484,12 +498,19 @@ impl LowLevelNetwork {
                 let vc = self.calibration[i];
                 r.cycle(input.joint_angle[j], input.now_s, vc.offset, vc.gain, p);
             }
-            let usable = !self.agents[i].is_broken() && (p.band_low_counts[i]..=p.band_high_counts[i]).contains(&c);
-            if usable {
-                r.sample(c);
-            } else {
+            // A clipped reading (on a rail) stands for what the potentiometer's change says the
+            // sensor would have read (noisy, but it keeps the cycle's integral unbiased); a
+            // broken sensor spoils the cycle.
+            let vc = self.calibration[i];
+            if self.agents[i].is_broken() {
                 r.spoil();
+            } else if matches!(c, 0 | 255) {
+                let rate = (input.joint_angle[j] - self.last_angle[j]) / self.frame_dt;
+                r.sample(vc.to_counts(rate) + r.offset(input.now_s, p));
+            } else {
+                r.sample(c as f32);
             }
+            self.last_angle[j] = input.joint_angle[j];
             self.offsets[i] = r.offset(input.now_s, p);
         }
     }

@@ -147,7 +147,7 @@ impl RateRecalibration {
     }
 
     /// One frame's velocity reading (counts), usable for the cycle's mean.
-    pub fn sample(&mut self, counts: u8) {
+    pub fn sample(&mut self, counts: f32) {
         self.sum_counts += counts as f64;
         self.frames += 1;
     }
@@ -264,7 +264,7 @@ mod tests {
                 r.cycle(angle as f32, t, zero, gain, &p);
             }
             let reading = zero + gain * rate as f32 + truth + noise[k % 10];
-            r.sample(reading.round().clamp(0.0, 255.0) as u8);
+            r.sample(reading.round().clamp(0.0, 255.0));
             if t > 8.0 {
                 worst = worst.max((r.offset(t, &p) - truth).abs());
             }
