@@ -517,9 +517,10 @@ pub struct ServoGains {
     /// prediction (the target's motion) keeps it from lagging the sweep.
     pub stance_filter_s: f32,
     /// With a ground-contact sensor broken, a stepping-down foot is servoed in Cartesian space
-    /// like a supporting one, but this soft vertically (N/m): 2.5 cm of probe depth pushes about
-    /// 15 N, so a planted foot is held by the ground and the thigh lags its command, which the
-    /// position sensor sees. The joint servo pushes a planted foot on at full speed, lifting the
+    /// like a supporting one, but this soft vertically (N/m): the full 2.5 cm of probe depth
+    /// pushes 30 N, and a planted foot is held by the ground while the thigh lags its command,
+    /// which the position sensor sees. Softer makes the position sensor alone slower (more
+    /// pauses: 600 N/m gave 152 in 60 touch-downs on seed 1, 1200 N/m 37). The joint servo pushes a planted foot on at full speed, lifting the
     /// body, and the position sensor alone never finds the ground (paper §7.3.3: "the leg must
     /// come to a complete stop").
     pub probe_stiffness_z_n_m: f32,
@@ -533,7 +534,7 @@ impl Default for ServoGains {
             stance_stiffness_n_m: [3000.0, 1500.0, 4000.0],
             stance_damping_n_s_m: [15.0, 15.0, 15.0],
             stance_filter_s: 0.03,
-            probe_stiffness_z_n_m: 600.0,
+            probe_stiffness_z_n_m: 1200.0,
         }
     }
 }

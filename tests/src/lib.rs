@@ -82,6 +82,8 @@ pub struct LegFrame<'a> {
     pub true_offset_counts: [f32; ipc_types::CHANNELS_PER_LEG],
     /// The walker's step-cycle clock (step cycles walked, with the fraction of the current one).
     pub cycle_clock: f64,
+    /// The walker's pauses so far.
+    pub pauses: u64,
 }
 
 /// Walks `world` for `seconds` with sensor seed `seed`.
@@ -153,6 +155,7 @@ pub fn walk_with(
                 faulty: std::array::from_fn(|c| sensors.faults.get(*leg, ipc_types::Channel::ALL[c]).is_some()),
                 true_offset_counts: std::array::from_fn(|c| sensors.true_offset_counts(i, ipc_types::Channel::ALL[c])),
                 cycle_clock: walker.cycle_clock(),
+                pauses: walker.pauses,
             });
             if out.ground_contact && !contact[i] {
                 touch_downs += 1;
@@ -218,4 +221,139 @@ pub fn walk_with(
         early_touch_downs,
         true_joint_odometry_deg: true_joint_odometry.pose().heading.to_degrees(),
     }
+}
+
+/// A row of the paper's Fig 8 for L1: which of its ground-contact sensors work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fig8Sensors {
+    /// Potentiometer + force + ankle + velocity.
+    All,
+    /// Potentiometer + force + velocity (the ankle disconnected).
+    NoAnkle,
+    /// Potentiometer + ankle + velocity (the force strain gauge disconnected).
+    NoForce,
+    /// Potentiometer + velocity (force and ankle disconnected).
+    PositionOnly,
+}
+
+impl Fig8Sensors {
+    pub const ROWS: [Fig8Sensors; 4] = [
+        Fig8Sensors::All,
+        Fig8Sensors::NoAnkle,
+        Fig8Sensors::NoForce,
+        Fig8Sensors::PositionOnly,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Fig8Sensors::All => "potentiometer + force + ankle + velocity",
+            Fig8Sensors::NoAnkle => "potentiometer + force + velocity",
+            Fig8Sensors::NoForce => "potentiometer + ankle + velocity",
+            Fig8Sensors::PositionOnly => "potentiometer + velocity",
+        }
+    }
+
+    /// The paper's pauses in 200 trials for this row.
+    pub fn paper_pauses(self) -> u32 {
+        match self {
+            Fig8Sensors::All => 3,
+            Fig8Sensors::NoAnkle => 8,
+            Fig8Sensors::NoForce => 9,
+            Fig8Sensors::PositionOnly => 120,
+        }
+    }
+
+    /// The channels disconnected for this row.
+    pub fn disconnected(self) -> &'static [ipc_types::Channel] {
+        use ipc_types::Channel::{Ankle, ShoulderForce};
+        match self {
+            Fig8Sensors::All => &[],
+            Fig8Sensors::NoAnkle => &[Ankle],
+            Fig8Sensors::NoForce => &[ShoulderForce],
+            Fig8Sensors::PositionOnly => &[ShoulderForce, Ankle],
+        }
+    }
+}
+
+/// What L1's touch-downs came to in one row of Fig 8.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fig8Row {
+    pub sensors: Fig8Sensors,
+    /// L1's touch-downs counted (ground contact decided in a step-down).
+    pub touch_downs: u32,
+    /// Those with the true foot on open ground within `CONTACT_TRUTH_M` of it.
+    pub successes: u32,
+    /// The walk's pauses while they were counted (with every other leg's sensors working, a
+    /// pause is L1's: the other legs walk without any, DESIGN §7).
+    pub pauses: u64,
+    /// How many sensors L1's ground-contact decision used at the last touch-down.
+    pub sensors_used: u8,
+    /// Walk findings truth disagrees with while they were counted.
+    pub false_findings: usize,
+}
+
+/// Flat ground; L1's sensors of the row disconnected 0.5 s into the walk; L1's touch-downs counted
+/// from 4 s on (once the network has declared them broken) until `touch_downs` of them.
+pub fn fig8_row(config: &StackConfig, sensors: Fig8Sensors, touch_downs: u32, seed: u64) -> Fig8Row {
+    use ipc_types::msg::{FaultAction, FaultRequest, FaultTarget};
+    let world = World::parse(include_str!("../../worlds/flat.toml"), "flat.toml").expect("the flat world");
+    let count_from_s = 4.0;
+    let faults: Vec<ScheduledFault> = sensors
+        .disconnected()
+        .iter()
+        .map(|c| ScheduledFault {
+            at_s: 0.5,
+            request: FaultRequest::new(
+                Leg::L1,
+                FaultTarget::Channel(*c),
+                FaultAction::Inject {
+                    mode: ipc_types::FaultMode::Disconnect,
+                    value: None,
+                },
+            )
+            .expect("a disconnect"),
+            line: 0,
+        })
+        .collect();
+    let mut row = Fig8Row {
+        sensors,
+        touch_downs: 0,
+        successes: 0,
+        pauses: 0,
+        sensors_used: 3,
+        false_findings: 0,
+    };
+    let mut contact = false;
+    let mut done_at_s = f64::INFINITY;
+    let mut pauses_from = None;
+    // A step cycle is about a second: room for every touch-down and for pauses.
+    let seconds = count_from_s + 3.0 * touch_downs as f64 + 5.0;
+    let outcome = walk_with(&world, config, seconds, seed, &faults, &mut |f| {
+        if f.leg != Leg::L1 {
+            return;
+        }
+        let touch_down = f.out.ground_contact && !contact;
+        contact = f.out.ground_contact;
+        if f.sim_s < count_from_s || row.touch_downs >= touch_downs {
+            return;
+        }
+        let from = *pauses_from.get_or_insert(f.pauses);
+        row.pauses = f.pauses - from;
+        if touch_down && f.out.phase == ipc_types::StepPhase::StepDown {
+            row.touch_downs += 1;
+            row.sensors_used = f.out.contact.sensors_used;
+            if f.true_clearance_m.is_some_and(|h| h <= CONTACT_TRUTH_M) {
+                row.successes += 1;
+            }
+            if row.touch_downs == touch_downs {
+                done_at_s = f.sim_s;
+            }
+        }
+    });
+    row.false_findings = outcome
+        .findings
+        .iter()
+        .filter(|f| f.false_alarm && f.sim_s >= count_from_s && f.sim_s <= done_at_s)
+        .count();
+    row
 }

@@ -408,3 +408,47 @@ fn offsets_and_drifts_are_recalibrated_without_a_false_alarm() {
         );
     }
 }
+
+/// The paper's Fig 8 on L1, short: for each of the four sensor sets (the rest disconnected and
+/// declared broken), every touch-down right against truth, and with three or four sensors no more
+/// pauses than the paper's (scaled to the touch-downs counted). The README has the full table
+/// (`--example figure8`, 200 touch-downs a row): with the position sensor alone, the pauses
+/// exceed the paper's 120 in 200 on some seeds, and the walk may make a false finding.
+#[test]
+fn figure_8_every_touch_down_is_right_with_each_sensor_set() {
+    use system_tests::{Fig8Sensors, fig8_row};
+    let n = 20;
+    let rows = in_parallel(Fig8Sensors::ROWS.to_vec(), |r| {
+        fig8_row(&StackConfig::default(), r, n, 3)
+    });
+    for r in &rows {
+        eprintln!(
+            "{}: {} touch-downs, {} right, {} pauses (paper: {} in 200), decided with {} sensors, {} false findings",
+            r.sensors.name(),
+            r.touch_downs,
+            r.successes,
+            r.pauses,
+            r.sensors.paper_pauses(),
+            r.sensors_used,
+            r.false_findings
+        );
+        assert_eq!(r.touch_downs, n, "{}", r.sensors.name());
+        assert_eq!(r.successes, n, "{}", r.sensors.name());
+        let used = 3 - r.sensors.disconnected().len() as u8;
+        assert_eq!(
+            r.sensors_used,
+            used,
+            "{}: the broken sensors are masked",
+            r.sensors.name()
+        );
+        if r.sensors != Fig8Sensors::PositionOnly {
+            assert_eq!(r.false_findings, 0, "{}", r.sensors.name());
+            let allowed = (r.sensors.paper_pauses() as f64 * n as f64 / 200.0).ceil() as u64;
+            assert!(r.pauses <= allowed, "{}: {} pauses", r.sensors.name(), r.pauses);
+        }
+    }
+    assert!(
+        rows[3].pauses >= rows[0].pauses,
+        "the position sensor alone is the slowest"
+    );
+}
