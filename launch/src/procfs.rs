@@ -60,9 +60,13 @@ mod tests {
         assert!(matches!(state(me), "running" | "sleeping"), "{}", state(me));
         assert!(cpu_seconds(me).is_some());
         assert!(peak_rss_mb(me).unwrap() > 0.1);
-        let before = voluntary_switches(me).unwrap();
+        // Counted per thread: the test's own (/proc/<tid> is there for every thread), not the
+        // process's main thread, which the test harness leaves waiting.
+        // SAFETY: gettid has no preconditions.
+        let thread = unsafe { libc::gettid() };
+        let before = voluntary_switches(thread).unwrap();
         std::thread::sleep(std::time::Duration::from_millis(2));
-        assert!(voluntary_switches(me).unwrap() > before, "a sleep blocks");
+        assert!(voluntary_switches(thread).unwrap() > before, "a sleep blocks");
         assert_eq!(state(i32::MAX), "gone");
     }
 }

@@ -270,12 +270,16 @@ impl LowLevelNetwork {
             self.frames_in_phase = 0;
         }
         self.frames_in_phase += 1;
-        let in_air = input.phase == StepPhase::Swing && self.frames_in_phase > self.params.phase_settle_frames;
-        self.monitor_samples(input.counts, in_air);
+        self.monitor_samples(input.counts, self.in_air());
         self.contact_consensus(input);
         self.rate_consensus(input);
         self.recalibrate(input);
         &self.events
+    }
+
+    /// The foot is in the settled part of a swing: the load sensors read zero load, quietly.
+    fn in_air(&self) -> bool {
+        self.phase == Some(StepPhase::Swing) && self.frames_in_phase > self.params.phase_settle_frames
     }
 
     /// The sensor monitors' window checks; `in_air`: the foot is in the settled part of a swing.
@@ -342,7 +346,6 @@ impl LowLevelNetwork {
                 self.contact_phases[k + 1].push(input.phase, part, |ph| LegState::of_load(ph, l, in_hole), railed, p);
         }
         let Some((phase, _)) = finished[0] else { return };
-        let judged = CONTACT_VOTERS;
         // The sensor model's check of each load sensor's phase: its sequence of states, and no
         // more spikes over the phase than a chattering contact load gives.
         for (k, channel) in LOAD_SENSORS.iter().enumerate() {
@@ -389,7 +392,7 @@ impl LowLevelNetwork {
                 }
             }
         }
-        for channel in judged {
+        for channel in CONTACT_VOTERS {
             self.erratic_in_phase[channel.index()] = false;
         }
     }
@@ -478,7 +481,7 @@ impl LowLevelNetwork {
     /// The load sensors' recalibration in the air, and every offset for the decoder.
     fn recalibrate(&mut self, input: &NetworkInput) {
         let p = &self.params;
-        let in_air = input.phase == StepPhase::Swing && self.frames_in_phase > p.phase_settle_frames;
+        let in_air = self.in_air();
         for (k, channel) in LOAD_SENSORS.iter().enumerate() {
             let i = channel.index();
             let c = input.counts[i];
