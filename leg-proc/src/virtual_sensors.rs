@@ -69,6 +69,9 @@ pub struct ContactFilters {
     pub ankle_strict: bool,
     /// The thigh is at its deepest probe position and still.
     pub position_at_bottom: bool,
+    /// In this step-down, the thigh has been held back by the ground (below where the ground is
+    /// expected, far behind its command, for a while): the foot found ground.
+    pub position_found_ground: bool,
 }
 
 /// The ground-contact virtual sensor of one leg.
@@ -78,6 +81,8 @@ pub struct GroundContactSensor {
     stopped_frames: u32,
     /// Frames in a row the thigh has been held back far behind its command, above the bottom.
     held_frames: u32,
+    /// The thigh was held back in this step-down.
+    held_in_step_down: bool,
     /// The foot found the ground in this step-down (cleared when the leg lifts).
     touched_down: bool,
 }
@@ -97,6 +102,7 @@ impl GroundContactSensor {
             params,
             stopped_frames: 0,
             held_frames: 0,
+            held_in_step_down: false,
             touched_down: false,
         }
     }
@@ -128,6 +134,10 @@ impl GroundContactSensor {
             && angle <= ctx.ground_shoulder
             && angle - ctx.commanded_shoulder > p.position_held_rad;
         self.held_frames = if held_back { self.held_frames + 1 } else { 0 };
+        if ctx.phase != StepPhase::StepDown {
+            self.held_in_step_down = false;
+        }
+        self.held_in_step_down |= self.held_frames >= p.position_stopped_frames;
         // In step-down, a foot that has come down to where the ground is expected.
         let at_ground = ctx.phase == StepPhase::StepDown && above_bottom && angle <= ctx.ground_shoulder;
         let load = sensed.gauge[1];
@@ -139,6 +149,7 @@ impl GroundContactSensor {
             force_strict: load > p.force_strict_n,
             ankle_relaxed: sensed.ankle > p.ankle_relaxed_m,
             ankle_strict: sensed.ankle > p.ankle_strict_m,
+            position_found_ground: self.held_in_step_down,
             position_at_bottom: ctx.probe_at_bottom
                 && angle < ctx.lowest_shoulder + p.hole_depth_margin_rad
                 && speed < p.position_slow_rad_s,
@@ -207,7 +218,9 @@ pub fn step_in_hole(ctx: &LegContext, decision: &ContactDecision, working: Conta
     } else {
         ctx.probe_at_bottom
     };
-    ctx.phase == StepPhase::StepDown && ctx.probe_at_bottom && deep && !loaded && !decision.contact
+    // A thigh the ground held back found ground, whatever the load sensors say.
+    let found_ground = working.position && f.position_found_ground;
+    ctx.phase == StepPhase::StepDown && ctx.probe_at_bottom && deep && !loaded && !found_ground && !decision.contact
 }
 
 #[cfg(test)]
@@ -321,5 +334,42 @@ mod tests {
         let on_ground = sensed(-0.2, 0.0, 6.0, 0.002);
         let d = gc.update(&on_ground, &c, ContactSensorsWorking::ALL);
         assert!(!step_in_hole(&c, &d, ContactSensorsWorking::ALL));
+    }
+
+    #[test]
+    fn a_foot_the_ground_held_back_is_not_in_a_hole_when_it_reaches_the_bottom() {
+        let p = ContactParams::default();
+        let mut gc = GroundContactSensor::new(p.clone());
+        // Dead load sensors (not yet declared broken) feel nothing; the thigh is held back below
+        // where the ground is expected, far behind its command, for a while...
+        let held = LegContext {
+            commanded_shoulder: -0.4,
+            ground_shoulder: -0.2,
+            ..ctx(StepPhase::StepDown)
+        };
+        for _ in 0..p.position_stopped_frames {
+            gc.update(&sensed(-0.25, -1.0, 0.0, 0.0), &held, ContactSensorsWorking::ALL);
+        }
+        // ... then the compliant probe lets it creep down to the bottom.
+        let bottom = LegContext {
+            probe_at_bottom: true,
+            commanded_shoulder: -0.4,
+            ground_shoulder: -0.2,
+            ..ctx(StepPhase::StepDown)
+        };
+        let d = gc.update(&sensed(-0.39, 0.0, 0.0, 0.0), &bottom, ContactSensorsWorking::ALL);
+        assert!(d.filters.position_found_ground);
+        assert!(
+            !step_in_hole(&bottom, &d, ContactSensorsWorking::ALL),
+            "it found ground"
+        );
+        // A new step-down starts afresh: a foot that goes straight to the bottom is in a hole.
+        gc.update(
+            &sensed(0.2, 0.0, 0.0, 0.0),
+            &ctx(StepPhase::Swing),
+            ContactSensorsWorking::ALL,
+        );
+        let d = gc.update(&sensed(-0.39, 0.0, 0.0, 0.0), &bottom, ContactSensorsWorking::ALL);
+        assert!(step_in_hole(&bottom, &d, ContactSensorsWorking::ALL));
     }
 }
