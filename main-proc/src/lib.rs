@@ -10,11 +10,13 @@
 //!   clear of them;
 //! - [`odometry`]: leg odometry, the body's heading and travel from its planted feet, which the
 //!   walk uses to hold its heading;
+//! - [`liveness`]: which leg-procs main-proc hears from (a late status is not a dead leg);
 //! - [`observer`]: each leg's sensed foot in the body frame and in a level frame, from the
 //!   filtered inclinometer.
 
 pub mod gait;
 pub mod known_holes;
+pub mod liveness;
 pub mod observer;
 pub mod odometry;
 pub mod walking;

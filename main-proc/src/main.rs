@@ -15,6 +15,7 @@ use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegStatus, Stamp, WalkFinding};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
+use main_proc::liveness::{Change, Liveness};
 use main_proc::observer::{LegReport, Observer};
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::StackConfig;
@@ -74,7 +75,10 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
 
     let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);
     let mut status: [Option<LegStatus>; LEG_COUNT] = [None; LEG_COUNT];
-    let mut alive: [bool; LEG_COUNT] = std::array::from_fn(|i| started.contains(&Leg::ALL[i]));
+    let mut liveness = Liveness::new(
+        std::array::from_fn(|i| started.contains(&Leg::ALL[i])),
+        config.timing.paced_silent_after_s,
+    );
     let mut pending: Option<(BodyFrame, Instant)> = None;
     let mut rejected = RejectLog::default();
     let mut last_gait: Option<GaitCommand> = None;
@@ -111,19 +115,22 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
         }
         let Some((frame, since)) = pending else { continue };
         let seq = frame.stamp.seq;
-        let has = |i: usize| status[i].is_some_and(|s| s.stamp.seq >= seq);
-        let ready = (0..LEG_COUNT).all(|i| !alive[i] || has(i));
-        if !ready && since.elapsed() < status_timeout {
+        let newest: [Option<(u64, f64)>; LEG_COUNT] = status.map(|s| s.map(|s| (s.stamp.seq, s.stamp.sim_seconds())));
+        if !liveness.ready(&newest, seq) && since.elapsed() < status_timeout {
             continue;
         }
-        for (i, a) in alive.iter_mut().enumerate() {
-            let now_alive = has(i);
-            if *a && !now_alive {
-                warn!(leg = %Leg::ALL[i], frame = seq, "no leg status: the leg-proc is silent");
-            } else if !*a && now_alive {
-                info!(leg = %Leg::ALL[i], "leg status again: the leg-proc is back");
+        for (i, change) in liveness
+            .frame(&newest, seq, frame.stamp.sim_seconds())
+            .into_iter()
+            .enumerate()
+        {
+            match change {
+                Some(Change::Silent) => {
+                    warn!(leg = %Leg::ALL[i], frame = seq, "no recent leg status: the leg-proc is silent")
+                }
+                Some(Change::Back) => info!(leg = %Leg::ALL[i], "leg status again: the leg-proc is back"),
+                None => {}
             }
-            *a = now_alive;
         }
         // A body frame sent again (at start-up) is answered again with the same gait, not run
         // through the walk twice.
@@ -135,7 +142,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
         }
         observer.body_frame(frame.roll_counts, frame.pitch_counts, frame.stamp.sim_seconds());
         let observations: [LegObservation; LEG_COUNT] = std::array::from_fn(|i| {
-            let report = status[i].filter(|_| alive[i]).map(|s| LegReport {
+            let report = status[i].filter(|_| liveness.alive(i)).map(|s| LegReport {
                 ground_contact: s.ground_contact != 0,
                 step_in_hole: s.step_in_hole != 0,
                 foot: s.foot_position,
