@@ -278,20 +278,18 @@ fn local_failures_are_detected_masked_and_reintegrated_on_every_kind_of_leg() {
             0,
             "{leg} {name}: early touch-downs"
         );
-        // Two of the three ground-contact sensors dying at the same instant outvote the third
-        // until the first is declared broken: a foot on the ground may then be taken for one in
-        // a hole (and re-placed) once. With one failure at a time the output is right throughout.
+        // The step-in-hole sensor is right throughout. Two of the three ground-contact sensors
+        // lost at once leave the position sensor to decide, whose landings are slower: the walk
+        // may take one of them for a perched foot (at most once).
         let holes = s.false_hole_frames.iter().sum::<u32>();
         let together = faults.len() > 1 && faults.iter().all(|f| f.3 == 0.0);
         eprintln!(
             "{leg} {name}: {holes} frames of a false hole, {} false findings",
             o.false_findings().count()
         );
-        if together {
-            assert!(o.false_findings().count() <= 1, "{leg} {name}: false findings");
-        } else {
-            assert_eq!(holes, 0, "{leg} {name}: false holes");
-        }
+        assert_eq!(holes, 0, "{leg} {name}: false holes");
+        let allowed = if together { 1 } else { 0 };
+        assert!(o.false_findings().count() <= allowed, "{leg} {name}: false findings");
         assert!(!o.truth.fell, "{leg} {name}: fell");
     }
 }

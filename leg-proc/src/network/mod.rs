@@ -228,11 +228,6 @@ impl LowLevelNetwork {
         }
         let i = channel.index();
         match (kind, check) {
-            // A load sensor's failed windows excite its pain once a phase: a burst of chatter
-            // as a foot lets go is one discrepancy, not one per window.
-            (CheckKind::Samples, Check::Failed) if self.erratic_in_phase[i] && LOAD_SENSORS.contains(&channel) => {
-                return;
-            }
             (CheckKind::Samples, Check::Failed) => {
                 self.erratic_in_phase[i] = true;
                 self.erratic_in_window[i] = true;
@@ -287,12 +282,24 @@ impl LowLevelNetwork {
         for &channel in Channel::ALL {
             let i = channel.index();
             let quiet = in_air || !LOAD_SENSORS.contains(&channel);
-            if let Some(check) = self.monitors[i]
-                .as_mut()
-                .and_then(|m| m.sample(counts[i], quiet, &self.params))
-            {
-                self.check(channel, CheckKind::Samples, check);
+            let Some(monitor) = self.monitors[i].as_mut() else {
+                continue;
+            };
+            let Some(check) = monitor.sample(counts[i], quiet, &self.params) else {
+                continue;
+            };
+            // A load sensor's erratic windows excite its pain once a phase: a burst of chatter as
+            // a foot lets go is one discrepancy, not one per window. A reading on a rail is not
+            // chatter: every such window counts.
+            let repeated = check == Check::Failed
+                && LOAD_SENSORS.contains(&channel)
+                && self.erratic_in_phase[i]
+                && !monitor.railed();
+            if repeated {
+                self.tallies[i].failed[CheckKind::Samples as usize] += 1;
+                continue;
             }
+            self.check(channel, CheckKind::Samples, check);
         }
     }
 

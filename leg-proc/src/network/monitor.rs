@@ -135,6 +135,8 @@ pub struct SensorMonitor {
     same_run: u32,
     /// Spikes found since [`Self::take_spikes`] was last called.
     spikes: u32,
+    /// The last window had samples outside the band (a rail: a broken wire).
+    railed: bool,
 }
 
 impl SensorMonitor {
@@ -150,6 +152,7 @@ impl SensorMonitor {
             last: None,
             same_run: 0,
             spikes: 0,
+            railed: false,
         }
     }
 
@@ -190,12 +193,18 @@ impl SensorMonitor {
         self.window.copy_within(n - 2..n, 0);
         self.len = 2;
         self.quiet = quiet;
+        self.railed = railed;
         let ok = !railed && !erratic && !frozen;
         (informative || !ok).then_some(Check::of(ok))
     }
 }
 
 impl SensorMonitor {
+    /// True if the last window failed for samples outside the band.
+    pub fn railed(&self) -> bool {
+        self.railed
+    }
+
     /// The spikes found since the last call (for the sensor model's check of a whole phase).
     pub fn take_spikes(&mut self) -> u32 {
         std::mem::take(&mut self.spikes)
