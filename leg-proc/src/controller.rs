@@ -50,7 +50,6 @@ pub struct LegController {
     planted_foot: PlantedFootFilter,
     frame_dt: f32,
     stance_filter_s: f32,
-    servo_gains: robot_model::config::ServoGains,
     /// The last frame's joint targets and foot target, and its time.
     last_target: Option<([f32; 3], Vec3, f64)>,
 }
@@ -73,7 +72,6 @@ impl LegController {
             planted_foot: PlantedFootFilter::default(),
             frame_dt: config.rates.frame_dt() as f32,
             stance_filter_s: config.servo.stance_filter_s,
-            servo_gains: config.servo.clone(),
             last_target: None,
         }
     }
@@ -140,40 +138,29 @@ impl LegController {
             _ => ([0.0; 3], [0.0; 3]),
         };
         self.last_target = Some((target, foot_target, now_s));
-        let duty = if self.trajectory.phase() == StepPhase::Stance {
+        let phase = self.trajectory.phase();
+        // Reconfiguration: with a ground-contact sensor broken, the step-down probes compliantly,
+        // so that the ground stops the leg (and the position sensor sees it) instead of the leg
+        // lifting the body on a planted foot.
+        let probing = phase == StepPhase::StepDown && working.count() < 3 && working.position;
+        let duty = if phase == StepPhase::Stance {
             let foot = self
                 .planted_foot
                 .update(sensed.foot, foot_target_velocity, self.frame_dt, self.stance_filter_s);
             self.servo
                 .stance_duty(&self.kinematics, foot_target, foot_target_velocity, foot, &sensed)
+        } else if probing {
+            self.planted_foot.reset();
+            self.servo
+                .probe_duty(&self.kinematics, foot_target, foot_target_velocity, &sensed)
         } else {
             self.planted_foot.reset();
-            let mut duty = self
-                .servo
-                .duty(target, target_velocity, sensed.joint_angle, sensed.joint_velocity);
-            // Reconfiguration: with a ground-contact sensor broken, the step-down probes
-            // compliantly, so that the ground stops the leg (and the position sensor sees it)
-            // instead of the leg lifting the body on a planted foot.
-            if self.trajectory.phase() == StepPhase::StepDown && working.count() < 3 && working.position {
-                let (k, d) = (
-                    self.servo_gains.stance_stiffness_n_m,
-                    self.servo_gains.stance_damping_n_s_m,
-                );
-                duty = self.servo.cartesian_duty(
-                    &self.kinematics,
-                    foot_target,
-                    foot_target_velocity,
-                    sensed.foot,
-                    &sensed,
-                    [k[0], k[1], self.servo_gains.probe_stiffness_z_n_m],
-                    d,
-                );
-            }
-            duty
+            self.servo
+                .duty(target, target_velocity, sensed.joint_angle, sensed.joint_velocity)
         };
         let out = LegOutput {
             duty,
-            phase: self.trajectory.phase(),
+            phase,
             ground_contact: contact.contact,
             step_in_hole: hole,
             contact,

@@ -97,9 +97,31 @@ impl JointServo {
         )
     }
 
+    /// A compliant step-down probe (reconfiguration, with a ground-contact sensor broken): the
+    /// stance spring, but only `probe_stiffness_z_n_m` stiff vertically, on the sensed foot, so
+    /// that the ground holds a planted foot instead of the leg lifting the body on it.
+    pub fn probe_duty(
+        &self,
+        kinematics: &LegKinematics,
+        foot_target: Vec3,
+        foot_target_velocity: Vec3,
+        sensed: &SensedLeg,
+    ) -> [f32; 3] {
+        let [kx, ky, _] = self.gains.stance_stiffness_n_m;
+        self.cartesian_duty(
+            kinematics,
+            foot_target,
+            foot_target_velocity,
+            sensed.foot,
+            sensed,
+            [kx, ky, self.gains.probe_stiffness_z_n_m],
+            self.gains.stance_damping_n_s_m,
+        )
+    }
+
     /// Cartesian space with the given stiffness (N/m) and damping (N·s/m), per body axis.
     #[allow(clippy::too_many_arguments)]
-    pub fn cartesian_duty(
+    fn cartesian_duty(
         &self,
         kinematics: &LegKinematics,
         foot_target: Vec3,

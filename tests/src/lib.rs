@@ -223,6 +223,26 @@ pub fn walk_with(
     }
 }
 
+/// A sensor fault on `channel` of `leg` (`None`: its clear) at `at_s`, as a timeline holds it.
+pub fn sensor_fault_at(
+    at_s: f64,
+    leg: Leg,
+    channel: ipc_types::Channel,
+    fault: Option<(ipc_types::FaultMode, Option<f32>)>,
+) -> ScheduledFault {
+    use ipc_types::msg::{FaultAction, FaultRequest, FaultTarget};
+    let action = match fault {
+        Some((mode, value)) => FaultAction::Inject { mode, value },
+        None => FaultAction::Clear,
+    };
+    ScheduledFault {
+        at_s,
+        request: FaultRequest::new(leg, FaultTarget::Channel(channel), action)
+            .unwrap_or_else(|e| panic!("a sensor fault on {leg} {channel}: {e}")),
+        line: 0,
+    }
+}
+
 /// A row of the paper's Fig 8 for L1: which of its ground-contact sensors work.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Fig8Sensors {
@@ -295,25 +315,12 @@ pub struct Fig8Row {
 /// Flat ground; L1's sensors of the row disconnected 0.5 s into the walk; L1's touch-downs counted
 /// from 4 s on (once the network has declared them broken) until `touch_downs` of them.
 pub fn fig8_row(config: &StackConfig, sensors: Fig8Sensors, touch_downs: u32, seed: u64) -> Fig8Row {
-    use ipc_types::msg::{FaultAction, FaultRequest, FaultTarget};
     let world = World::parse(include_str!("../../worlds/flat.toml"), "flat.toml").expect("the flat world");
     let count_from_s = 4.0;
     let faults: Vec<ScheduledFault> = sensors
         .disconnected()
         .iter()
-        .map(|c| ScheduledFault {
-            at_s: 0.5,
-            request: FaultRequest::new(
-                Leg::L1,
-                FaultTarget::Channel(*c),
-                FaultAction::Inject {
-                    mode: ipc_types::FaultMode::Disconnect,
-                    value: None,
-                },
-            )
-            .expect("a disconnect"),
-            line: 0,
-        })
+        .map(|c| sensor_fault_at(0.5, Leg::L1, *c, Some((ipc_types::FaultMode::Disconnect, None))))
         .collect();
     let mut row = Fig8Row {
         sensors,

@@ -3,11 +3,11 @@
 //! body-sim injects them, and every verdict is scored against the faults in truth, in simulation
 //! time. Each test prints its measured latencies.
 
-use ipc_types::msg::{FaultAction, FaultRequest, FaultTarget};
+use ipc_types::msg::FaultTarget;
 use ipc_types::{CHANNELS_PER_LEG, Channel, FaultMode, LEG_COUNT, Leg};
 use robot_model::schedule::ScheduledFault;
 use robot_model::{StackConfig, World};
-use system_tests::{CONTACT_TRUTH_M, LegFrame, Outcome, walk_with};
+use system_tests::{CONTACT_TRUTH_M, LegFrame, Outcome, sensor_fault_at, walk_with};
 
 fn flat() -> World {
     World::parse(include_str!("../../worlds/flat.toml"), "flat.toml").unwrap()
@@ -18,20 +18,11 @@ fn default_world() -> World {
 }
 
 fn inject(at_s: f64, leg: Leg, channel: Channel, mode: FaultMode, value: Option<f32>) -> ScheduledFault {
-    let action = FaultAction::Inject { mode, value };
-    ScheduledFault {
-        at_s,
-        request: FaultRequest::new(leg, FaultTarget::Channel(channel), action).unwrap(),
-        line: 0,
-    }
+    sensor_fault_at(at_s, leg, channel, Some((mode, value)))
 }
 
 fn clear(at_s: f64, leg: Leg, channel: Channel) -> ScheduledFault {
-    ScheduledFault {
-        at_s,
-        request: FaultRequest::new(leg, FaultTarget::Channel(channel), FaultAction::Clear).unwrap(),
-        line: 0,
-    }
+    sensor_fault_at(at_s, leg, channel, None)
 }
 
 /// A change of a sensor's injury state, at the frame it was decided on.

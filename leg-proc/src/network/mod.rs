@@ -72,20 +72,13 @@ pub struct NetworkInput<'a> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CheckKind {
     /// The sensor monitor's window of samples (band, spikes).
-    Samples = 0,
+    Samples,
     /// The sensor monitor's phase check against the sensor model.
-    Phase = 1,
+    Phase,
     /// The ground-contact consensus of a phase.
-    ContactConsensus = 2,
+    ContactConsensus,
     /// The joint-rate consensus of a window.
-    RateConsensus = 3,
-}
-
-/// How many checks of each [`CheckKind`] a sensor failed, and passed.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct CheckTally {
-    pub failed: [u32; 4],
-    pub passed: [u32; 4],
+    RateConsensus,
 }
 
 /// An injury agent's declaration.
@@ -140,7 +133,6 @@ pub struct LowLevelNetwork {
     frames_in_phase: u32,
     offsets: [f32; CHANNELS_PER_LEG],
     events: Vec<InjuryEvent>,
-    tallies: [CheckTally; CHANNELS_PER_LEG],
     /// A window of the sensor's samples failed since its phase record was last judged, and since
     /// its last rate window: a sensor giving erratic readings has not behaved through either,
     /// whatever they come to.
@@ -179,7 +171,6 @@ impl LowLevelNetwork {
             frames_in_phase: 0,
             offsets: [0.0; CHANNELS_PER_LEG],
             events: Vec::new(),
-            tallies: Default::default(),
             erratic_in_phase: [false; CHANNELS_PER_LEG],
             erratic_in_window: [false; CHANNELS_PER_LEG],
             last_angle: [0.0; JOINTS_PER_LEG],
@@ -215,17 +206,7 @@ impl LowLevelNetwork {
         }
     }
 
-    /// How many checks of each kind a channel failed and passed so far.
-    pub fn tally(&self, channel: Channel) -> CheckTally {
-        self.tallies[channel.index()]
-    }
-
     fn check(&mut self, channel: Channel, kind: CheckKind, check: Check) {
-        let tally = &mut self.tallies[channel.index()];
-        match check {
-            Check::Passed => tally.passed[kind as usize] += 1,
-            Check::Failed => tally.failed[kind as usize] += 1,
-        }
         let i = channel.index();
         match (kind, check) {
             (CheckKind::Samples, Check::Failed) => {
@@ -257,8 +238,8 @@ impl LowLevelNetwork {
         &self.events
     }
 
-    /// One frame; returns what the injury agents declared on it.
-    pub fn update(&mut self, input: &NetworkInput) -> &[InjuryEvent] {
+    /// One frame; what the injury agents declared on it is in [`Self::events`].
+    pub fn update(&mut self, input: &NetworkInput) {
         self.events.clear();
         if self.phase != Some(input.phase) {
             self.phase = Some(input.phase);
@@ -269,7 +250,6 @@ impl LowLevelNetwork {
         self.contact_consensus(input);
         self.rate_consensus(input);
         self.recalibrate(input);
-        &self.events
     }
 
     /// The foot is in the settled part of a swing: the load sensors read zero load, quietly.
@@ -296,7 +276,6 @@ impl LowLevelNetwork {
                 && self.erratic_in_phase[i]
                 && !monitor.railed();
             if repeated {
-                self.tallies[i].failed[CheckKind::Samples as usize] += 1;
                 continue;
             }
             self.check(channel, CheckKind::Samples, check);
