@@ -124,6 +124,7 @@ impl Topic {
             | Topic::FindingVerdict
             | Topic::AppliedFault
             | Topic::SensorInjury
+            | Topic::LegLesion
             | Topic::ProcessRequest => None,
         }
     }
@@ -147,6 +148,7 @@ impl Topic {
             | Topic::FindingVerdict
             | Topic::AppliedFault
             | Topic::SensorInjury
+            | Topic::LegLesion
             | Topic::Fault
             | Topic::ProcessRequest => Vec::new(),
         }
@@ -161,6 +163,7 @@ impl Topic {
                 | Topic::FindingVerdict
                 | Topic::AppliedFault
                 | Topic::SensorInjury
+                | Topic::LegLesion
                 | Topic::Gait
                 | Topic::LegStatus
         )

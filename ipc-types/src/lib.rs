@@ -17,7 +17,8 @@ pub mod transport;
 pub mod wire;
 
 pub use names::{
-    CHANNELS_PER_LEG, Channel, FaultMode, Finding, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg, StepPhase, WalkState,
+    CHANNELS_PER_LEG, Channel, FaultMode, Finding, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg, LesionEvent, StepPhase,
+    WalkState,
 };
 pub use service::{Namespace, Topic};
 pub use transport::Transport;

@@ -13,7 +13,8 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::NameError;
 use crate::names::{
-    CHANNELS_PER_LEG, Channel, FaultMode, Finding, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg, StepPhase, WalkState,
+    CHANNELS_PER_LEG, Channel, FaultMode, Finding, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg, LesionEvent, StepPhase,
+    WalkState,
 };
 
 /// Why a received message was rejected.
@@ -318,13 +319,54 @@ pub struct LegCommand {
     pub phase: u8,
     /// 1 if the leg is lesioned: it is held up out of the way and not used.
     pub lesioned: u8,
-    pub reserved: [u8; 2],
+    /// Counts the gait's changes (wrapping): a stance goes on from where its foot stands when it
+    /// changes, whatever the progress of the leg's place in the new gait.
+    pub gait_epoch: u8,
+    pub reserved: [u8; 1],
     /// Progress through the phase, 0..=1 (for step-down: time since it began, in phase units).
     pub progress: f32,
     /// Fore-aft offset (m) of the foothold from its nominal place; used to re-place a foot.
     pub foothold_dx: f32,
     /// Fore-aft travel of a foot during a whole stance (m).
     pub stride: f32,
+    /// Every foot place of the gait is offset by this (m, fore-aft and sideways, body frame):
+    /// the body stands that much the other way over its feet. A change moves planted feet too.
+    pub foot_shift_m: [f32; 2],
+}
+
+/// A leg's lesion state changed: main-proc → evaluators (the launcher's events). Sent once per
+/// change, stamped with the frame it was decided on.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("hannibal.LegLesion")]
+pub struct LegLesion {
+    pub stamp: Stamp,
+    pub leg: u8,
+    /// [`LesionEvent`] code.
+    pub event: u8,
+    /// The leg-pain level then, 0..=15.
+    pub leg_pain: u8,
+    pub reserved: [u8; 5],
+}
+
+impl LegLesion {
+    pub fn validate(&self) -> Result<(Leg, LesionEvent), InvalidMessage> {
+        const M: &str = "leg lesion";
+        let leg = check_leg(M, self.leg)?;
+        let event = LesionEvent::from_index(self.event as usize).ok_or(InvalidMessage::BadCode {
+            message: M,
+            field: "event",
+            code: self.event,
+        })?;
+        if self.leg_pain > MAX_PAIN {
+            return Err(InvalidMessage::BadCode {
+                message: M,
+                field: "leg_pain",
+                code: self.leg_pain,
+            });
+        }
+        Ok((leg, event))
+    }
 }
 
 /// The gait, main-proc → every leg-proc, one per body frame.
@@ -347,10 +389,13 @@ pub struct GaitCommand {
     pub lesioned_legs: u8,
     /// Bit i set: leg i takes part in the gait.
     pub usable_legs: u8,
-    pub reserved: [u8; 1],
+    /// Bit i set: leg i is being tried again after a lesion (retry).
+    pub retrying_legs: u8,
     /// The gait's duty factor: the fraction of the step cycle a leg spends in stance.
     pub duty_factor: f32,
-    pub reserved2: [u8; 4],
+    /// Per leg: its leg-pain level (the highest of its critical potentiometers'), 0..=15.
+    pub leg_pain: [u8; LEG_COUNT],
+    pub reserved: [u8; 6],
 }
 
 impl GaitCommand {
@@ -374,6 +419,14 @@ impl GaitCommand {
             check_range(M, "legs.progress", &[leg.progress], 0.0, 1.0e3)?;
             check_range(M, "legs.foothold_dx", &[leg.foothold_dx], -0.5, 0.5)?;
             check_range(M, "legs.stride", &[leg.stride], -0.5, 0.5)?;
+            check_range(M, "legs.foot_shift_m", &leg.foot_shift_m, -0.2, 0.2)?;
+        }
+        if let Some(&pain) = self.leg_pain.iter().find(|p| **p > MAX_PAIN) {
+            return Err(InvalidMessage::BadCode {
+                message: M,
+                field: "leg_pain",
+                code: pain,
+            });
         }
         check_range(M, "duty_factor", &[self.duty_factor], 0.0, 1.0)?;
         Ok(())
@@ -809,13 +862,22 @@ crate::plain!(SensorInjury {
     pain: u8,
     reserved: [u8; 4],
 });
+crate::plain!(LegLesion {
+    stamp: Stamp,
+    leg: u8,
+    event: u8,
+    leg_pain: u8,
+    reserved: [u8; 5],
+});
 crate::plain!(LegCommand {
     phase: u8,
     lesioned: u8,
-    reserved: [u8; 2],
+    gait_epoch: u8,
+    reserved: [u8; 1],
     progress: f32,
     foothold_dx: f32,
-    stride: f32
+    stride: f32,
+    foot_shift_m: [f32; 2]
 });
 crate::plain!(GaitCommand {
     stamp: Stamp,
@@ -826,9 +888,10 @@ crate::plain!(GaitCommand {
     walk_state: u8,
     lesioned_legs: u8,
     usable_legs: u8,
-    reserved: [u8; 1],
+    retrying_legs: u8,
     duty_factor: f32,
-    reserved2: [u8; 4],
+    leg_pain: [u8; LEG_COUNT],
+    reserved: [u8; 6],
 });
 crate::plain!(BodyFrame {
     stamp: Stamp,
@@ -940,8 +1003,9 @@ mod tests {
         assert_eq!(size_of::<LegStatus>(), 136);
         assert_eq!(size_of::<InjuryMessage>(), 32);
         assert_eq!(size_of::<SensorInjury>(), 32);
-        assert_eq!(size_of::<LegCommand>(), 16);
-        assert_eq!(size_of::<GaitCommand>(), 152);
+        assert_eq!(size_of::<LegLesion>(), 32);
+        assert_eq!(size_of::<LegCommand>(), 24);
+        assert_eq!(size_of::<GaitCommand>(), 208);
         assert_eq!(size_of::<BodyFrame>(), 32);
         assert_eq!(size_of::<GroundTruth>(), 328);
         assert_eq!(size_of::<AppliedFault>(), 72);

@@ -165,6 +165,18 @@ named_enum!(
         Paused => "paused",
         BackingOff => "backing-off",
         StoppedAtCliff => "stopped-at-cliff",
+        ChangingGait => "changing-gait",
+        SafeStand => "safe-stand",
+    }
+);
+
+named_enum!(
+    /// A change of a leg's lesion state, made by main-proc's lesion mechanism (paper §7.5.3,
+    /// §7.5.4); the names are the event kinds of DESIGN §9.3.
+    LesionEvent, "lesion event", {
+        Lesioned => "leg-lesioned",
+        Retried => "leg-retried",
+        Reintegrated => "leg-reintegrated",
     }
 );
 

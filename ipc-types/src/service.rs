@@ -9,7 +9,7 @@ use crate::NameError;
 use crate::names::Leg;
 
 /// Bumped whenever a payload's layout changes (see the size test in `msg`).
-pub const LAYOUT_VERSION: u32 = 5;
+pub const LAYOUT_VERSION: u32 = 6;
 
 /// The namespace used when none is given.
 pub const DEFAULT_NAMESPACE: &str = "default";
@@ -109,6 +109,8 @@ pub enum Topic {
     /// [`crate::msg::SensorInjury`]: every leg-proc → evaluators (a sensor declared broken or
     /// working again).
     SensorInjury,
+    /// [`crate::msg::LegLesion`]: main-proc → evaluators (a leg lesioned, retried, reintegrated).
+    LegLesion,
 }
 
 impl Topic {
@@ -127,6 +129,7 @@ impl Topic {
             Topic::Finding => "walk-finding".into(),
             Topic::FindingVerdict => "truth/finding".into(),
             Topic::SensorInjury => "sensor-injury".into(),
+            Topic::LegLesion => "leg-lesion".into(),
         }
     }
 
@@ -202,6 +205,13 @@ impl Topic {
                 buffer: FINDING_BUFFER,
                 history: 0,
             },
+            // Rarer still; a restarted main-proc may publish beside its dead one.
+            Topic::LegLesion => Qos {
+                publishers: 4,
+                subscribers: 8,
+                buffer: FINDING_BUFFER,
+                history: 0,
+            },
         }
     }
 }
@@ -252,12 +262,12 @@ mod tests {
         let ns = Namespace::new("t-42").unwrap();
         assert_eq!(
             ns.service_name(Topic::Sensor(Leg::R2)),
-            "hannibal/v5/t-42/leg/R2/sensor"
+            "hannibal/v6/t-42/leg/R2/sensor"
         );
-        assert_eq!(ns.event_name(Topic::Servo), "hannibal/v5/t-42/servo/event");
-        assert_eq!(ns.service_name(Topic::FindingVerdict), "hannibal/v5/t-42/truth/finding");
-        assert_eq!(ns.service_name(Topic::Finding), "hannibal/v5/t-42/walk-finding");
-        assert_eq!(ns.service_name(Topic::AppliedFault), "hannibal/v5/t-42/truth/fault");
+        assert_eq!(ns.event_name(Topic::Servo), "hannibal/v6/t-42/servo/event");
+        assert_eq!(ns.service_name(Topic::FindingVerdict), "hannibal/v6/t-42/truth/finding");
+        assert_eq!(ns.service_name(Topic::Finding), "hannibal/v6/t-42/walk-finding");
+        assert_eq!(ns.service_name(Topic::AppliedFault), "hannibal/v6/t-42/truth/fault");
         assert_eq!(ns.file_prefix(), "hannibal_t-42_");
         assert_eq!(ns.node_name("leg-L1"), "hannibal/t-42/leg-L1");
     }

@@ -92,7 +92,7 @@ pub const MAX_DATAGRAM: usize = HEADER_LEN + MAX_PAYLOAD;
 const _: () = assert!(LAYOUT_VERSION <= u16::MAX as u32, "the layout version travels as a u16");
 
 /// Number of topic tags (sensor frames of each leg, then the other topics).
-pub const TOPIC_TAGS: usize = LEG_COUNT + 12;
+pub const TOPIC_TAGS: usize = LEG_COUNT + 13;
 
 impl Topic {
     /// The topic's tag in a datagram header.
@@ -111,6 +111,7 @@ impl Topic {
             Topic::AppliedFault => LEG_COUNT as u16 + 9,
             Topic::ProcessRequest => LEG_COUNT as u16 + 10,
             Topic::SensorInjury => LEG_COUNT as u16 + 11,
+            Topic::LegLesion => LEG_COUNT as u16 + 12,
         }
     }
 
@@ -133,6 +134,7 @@ impl Topic {
             9 => Topic::AppliedFault,
             10 => Topic::ProcessRequest,
             11 => Topic::SensorInjury,
+            12 => Topic::LegLesion,
             _ => return None,
         })
     }
@@ -339,6 +341,7 @@ mod tests {
             Topic::AppliedFault,
             Topic::ProcessRequest,
             Topic::SensorInjury,
+            Topic::LegLesion,
         ]);
         assert_eq!(topics.len(), TOPIC_TAGS);
         for (i, t) in topics.iter().enumerate() {

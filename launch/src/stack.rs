@@ -16,11 +16,11 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use ipc_types::bus::{Bus, Inbox, Signals, list_nodes, remove_namespace_leftovers};
 use ipc_types::msg::{
-    AppliedFault, FaultAction, FaultRequest, GaitCommand, GroundTruth, JudgedFinding, LegStatus, ProcessRequest,
-    SensorInjury,
+    AppliedFault, FaultAction, FaultRequest, GaitCommand, GroundTruth, JudgedFinding, LegLesion, LegStatus,
+    ProcessRequest, SensorInjury,
 };
 use ipc_types::process::RejectLog;
-use ipc_types::{Channel, Finding, LEG_COUNT, Leg, Namespace, Topic, Transport};
+use ipc_types::{Channel, Finding, LEG_COUNT, Leg, LesionEvent, Namespace, Topic, Transport};
 use serde::Serialize;
 
 use crate::placement::Placement;
@@ -76,6 +76,29 @@ pub fn fault_active(events: &[Event], leg: Leg, channel: Channel, sim_s: f64) ->
         .filter(|e| e.leg.as_deref() == Some(leg.as_str()) && e.target.as_deref() == Some(channel.as_str()))
         .rfind(|e| e.kind == "fault-injected" || e.kind == "fault-cleared")
         .is_some_and(|e| e.kind == "fault-injected")
+}
+
+/// True if truth has a failure on `leg` at `sim_s`: a fault on any of its channels or joints, or
+/// its leg-proc dead or stopped (and not started or continued since).
+pub fn leg_failure_active(events: &[Event], leg: Leg, sim_s: f64) -> bool {
+    let (name, process) = (leg.to_string(), format!("leg-{leg}"));
+    let before = || events.iter().filter(|e| e.sim_time_s <= sim_s + 1e-9);
+    let mut targets: Vec<&str> = before()
+        .filter(|e| e.leg.as_deref() == Some(name.as_str()))
+        .filter_map(|e| e.target.as_deref())
+        .collect();
+    targets.sort_unstable();
+    targets.dedup();
+    let faulty = targets.iter().any(|target| {
+        before()
+            .filter(|e| e.leg.as_deref() == Some(name.as_str()) && e.target.as_deref() == Some(*target))
+            .rfind(|e| e.kind == "fault-injected" || e.kind == "fault-cleared")
+            .is_some_and(|e| e.kind == "fault-injected")
+    });
+    let down = before()
+        .rfind(|e| e.process == process && e.kind.starts_with("process-"))
+        .is_some_and(|e| e.kind == "process-died" || e.kind == "process-stopped");
+    faulty || down
 }
 
 /// How a process ended.
@@ -255,9 +278,34 @@ impl Event {
         }
     }
 
-    /// True for the events of sensors declared broken without a fault on them.
-    pub fn is_false_sensor_alarm(&self) -> bool {
-        self.kind == "sensor-broken" && self.false_alarm == Some(true)
+    /// The event of a leg's lesion state changing (`leg-lesioned`, `leg-retried`,
+    /// `leg-reintegrated`); `failing`: truth has a failure on the leg then. A leg lesioned
+    /// without one is a false alarm.
+    pub fn of_lesion(report: &LegLesion, leg: Leg, event: LesionEvent, failing: bool) -> Self {
+        let lesioned = event == LesionEvent::Lesioned;
+        Event {
+            sim_time_s: report.stamp.sim_seconds(),
+            kind: event.name().into(),
+            process: "main".into(),
+            leg: Some(leg.to_string()),
+            target: None,
+            false_alarm: lesioned.then_some(!failing),
+            detail: format!(
+                "leg pain {}; {}",
+                report.leg_pain,
+                if failing {
+                    "the leg has a failure"
+                } else {
+                    "the leg has no failure"
+                }
+            ),
+        }
+    }
+
+    /// True for the events of sensors declared broken, or legs lesioned, without a failure on
+    /// them (DESIGN §9.3 `false_alarms`).
+    pub fn is_false_alarm(&self) -> bool {
+        (self.kind == "sensor-broken" || self.kind == LesionEvent::Lesioned.name()) && self.false_alarm == Some(true)
     }
 
     /// The event of a walk finding (main-proc's) as body-sim judged it against ground truth.
@@ -299,6 +347,7 @@ pub struct Stack {
     verdict_in: Option<Inbox<JudgedFinding>>,
     applied_in: Option<Inbox<AppliedFault>>,
     sensor_injury_in: Option<Inbox<SensorInjury>>,
+    lesion_in: Option<Inbox<LegLesion>>,
     request_in: Option<Inbox<ProcessRequest>>,
     /// Judged findings, fault reports and requests that failed validation.
     rejected: RejectLog,
@@ -388,6 +437,7 @@ impl Stack {
         let verdict_in = bus.inbox(Topic::FindingVerdict)?;
         let applied_in = bus.inbox(Topic::AppliedFault)?;
         let sensor_injury_in = bus.inbox(Topic::SensorInjury)?;
+        let lesion_in = bus.inbox(Topic::LegLesion)?;
         let request_in = bus.inbox(Topic::ProcessRequest)?;
         let mut stack = Stack {
             children: Vec::new(),
@@ -398,6 +448,7 @@ impl Stack {
             verdict_in: Some(verdict_in),
             applied_in: Some(applied_in),
             sensor_injury_in: Some(sensor_injury_in),
+            lesion_in: Some(lesion_in),
             request_in: Some(request_in),
             rejected: RejectLog::default(),
             truth: None,
@@ -489,6 +540,17 @@ impl Stack {
                     Ok((leg, channel)) => {
                         let faulty = fault_active(&self.events, leg, channel, report.stamp.sim_seconds());
                         self.events.push(Event::of_sensor_injury(&report, leg, channel, faulty));
+                    }
+                    Err(e) => self.rejected.reject(&e),
+                }
+            }
+        }
+        if let Some(inbox) = &self.lesion_in {
+            while let Some(report) = inbox.receive()? {
+                match report.validate() {
+                    Ok((leg, event)) => {
+                        let failing = leg_failure_active(&self.events, leg, report.stamp.sim_seconds());
+                        self.events.push(Event::of_lesion(&report, leg, event, failing));
                     }
                     Err(e) => self.rejected.reject(&e),
                 }
@@ -685,6 +747,7 @@ impl Stack {
         self.verdict_in = None;
         self.applied_in = None;
         self.sensor_injury_in = None;
+        self.lesion_in = None;
         self.request_in = None;
         if let Some(bus) = self.bus.take() {
             bus.cleanup_dead_nodes();

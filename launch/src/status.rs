@@ -61,8 +61,7 @@ pub struct LegHealth {
     pub leg: String,
     pub process: ProcessState,
     pub lesioned: bool,
-    /// main-proc's leg pain for this leg; `null`: main-proc keeps no leg pain (it has no lesion
-    /// mechanism yet).
+    /// main-proc's leg pain for this leg (0..=15); `null` before main-proc's first gait command.
     pub leg_pain: Option<u8>,
     /// Every channel's health, from the leg's newest status (empty without one).
     pub sensors: Vec<SensorHealth>,
@@ -174,7 +173,7 @@ impl Snapshot {
                     leg: leg.to_string(),
                     process,
                     lesioned: gait.is_some_and(|g| g.lesioned_legs >> leg.index() & 1 == 1),
-                    leg_pain: None,
+                    leg_pain: gait.map(|g| g.leg_pain[leg.index()]),
                     sensors,
                 }
             })
@@ -212,10 +211,11 @@ impl Snapshot {
         let names: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
         let _ = writeln!(
             out,
-            "{:<4} {:<18} {:<9} {:<34} PAIN ({})",
+            "{:<4} {:<18} {:<9} {:<9} {:<34} PAIN ({})",
             "LEG",
             "PROCESS",
             "LESIONED",
+            "LEG PAIN",
             "BROKEN SENSORS",
             names.join(" ")
         );
@@ -243,10 +243,11 @@ impl Snapshot {
             };
             let _ = writeln!(
                 out,
-                "{:<4} {:<18} {:<9} {:<34} {pains}",
+                "{:<4} {:<18} {:<9} {:<9} {:<34} {pains}",
                 leg.leg,
                 process,
                 if leg.lesioned { "yes" } else { "no" },
+                leg.leg_pain.map_or("-".into(), |p| p.to_string()),
                 broken
             );
         }

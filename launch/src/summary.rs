@@ -55,8 +55,8 @@ pub struct Summary {
     pub findings: BTreeMap<String, u32>,
     /// How many walk findings ground truth disagreed with (their events have `false_alarm`).
     pub false_findings: u32,
-    /// Sensors declared broken with no fault on them in truth (DESIGN §9.3; lesioned legs
-    /// without a fault will count here too).
+    /// Sensors declared broken, and legs lesioned, with no failure on them in truth (DESIGN
+    /// §9.3).
     pub false_alarms: u32,
     /// The mean step-cycle period (s): simulation time over the step cycles walked.
     pub step_cycle_s: Option<f64>,
@@ -101,7 +101,7 @@ impl Summary {
             max_foot_in_hole_s: truth.max_foot_in_hole_s as f64,
             findings,
             false_findings,
-            false_alarms: stack.events.iter().filter(|e| e.is_false_sensor_alarm()).count() as u32,
+            false_alarms: stack.events.iter().filter(|e| e.is_false_alarm()).count() as u32,
             step_cycle_s: (gait.step_cycles > 0).then(|| sim / gait.step_cycles as f64),
             processes: stack
                 .children

@@ -32,18 +32,19 @@ pub fn render(stack: &Stack) -> String {
         "gait: {} legs, duty factor {:.2}{}",
         gait.usable_legs.count_ones(),
         gait.duty_factor,
-        match gait.lesioned_legs {
-            0 => String::new(),
-            bits => format!(
-                "  lesioned: {}",
+        [("lesioned", gait.lesioned_legs), ("retrying", gait.retrying_legs)]
+            .iter()
+            .filter(|(_, bits)| *bits != 0)
+            .map(|(what, bits)| format!(
+                "  {what}: {}",
                 Leg::ALL
                     .iter()
                     .filter(|l| bits >> l.index() & 1 == 1)
-                    .map(|l| l.name())
+                    .map(|l| format!("{} (leg pain {})", l.name(), gait.leg_pain[l.index()]))
                     .collect::<Vec<_>>()
                     .join(" ")
-            ),
-        }
+            ))
+            .collect::<String>()
     );
     let _ = writeln!(
         out,

@@ -3,7 +3,7 @@
 //! working, and close the servo.
 
 use ipc_types::msg::LegCommand;
-use ipc_types::{CHANNELS_PER_LEG, Leg, StepPhase};
+use ipc_types::{CHANNELS_PER_LEG, Channel, JOINTS_PER_LEG, Joint, Leg, StepPhase};
 use robot_model::StackConfig;
 use robot_model::kinematics::{LegKinematics, Vec3};
 
@@ -31,6 +31,18 @@ pub struct LegOutput {
     pub pain: [u8; CHANNELS_PER_LEG],
     /// Every channel's recalibrated DC offset (counts).
     pub offset_counts: [f32; CHANNELS_PER_LEG],
+}
+
+impl LegOutput {
+    /// Per joint: its potentiometer's injury agent declares it broken (the injury message).
+    pub fn potentiometer_broken(&self) -> [bool; JOINTS_PER_LEG] {
+        std::array::from_fn(|j| self.broken_channels >> Channel::position_of(Joint::ALL[j]).index() & 1 == 1)
+    }
+
+    /// Per joint: its potentiometer's pain.
+    pub fn potentiometer_pain(&self) -> [u8; JOINTS_PER_LEG] {
+        std::array::from_fn(|j| self.pain[Channel::position_of(Joint::ALL[j]).index()])
+    }
 }
 
 /// A leg processor's controller, free of IPC.

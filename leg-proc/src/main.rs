@@ -12,7 +12,7 @@ use ipc_types::msg::{
     GaitCommand, InjuryMessage, LegCommand, LegStatus, SensorFrame, SensorInjury, ServoCommand, Stamp,
 };
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
-use ipc_types::{Channel, Joint, Leg, StepPhase, Topic, monotonic_ns};
+use ipc_types::{Leg, StepPhase, Topic, monotonic_ns};
 use leg_proc::controller::LegController;
 use leg_proc::network::pain::Injury;
 use robot_model::StackConfig;
@@ -134,6 +134,17 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
                 ..Default::default()
             })
             .context("servo command")?;
+        // Before the status: main-proc has a frame's injury message once it has its status.
+        if now_s >= next_injury_s {
+            next_injury_s = now_s + config.rates.injury_period_s;
+            injury_out.publish(InjuryMessage {
+                stamp: answer,
+                leg: leg as u8,
+                potentiometer_broken: out.potentiometer_broken().map(u8::from),
+                potentiometer_pain: out.potentiometer_pain(),
+                ..Default::default()
+            })?;
+        }
         status_out
             .send(LegStatus {
                 stamp: answer,
@@ -153,17 +164,6 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
                 ..Default::default()
             })
             .context("leg status")?;
-        if now_s >= next_injury_s {
-            next_injury_s = now_s + config.rates.injury_period_s;
-            let pots: [usize; 3] = std::array::from_fn(|j| Channel::position_of(Joint::ALL[j]).index());
-            injury_out.publish(InjuryMessage {
-                stamp: answer,
-                leg: leg as u8,
-                potentiometer_broken: pots.map(|c| (out.broken_channels >> c & 1) as u8),
-                potentiometer_pain: pots.map(|c| out.pain[c]),
-                ..Default::default()
-            })?;
-        }
     }
     info!("stop requested; leg processor exits");
     Ok(())

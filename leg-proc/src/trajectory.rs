@@ -49,6 +49,11 @@ pub struct FootTrajectory {
     /// Swing: the progress at which the sensed foot was first above the stance height (the
     /// horizontal travel starts there).
     cleared_at: Option<f32>,
+    /// The body's place over the feet last commanded (`LegCommand::foot_shift_m`): a change
+    /// moves a planted foot by as much.
+    foot_shift: [f32; 2],
+    /// The gait epoch last commanded: a stance goes on from where the foot stands when it changes.
+    gait_epoch: u8,
 }
 
 impl FootTrajectory {
@@ -65,6 +70,8 @@ impl FootTrajectory {
             stance_last_progress: 0.0,
             contact_z: None,
             cleared_at: None,
+            foot_shift: [0.0, 0.0],
+            gait_epoch: 0,
         }
     }
 
@@ -93,8 +100,14 @@ impl FootTrajectory {
     }
 
     fn foothold_x(&self, cmd: &LegCommand) -> f32 {
-        let dx = (0.5 * cmd.stride + cmd.foothold_dx).clamp(-self.params.max_foot_dx_m, self.params.max_foot_dx_m);
+        let dx = (0.5 * cmd.stride + cmd.foothold_dx + cmd.foot_shift_m[0])
+            .clamp(-self.params.max_foot_dx_m, self.params.max_foot_dx_m);
         self.neutral[0] + dx
+    }
+
+    /// The foot's place sideways for a step (body frame).
+    fn foothold_y(&self, cmd: &LegCommand) -> f32 {
+        self.neutral[1] + cmd.foot_shift_m[1]
     }
 
     /// Advances to `now_s` under command `cmd`; `ground_contact` is the leg's current
@@ -104,8 +117,16 @@ impl FootTrajectory {
         let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
         // A stance progress that drops is a new stance that began without a phase change (the
         // gait restarted from a standstill): it starts from where the foot is held now.
-        let stance_restarts =
-            phase == StepPhase::Stance && self.phase == StepPhase::Stance && cmd.progress < self.stance_last_progress;
+        // So is a stance whose gait changed: the leg's place in the new gait is another progress.
+        let stance_restarts = phase == StepPhase::Stance
+            && self.phase == StepPhase::Stance
+            && (cmd.progress < self.stance_last_progress || cmd.gait_epoch != self.gait_epoch);
+        self.gait_epoch = cmd.gait_epoch;
+        let shift = [
+            cmd.foot_shift_m[0] - self.foot_shift[0],
+            cmd.foot_shift_m[1] - self.foot_shift[1],
+        ];
+        self.foot_shift = cmd.foot_shift_m;
         if phase != self.phase || stance_restarts {
             self.phase_start = self.target;
             if phase != self.phase && phase == StepPhase::Stance {
@@ -148,7 +169,7 @@ impl FootTrajectory {
                 let z = lerp(lerp(start[2], top, rise), p.stance_z_m + p.swing_end_height_m, lower);
                 [
                     lerp(start[0], self.foothold_x(cmd), s),
-                    lerp(start[1], self.neutral[1], s),
+                    lerp(start[1], self.foothold_y(cmd), s),
                     z,
                 ]
             }
@@ -164,13 +185,16 @@ impl FootTrajectory {
                         (start[2] - p.step_down_speed_m_s * elapsed).max(self.lowest_z())
                     }
                 };
-                [x, self.neutral[1], z]
+                [x, self.foothold_y(cmd), z]
             }
             StepPhase::Stance => {
                 let step = cmd.stride * (cmd.progress - self.stance_last_progress).max(0.0);
                 self.stance_last_progress = cmd.progress;
-                let x =
-                    (self.target[0] - step).clamp(self.neutral[0] - p.max_foot_dx_m, self.neutral[0] + p.max_foot_dx_m);
+                // The body moving over its feet moves each planted foot the same way.
+                self.phase_start[1] += shift[1];
+                let start = self.phase_start;
+                let x = (self.target[0] - step + shift[0])
+                    .clamp(self.neutral[0] - p.max_foot_dx_m, self.neutral[0] + p.max_foot_dx_m);
                 let settle = smoothstep((cmd.progress - self.stance_start_progress) / 0.3);
                 let settle = if cmd.stride == 0.0 { 1.0 } else { settle };
                 let z = lerp(start[2], p.stance_z_m - p.stance_preload_m, settle);
@@ -294,6 +318,40 @@ mod tests {
             (swept[0] - (held[0] - 0.025)).abs() < 1e-5,
             "the sweep goes on: {swept:?}"
         );
+    }
+
+    #[test]
+    fn a_stance_whose_gait_changes_goes_on_from_where_the_foot_stands() {
+        let params = GaitParams::default();
+        let neutral = [0.13, 0.18, params.stance_z_m];
+        let mut t = FootTrajectory::new(params.clone(), neutral);
+        t.update(&cmd(StepPhase::Stance, 0.0), 0.0, true, neutral);
+        let held = t.update(&cmd(StepPhase::Stance, 0.3), 0.3, true, neutral);
+        // The new gait puts the leg at 0.8 of its stance, and moves the body over the feet.
+        let new_gait = LegCommand {
+            gait_epoch: 1,
+            foot_shift_m: [0.0, 0.02],
+            ..cmd(StepPhase::Stance, 0.8)
+        };
+        let after = t.update(&new_gait, 0.305, true, neutral);
+        assert!(
+            (after[0] - held[0]).abs() < 1e-6,
+            "no jump fore-aft: {held:?} {after:?}"
+        );
+        assert!(
+            (after[1] - (held[1] + 0.02)).abs() < 1e-6,
+            "the planted foot moves with the shift"
+        );
+        let swept = t.update(
+            &LegCommand {
+                progress: 0.9,
+                ..new_gait
+            },
+            0.4,
+            true,
+            neutral,
+        );
+        assert!((swept[0] - (held[0] - 0.005)).abs() < 1e-5, "then it sweeps: {swept:?}");
     }
 
     #[test]

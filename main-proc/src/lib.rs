@@ -11,11 +11,15 @@
 //! - [`odometry`]: leg odometry, the body's heading and travel from its planted feet, which the
 //!   walk uses to hold its heading;
 //! - [`liveness`]: which leg-procs main-proc hears from (a late status is not a dead leg);
+//! - [`lesion`]: each leg's lesion mechanism: a leg-pain level and a leg-injury agent per
+//!   critical potentiometer, lesion, retry and reintegration (paper §7.5.3, §7.5.4);
 //! - [`observer`]: each leg's sensed foot in the body frame and in a level frame, from the
 //!   filtered inclinometer.
 
 pub mod gait;
+pub mod gait_change;
 pub mod known_holes;
+pub mod lesion;
 pub mod liveness;
 pub mod observer;
 pub mod odometry;

@@ -12,9 +12,10 @@ use anyhow::Result;
 use clap::Parser;
 use ipc_types::bus::Wake;
 use ipc_types::latency::LatencyLog;
-use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegStatus, Stamp, WalkFinding};
+use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegLesion, LegStatus, Stamp, WalkFinding};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
+use main_proc::lesion::{LesionEvent, LesionState, Lesions};
 use main_proc::liveness::{Change, Liveness};
 use main_proc::observer::{LegReport, Observer};
 use main_proc::walking::{LegObservation, Walker};
@@ -63,6 +64,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
     let injury_in = bus.inbox::<InjuryMessage>(Topic::Injury)?;
     let gait_out = bus.outbox::<GaitCommand>(Topic::Gait)?;
     let finding_out = bus.outbox::<WalkFinding>(Topic::Finding)?;
+    let lesion_out = bus.outbox::<LegLesion>(Topic::LegLesion)?;
     let waker = bus.waker(Wake::MainProc)?;
     let idle = Duration::from_millis(config.timing.idle_wake_ms);
     let status_timeout = Duration::from_millis(if args.common.lockstep {
@@ -73,7 +75,9 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
     let mut observer = Observer::new(&config);
     info!(transport = %bus.transport(), "main processor up");
 
-    let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);
+    let mut walker = Walker::new(config.gait.clone(), &config.body);
+    let started_legs: [bool; LEG_COUNT] = std::array::from_fn(|i| started.contains(&Leg::ALL[i]));
+    let mut lesions = Lesions::new(&config.lesion, config.rates.injury_period_s, started_legs);
     let mut status: [Option<LegStatus>; LEG_COUNT] = [None; LEG_COUNT];
     let mut liveness = Liveness::new(
         std::array::from_fn(|i| started.contains(&Leg::ALL[i])),
@@ -105,8 +109,14 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
             }
         }
         while let Some(m) = injury_in.receive()? {
-            if let Err(e) = m.validate() {
-                rejected.reject(&e);
+            match m.validate() {
+                Ok(leg) => {
+                    let broken = m.potentiometer_broken.map(|b| b != 0);
+                    for (i, event) in lesions.message(leg.index(), m.stamp.sim_seconds(), broken) {
+                        announce_lesion(&lesion_out, &lesions, i, event, m.stamp)?;
+                    }
+                }
+                Err(e) => rejected.reject(&e),
             }
         }
         if let Some(b) = body_in.latest()? {
@@ -140,9 +150,16 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
             pending = None;
             continue;
         }
+        for (i, event) in lesions.frame(frame.stamp.sim_seconds()) {
+            announce_lesion(&lesion_out, &lesions, i, event, frame.stamp)?;
+        }
+        walker.set_legs_in_use(lesions.walkable());
         observer.body_frame(frame.roll_counts, frame.pitch_counts, frame.stamp.sim_seconds());
         let observations: [LegObservation; LEG_COUNT] = std::array::from_fn(|i| {
-            let report = status[i].filter(|_| liveness.alive(i)).map(|s| LegReport {
+            // A leg whose potentiometer is broken cannot tell ground from hole: its outputs are
+            // masked as a silent leg's are (ground contact true, no findings).
+            let heard = liveness.alive(i) && !lesions.leg(i).reported_broken();
+            let report = status[i].filter(|_| heard).map(|s| LegReport {
                 ground_contact: s.ground_contact != 0,
                 step_in_hole: s.step_in_hole != 0,
                 foot: s.foot_position,
@@ -169,6 +186,9 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
             hole_replacements: walker.hole_replacements,
             walk_state: walker.state() as u8,
             usable_legs: leg_bits(walker.gait().usable),
+            lesioned_legs: leg_bits(std::array::from_fn(|i| lesions.leg(i).state() == LesionState::Lesioned)),
+            retrying_legs: leg_bits(std::array::from_fn(|i| lesions.leg(i).state() == LesionState::Retrying)),
+            leg_pain: std::array::from_fn(|i| lesions.leg(i).leg_pain()),
             duty_factor: walker.gait().duty_factor,
             ..Default::default()
         };
@@ -183,6 +203,30 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
         upward_latency_samples = upward.samples().len(),
         "stop requested; main processor exits"
     );
+    Ok(())
+}
+
+/// Logs a change of leg `i`'s lesion state and tells the evaluators of it.
+fn announce_lesion(
+    out: &ipc_types::bus::Outbox<LegLesion>,
+    lesions: &Lesions,
+    i: usize,
+    event: LesionEvent,
+    stamp: Stamp,
+) -> Result<()> {
+    let (leg, sim_s, leg_pain) = (Leg::ALL[i], stamp.sim_seconds(), lesions.leg(i).leg_pain());
+    match event {
+        LesionEvent::Lesioned => warn!(%leg, sim_s, leg_pain, "leg lesioned: the gait goes on without it"),
+        LesionEvent::Retried => info!(%leg, sim_s, leg_pain, "lesioned leg retried"),
+        LesionEvent::Reintegrated => info!(%leg, sim_s, leg_pain, "leg reintegrated"),
+    }
+    out.send(LegLesion {
+        stamp,
+        leg: leg as u8,
+        event: event as u8,
+        leg_pain,
+        ..Default::default()
+    })?;
     Ok(())
 }
 

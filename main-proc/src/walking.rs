@@ -22,9 +22,10 @@
 
 use ipc_types::msg::LegCommand;
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
-use robot_model::config::GaitParams;
+use robot_model::config::{BodyGeometry, GaitParams};
 
-use crate::gait::Gait;
+use crate::gait::{Gait, Point, neutral_feet};
+use crate::gait_change::{GaitChange, Stage};
 use crate::known_holes::{KnownHoles, Stepper};
 use crate::odometry::{LegOdometry, Pose};
 
@@ -51,8 +52,13 @@ pub struct LegObservation {
     pub foot: [f32; 3],
 }
 
+/// Feet nearer a line than this (m, the spread across their narrowest direction) make no plane
+/// to judge a foot against: all on one side of the body (a lost leg and a swinging one leave
+/// that), their few millimetres of sensor error would tilt it by degrees.
+const PLANE_MIN_SPREAD_M: f64 = 0.03;
+
 /// The height of `point` above the plane fitted (least squares) through `feet`, all in the body
-/// frame; `None` with fewer than three feet or feet in a line.
+/// frame; `None` with fewer than three feet or feet near a line.
 fn height_above_plane(point: [f32; 3], feet: &[[f32; 3]]) -> Option<f32> {
     if feet.len() < 3 {
         return None;
@@ -70,15 +76,22 @@ fn height_above_plane(point: [f32; 3], feet: &[[f32; 3]]) -> Option<f32> {
         sxz += x * z;
         syz += y * z;
     }
-    let det = sxx * syy - sxy * sxy;
-    if det.abs() < 1e-10 {
+    // The feet's spread across their narrowest direction: the smaller eigenvalue of their
+    // covariance.
+    let narrow = 0.5 * (sxx + syy) - (0.25 * (sxx - syy) * (sxx - syy) + sxy * sxy).sqrt();
+    if narrow / n < PLANE_MIN_SPREAD_M * PLANE_MIN_SPREAD_M {
         return None;
     }
+    let det = sxx * syy - sxy * sxy;
     let b = (sxz * syy - syz * sxy) / det;
     let c = (syz * sxx - sxz * sxy) / det;
     let ground = mz + b * (point[0] as f64 - mx) + c * (point[1] as f64 - my);
     Some((point[2] as f64 - ground) as f32)
 }
+
+/// Per leg, walking and backing off: its usual touch-down height above the plane of the
+/// supporting feet (m), and how many touch-downs it has learnt from.
+type TouchDownHeights = [[(f32, u32); 2]; LEG_COUNT];
 
 /// A foot being re-placed after a hole.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -118,6 +131,18 @@ struct WeightShift {
 pub struct Walker {
     params: GaitParams,
     gait: Gait,
+    /// The neutral foot places, for planning gaits.
+    neutral: [Point; LEG_COUNT],
+    /// The legs the lesion mechanisms leave in use; the gait follows them.
+    legs_in_use: [bool; LEG_COUNT],
+    /// The gait change under way.
+    change: Option<GaitChange>,
+    /// Where the body stands over its feet now: every foot place offset by this (m).
+    foot_shift: Point,
+    /// No statically stable gait walks on the legs in use: the robot stands on them.
+    standing_safe: bool,
+    /// Counts the gait's changes (`LegCommand::gait_epoch`).
+    gait_epoch: u8,
     /// Step cycles since walking began (integer part: completed cycles).
     clock: f64,
     state: WalkState,
@@ -151,7 +176,12 @@ pub struct Walker {
     /// from leg to leg; backing off, the feet come down at the back of their reach, where the
     /// sensors' errors put them at other heights, and the few touch-downs before the weight
     /// shift do not learn enough to judge one.
-    touch_down_height: [[(f32, u32); 2]; LEG_COUNT],
+    touch_down_height: TouchDownHeights,
+    /// The usual touch-down heights each other gait has learnt (its usable legs as bits): the
+    /// body stands elsewhere over the feet in each, which moves them by millimetres.
+    gait_touch_down_heights: Vec<(u8, TouchDownHeights)>,
+    /// The gait `touch_down_height` belongs to (its usable legs as bits).
+    touch_down_heights_of: u8,
     /// The catch after a supporting foot slipped: the feet that were in the air step straight
     /// down (`Some(false)`) and then stand (`Some(true)`) until the walk goes on.
     catching: [Option<bool>; LEG_COUNT],
@@ -184,11 +214,19 @@ pub struct Walker {
 }
 
 impl Walker {
-    pub fn new(params: GaitParams, usable: [bool; LEG_COUNT]) -> Self {
-        let gait = Gait::for_legs(usable, params.tripod_duty_factor);
+    /// The walk of a robot of this body, on six legs.
+    pub fn new(params: GaitParams, body: &BodyGeometry) -> Self {
+        let neutral = neutral_feet(body, &params);
+        let gait = Gait::tripod(&params, &neutral);
         Walker {
             params,
             gait,
+            neutral,
+            legs_in_use: [true; LEG_COUNT],
+            change: None,
+            foot_shift: [0.0, 0.0],
+            standing_safe: false,
+            gait_epoch: 0,
             clock: 0.0,
             state: WalkState::Standing,
             start_s: None,
@@ -204,6 +242,8 @@ impl Walker {
             last_attempt: [None; LEG_COUNT],
             prev_phase: [StepPhase::Stance; LEG_COUNT],
             touch_down_height: [[(0.0, 0); 2]; LEG_COUNT],
+            gait_touch_down_heights: Vec::new(),
+            touch_down_heights_of: (1 << LEG_COUNT) - 1,
             perched_before: [false; LEG_COUNT],
             touch_down_accepted: [false; LEG_COUNT],
             catching: [None; LEG_COUNT],
@@ -223,8 +263,145 @@ impl Walker {
         }
     }
 
+    /// What the walk is doing: changing its gait and standing safe show over the walk's own
+    /// state.
     pub fn state(&self) -> WalkState {
-        self.state
+        if self.standing_safe {
+            WalkState::SafeStand
+        } else if self.holding_for_change() {
+            WalkState::ChangingGait
+        } else {
+            self.state
+        }
+    }
+
+    /// The legs the lesion mechanisms leave in use (lesioned legs are not): the gait follows
+    /// them, changing at the next safe moment. A leg that leaves the walk counts as having ground
+    /// contact from now on (paper §7.5.2, masking).
+    pub fn set_legs_in_use(&mut self, in_use: [bool; LEG_COUNT]) {
+        if in_use == self.legs_in_use {
+            return;
+        }
+        self.legs_in_use = in_use;
+        let now_s = self.last_s.unwrap_or(0.0);
+        let target = Gait::for_legs(in_use, &self.params, &self.neutral);
+        match target {
+            Some(g) => tracing::info!(
+                usable = ?in_use, duty_factor = g.duty_factor, margin_m = g.stability_margin_m,
+                shift_m = ?g.foot_shift_m, "gait change planned"
+            ),
+            None => {
+                tracing::warn!(usable = ?in_use, "no statically stable gait on the legs in use: the robot will stand")
+            }
+        }
+        let unchanged = !self.standing_safe
+            && target.is_some_and(|g| g.usable == self.gait.usable && g.foot_shift_m == self.foot_shift);
+        if unchanged {
+            self.change = None;
+            return;
+        }
+        let stage = match self.change {
+            // Already stopped with every foot down: on from there.
+            Some(c) if !matches!(c.stage, Stage::ToSafeMoment { .. }) => {
+                GaitChange::next_stage(&in_use, &self.gait.usable, self.foot_shift, now_s)
+            }
+            Some(c) => c.stage,
+            None => Stage::ToSafeMoment {
+                stop_at: self.next_touch_down(self.clock),
+            },
+        };
+        self.change = Some(GaitChange {
+            usable: in_use,
+            target,
+            stage,
+        });
+    }
+
+    /// A gait change holds the walk: a leg is being put down, or the body shifts.
+    fn holding_for_change(&self) -> bool {
+        self.change
+            .is_some_and(|c| !matches!(c.stage, Stage::ToSafeMoment { .. }))
+    }
+
+    /// Leg `i` takes part in the walk now: in use, and in the gait (or being put down into it).
+    fn in_walk(&self, i: usize) -> bool {
+        let putting_down =
+            matches!(self.change, Some(GaitChange { stage: Stage::PuttingDown { leg, .. }, .. }) if leg == i);
+        self.legs_in_use[i] && (self.gait.usable[i] || putting_down)
+    }
+
+    /// The gait change's next stage, once its conditions hold.
+    fn advance_change(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
+        let Some(change) = self.change else { return };
+        let contact = |i: usize| !legs[i].alive || legs[i].ground_contact;
+        match change.stage {
+            Stage::ToSafeMoment { stop_at } => {
+                let busy = self.state == WalkState::BackingOff
+                    || self.replacing.iter().any(Option::is_some)
+                    || self.catching.iter().any(Option::is_some);
+                let still = matches!(self.state, WalkState::Standing | WalkState::StoppedAtCliff) || self.standing_safe;
+                let at_stop = still || self.clock >= stop_at - 1e-9;
+                let all_down = (0..LEG_COUNT).all(contact) && !self.landing_late.iter().any(|l| *l);
+                if !busy && at_stop && all_down {
+                    tracing::info!(sim_s = now_s, "every foot down: changing the gait");
+                    let stage = GaitChange::next_stage(&change.usable, &self.gait.usable, self.foot_shift, now_s);
+                    self.change = Some(GaitChange { stage, ..change });
+                }
+            }
+            Stage::PuttingDown { leg, since_s } => {
+                let down = self.contact_ticks[leg] >= self.params.touch_down_ticks;
+                if down || now_s - since_s > self.params.step_down_timeout_s as f64 {
+                    tracing::info!(leg = %Leg::ALL[leg], sim_s = now_s, ground_contact = down, "leg put down into the walk");
+                    self.gait.usable[leg] = true;
+                    let stage = GaitChange::next_stage(&change.usable, &self.gait.usable, self.foot_shift, now_s);
+                    self.change = Some(GaitChange { stage, ..change });
+                }
+            }
+            Stage::Shifting { .. } => {
+                if let Some((at, done)) = change.body_shift(now_s, self.params.body_shift_s) {
+                    self.foot_shift = at;
+                    if done {
+                        self.finish_change(change, now_s);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The new gait takes over, a fresh step cycle from the current clock: its first leg lifts.
+    fn finish_change(&mut self, change: GaitChange, now_s: f64) {
+        self.change = None;
+        self.gait_epoch = self.gait_epoch.wrapping_add(1);
+        self.landing_late = [false; LEG_COUNT];
+        self.waiting_since = [None; LEG_COUNT];
+        match change.target {
+            Some(mut gait) => {
+                let start = self.clock.fract() as f32;
+                for (i, offset) in gait.phase_offset.iter_mut().enumerate() {
+                    if gait.usable[i] {
+                        *offset = (*offset + start).rem_euclid(1.0);
+                    }
+                }
+                tracing::info!(sim_s = now_s, usable = ?gait.usable, "the new gait walks");
+                let bits = |u: &[bool; LEG_COUNT]| (0..LEG_COUNT).fold(0u8, |b, i| b | ((u[i] as u8) << i));
+                let (old, new) = (self.touch_down_heights_of, bits(&gait.usable));
+                self.touch_down_heights_of = new;
+                self.gait_touch_down_heights.retain(|(b, _)| *b != old);
+                self.gait_touch_down_heights.push((old, self.touch_down_height));
+                self.touch_down_height = self
+                    .gait_touch_down_heights
+                    .iter()
+                    .find(|(b, _)| *b == new)
+                    .map_or([[(0.0, 0); 2]; LEG_COUNT], |(_, h)| *h);
+                self.gait = gait;
+                self.standing_safe = false;
+            }
+            None => {
+                tracing::warn!(sim_s = now_s, usable = ?change.usable, "standing on the legs in use");
+                self.gait.usable = change.usable;
+                self.standing_safe = true;
+            }
+        }
     }
 
     /// The step-cycle clock: step cycles walked, with the fraction of the current one (it stands
@@ -263,7 +440,7 @@ impl Walker {
 
     /// Seconds of each part of a swing.
     fn swing_times(&self) -> (f64, f64, f64) {
-        let swing_s = (self.gait.swing_fraction() * self.params.cycle_s) as f64;
+        let swing_s = (self.gait.swing_fraction() * self.gait.cycle_s) as f64;
         (
             swing_s * self.params.lift_fraction as f64,
             swing_s * self.params.swing_fraction as f64,
@@ -282,6 +459,38 @@ impl Walker {
                 base + (clock - base).ceil()
             })
             .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Leg `i`'s command where the lesion behaviour or a gait change decides it: a leg out of
+    /// the walk is held up out of the way (its sensor model reads it as a swing); a leg coming
+    /// back steps down; while the walk holds for a change, every other leg stands.
+    fn change_command(&self, i: usize, now_s: f64) -> Option<LegCommand> {
+        if !self.in_walk(i) {
+            return Some(LegCommand {
+                phase: StepPhase::Swing as u8,
+                lesioned: 1,
+                ..Default::default()
+            });
+        }
+        if let Some(GaitChange {
+            stage: Stage::PuttingDown { leg, since_s },
+            ..
+        }) = self.change
+            && leg == i
+        {
+            let (_, _, down) = self.swing_times();
+            return Some(LegCommand {
+                phase: StepPhase::StepDown as u8,
+                progress: (((now_s - since_s) / down) as f32).min(1.0e3),
+                stride: self.gait.stride_m,
+                ..Default::default()
+            });
+        }
+        (self.holding_for_change() || self.standing_safe).then(|| LegCommand {
+            phase: StepPhase::Stance as u8,
+            progress: self.last_progress[i],
+            ..Default::default()
+        })
     }
 
     fn replacement_command(&self, i: usize, r: &Replacement, now_s: f64) -> LegCommand {
@@ -307,9 +516,9 @@ impl Walker {
     /// from half a stride ahead of a foot's neutral place in the walking direction.
     fn walking_stride(&self) -> f32 {
         if self.retreat_until.is_some() {
-            -self.params.stride_m
+            -self.gait.stride_m
         } else {
-            self.params.stride_m
+            self.gait.stride_m
         }
     }
 
@@ -494,7 +703,7 @@ impl Walker {
         let leg = Leg::ALL[i];
         self.findings.push((finding, leg));
         // A foot that finds a hole again soon after being re-placed goes on to the next foothold.
-        let window = self.params.cliff_window_cycles as f64 * self.params.cycle_s as f64;
+        let window = self.params.cliff_window_cycles as f64 * self.gait.cycle_s as f64;
         let recent = self.last_attempt[i]
             .filter(|(t, _)| now_s - t <= window)
             .map(|(_, a)| a);
@@ -626,7 +835,9 @@ impl Walker {
         }
         let relative = match height_above_plane(legs[i].foot, &feet[..others]) {
             Some(h) if others >= 3 => h,
-            _ if others >= 2 => legs[i].foot_z_level - level_sum / others as f32,
+            // (Three or more feet near a line, on one side of the body, leave nothing to judge
+            // by: the level frame lags a body that rolls over them.)
+            _ if others == 2 => legs[i].foot_z_level - level_sum / others as f32,
             _ => return false,
         };
         let forget = self.params.support_slip_m * dt as f32 / self.params.slip_window_s;
@@ -650,6 +861,23 @@ impl Walker {
     // The leg loops index by number because they call `&mut self` methods for a leg.
     #[allow(clippy::needless_range_loop)]
     pub fn tick(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> [LegCommand; LEG_COUNT] {
+        // A leg out of the walk (lesioned, held up) counts as silent: its contact is masked to
+        // true and it supports nothing.
+        let masked: [LegObservation; LEG_COUNT] = std::array::from_fn(|i| LegObservation {
+            alive: legs[i].alive && self.in_walk(i),
+            ..legs[i]
+        });
+        let legs = &masked;
+        // Nothing is asked of a leg out of the walk: a re-placement or a catch it was in ends.
+        for i in 0..LEG_COUNT {
+            if self.in_walk(i) {
+                continue;
+            }
+            self.replacing[i] = None;
+            self.catching[i] = None;
+            self.landing_late[i] = false;
+            self.waiting_since[i] = None;
+        }
         let dt = self.last_s.map(|t| (now_s - t).max(0.0)).unwrap_or(0.0);
         self.last_s = Some(now_s);
         self.findings.clear();
@@ -756,15 +984,17 @@ impl Walker {
         }
         let replacing = self.replacing.iter().any(Option::is_some) || self.catching.iter().any(Option::is_some);
 
+        self.advance_change(now_s, legs);
         let retreating = self.state == WalkState::BackingOff && self.retreat_until.is_some();
-        if (matches!(self.state, WalkState::Walking | WalkState::Paused) || retreating) && !replacing {
+        let holding = self.holding_for_change() || self.standing_safe;
+        if (matches!(self.state, WalkState::Walking | WalkState::Paused) || retreating) && !replacing && !holding {
             let waiting = self.pause_until_s.is_some_and(|until| now_s < until);
             if !waiting {
                 self.pause_until_s = None;
                 if !retreating {
                     self.state = WalkState::Walking;
                 }
-                let dc = dt / self.params.cycle_s as f64;
+                let dc = dt / self.gait.cycle_s as f64;
                 let s = self.gait.swing_fraction();
                 let mut blocked = None;
                 for i in 0..LEG_COUNT {
@@ -827,6 +1057,14 @@ impl Walker {
                     None => {
                         let before = self.clock.floor();
                         self.clock += dc;
+                        // A gait change waits at its safe moment.
+                        if let Some(GaitChange {
+                            stage: Stage::ToSafeMoment { stop_at },
+                            ..
+                        }) = self.change
+                        {
+                            self.clock = self.clock.min(stop_at.max(before));
+                        }
                         if let Some(end) = self.retreat_until.filter(|end| self.clock >= *end) {
                             self.clock = end;
                             self.retreat_until = None;
@@ -845,7 +1083,10 @@ impl Walker {
             std::array::from_fn(|i| self.supports(i, legs).then_some(legs[i].foot));
         self.odometry.update(&supporting);
 
-        let commands: [LegCommand; LEG_COUNT] = std::array::from_fn(|i| {
+        let mut commands: [LegCommand; LEG_COUNT] = std::array::from_fn(|i| {
+            if let Some(command) = self.change_command(i, now_s) {
+                return command;
+            }
             if let Some(r) = &self.replacing[i] {
                 return self.replacement_command(i, r, now_s);
             }
@@ -873,7 +1114,8 @@ impl Walker {
                 WalkState::StoppedAtCliff if self.held_up == Some(i) => {
                     return self.backing_off_command(i, now_s, legs);
                 }
-                WalkState::Standing | WalkState::StoppedAtCliff => {
+                // (The walk's own state is never one of the last two: `state()` shows them.)
+                WalkState::Standing | WalkState::StoppedAtCliff | WalkState::ChangingGait | WalkState::SafeStand => {
                     return LegCommand {
                         phase: StepPhase::Stance as u8,
                         ..Default::default()
@@ -900,6 +1142,10 @@ impl Walker {
             if !matches!(finding, Finding::Cliff | Finding::Slip) {
                 self.remember_hole(leg.index(), legs);
             }
+        }
+        for cmd in &mut commands {
+            cmd.foot_shift_m = self.foot_shift;
+            cmd.gait_epoch = self.gait_epoch;
         }
         for (i, cmd) in commands.iter().enumerate() {
             let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
@@ -954,7 +1200,7 @@ mod tests {
 
     #[test]
     fn the_tripod_alternates_and_counts_step_cycles_without_pauses_when_contact_is_prompt() {
-        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut t = 0.0;
         let mut saw_a_swing_with_b_in_stance = false;
         while t < 5.5 {
@@ -976,7 +1222,7 @@ mod tests {
 
     /// Walks 5 s with every leg's contact decided `late_s` after its step-down time is over.
     fn walk_with_late_contact(late_s: f64) -> Walker {
-        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut over_since: [Option<f64>; LEG_COUNT] = [None; LEG_COUNT];
         let mut cmds = w.tick(0.0, &all(true));
         let mut t = DT;
@@ -1014,7 +1260,7 @@ mod tests {
 
     #[test]
     fn a_stepping_leg_without_contact_costs_pauses_and_holds_the_cycle() {
-        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut t = 0.0;
         // Settling (0.5 s) and the first swing (0.5 s), then 0.5 s waiting for contact.
         while t < 1.5 {
@@ -1029,7 +1275,7 @@ mod tests {
     #[test]
     fn a_foot_caught_without_contact_or_hole_is_re_placed_after_the_step_down_timeout() {
         let params = GaitParams::default();
-        let mut w = Walker::new(params.clone(), [true; LEG_COUNT]);
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
         let mut obs = all(true);
         obs[Leg::R2.index()].ground_contact = false;
         let mut t = 0.0;
@@ -1043,7 +1289,7 @@ mod tests {
 
     #[test]
     fn a_foot_in_a_hole_is_re_placed_at_the_next_foothold() {
-        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut t = 0.0;
         let mut obs = all(true);
         let mut replaced_dx = None;
@@ -1067,7 +1313,7 @@ mod tests {
     #[test]
     fn a_foot_bound_for_a_place_where_a_hole_was_found_steps_clear_of_it() {
         let params = GaitParams::default();
-        let mut w = Walker::new(params.clone(), [true; LEG_COUNT]);
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
         let mut obs = standing_on_flat_ground();
         let l2 = Leg::L2.index();
         let neutral = obs[l2].foot;
@@ -1128,11 +1374,18 @@ mod tests {
         assert_eq!(height_above_plane(low, &feet[..2]), None, "two feet make no plane");
         let in_a_line = [[0.1, 0.0, -0.09], [0.2, 0.0, -0.09], [0.3, 0.0, -0.09]];
         assert_eq!(height_above_plane(low, &in_a_line), None);
+        // The three feet of one side, a few millimetres off their line: no plane either.
+        let one_side = [
+            [0.16, -0.155, -0.093],
+            [0.056, -0.154, -0.092],
+            [-0.142, -0.152, -0.091],
+        ];
+        assert_eq!(height_above_plane(low, &one_side), None);
     }
 
     #[test]
     fn a_foot_put_down_lower_than_usual_is_perched_on_an_edge_and_re_placed() {
-        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut obs = standing_on_flat_ground();
         let l1 = Leg::L1.index();
         let mut t = 0.0;
@@ -1153,7 +1406,7 @@ mod tests {
 
     #[test]
     fn a_leg_that_reads_low_at_every_foothold_learns_it_and_walks_on() {
-        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut obs = standing_on_flat_ground();
         let l2 = Leg::L2.index();
         let mut t = 0.0;
@@ -1179,7 +1432,7 @@ mod tests {
 
     #[test]
     fn a_front_foot_stepping_down_over_the_edge_while_backing_off_is_re_placed_not_waited_for() {
-        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut obs = standing_on_flat_ground();
         let (l1, r1) = (Leg::L1.index(), Leg::R1.index());
         let mut t = 0.0;
@@ -1221,7 +1474,7 @@ mod tests {
 
     #[test]
     fn a_supporting_foot_that_slips_makes_the_feet_in_the_air_come_down() {
-        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut obs = standing_on_flat_ground();
         let mut t = 0.0;
         let mut caught = false;
@@ -1273,7 +1526,7 @@ mod tests {
     #[test]
     fn a_front_foot_caught_when_the_other_slips_off_an_edge_comes_down_at_its_safe_spot() {
         let params = GaitParams::default();
-        let mut w = Walker::new(params.clone(), [true; LEG_COUNT]);
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
         let mut obs = standing_on_flat_ground();
         let (l1, r1, l2) = (Leg::L1.index(), Leg::R1.index(), Leg::L2.index());
         let mut t = 0.0;
@@ -1306,7 +1559,7 @@ mod tests {
 
     #[test]
     fn a_body_that_turns_left_over_its_planted_feet_lengthens_the_left_stride_to_turn_back() {
-        let mut w = Walker::new(GaitParams::default(), [true; LEG_COUNT]);
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let standing = standing_on_flat_ground();
         let mut obs = standing;
         let mut t = 0.0;
@@ -1336,7 +1589,7 @@ mod tests {
     #[test]
     fn both_front_legs_in_holes_mean_a_cliff_the_body_shifts_back_steps_back_and_the_walk_stops() {
         let params = GaitParams::default();
-        let mut w = Walker::new(params.clone(), [true; LEG_COUNT]);
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
         let mut t = 0.0;
         let mut obs = all(true);
         let mut shifted = false;

@@ -31,6 +31,7 @@ pub struct StackConfig {
     pub gait: GaitParams,
     pub contact: ContactParams,
     pub network: NetworkParams,
+    pub lesion: LesionParams,
     pub restart: RestartParams,
 }
 
@@ -65,6 +66,7 @@ impl StackConfig {
         check_finite(self)?;
         self.check_ranges()?;
         self.network.check()?;
+        self.lesion.check()?;
         self.restart.check()?;
         let r = &self.rates;
         if r.physics_hz == 0 || r.sensor_hz == 0 || !r.physics_hz.is_multiple_of(r.sensor_hz) {
@@ -519,10 +521,12 @@ pub struct ServoGains {
     /// With a ground-contact sensor broken, a stepping-down foot is servoed in Cartesian space
     /// like a supporting one, but this soft vertically (N/m): the full 2.5 cm of probe depth
     /// pushes 30 N, and a planted foot is held by the ground while the thigh lags its command,
-    /// which the position sensor sees. Softer makes the position sensor alone slower (more
-    /// pauses: 600 N/m gave 152 in 60 touch-downs on seed 1, 1200 N/m 37). The joint servo pushes a planted foot on at full speed, lifting the
-    /// body, and the position sensor alone never finds the ground (paper §7.3.3: "the leg must
-    /// come to a complete stop").
+    /// which the position sensor sees. The joint servo instead pushes a planted foot on at full
+    /// speed, lifting the body, and the position sensor alone never finds the ground (paper
+    /// §7.3.3: "the leg must come to a complete stop"). Softer makes the position sensor alone
+    /// slower: with it alone, 200 touch-downs cost 102 to 185 pauses at 1200 N/m (seeds 1-4),
+    /// none at 1600 to 2500 N/m (seeds 1-4, and 2000 N/m on seeds 5-8); but at 2000 N/m a foot
+    /// probing with the force gauge lost and the ankle failing is once taken for a perch.
     pub probe_stiffness_z_n_m: f32,
 }
 
@@ -629,6 +633,25 @@ pub struct GaitParams {
     pub heading_gain: f32,
     /// ... by at most this fraction.
     pub heading_max_correction: f32,
+    /// With fewer than six usable legs (a lesion), the stride of the gait (m). The gait keeps the
+    /// tripod's swing time, so its step cycle is longer; a longer stride keeps the speed up, a
+    /// shorter one leaves room in the legs' reach to move the body over the feet.
+    pub fewer_legs_stride_m: f32,
+    /// With fewer than six usable legs, the time from one slot's touch-down to the next slot's
+    /// lift (s): a contact decided a little late is waited for without a pause. The tripod has
+    /// (tripod_duty_factor − 1/2) cycles of it; a contact comes at most about 0.05 s late.
+    pub fewer_legs_landing_s: f32,
+    /// With fewer than six usable legs, how far the body may be moved over its feet (every foot
+    /// place offset the other way), fore-aft and sideways (m), so that the support polygon keeps
+    /// a margin: with a rear leg lost the body goes forward, with a middle leg lost away from it.
+    pub max_body_shift_m: [f32; 2],
+    /// A gait whose smallest static stability margin over its cycle (the distance of the body's
+    /// centre from the nearest edge of the support polygon, at the nominal foot places) is below
+    /// this is not walked: the robot stands (m).
+    pub min_stability_margin_m: f32,
+    /// When the gait changes, the body is moved over its planted feet to the new gait's place in
+    /// this long (s).
+    pub body_shift_s: f32,
 }
 
 impl Default for GaitParams {
@@ -666,6 +689,11 @@ impl Default for GaitParams {
             slip_frames: 3,
             heading_gain: 1.0,
             heading_max_correction: 0.3,
+            fewer_legs_stride_m: 0.06,
+            fewer_legs_landing_s: 0.1,
+            max_body_shift_m: [0.045, 0.03],
+            min_stability_margin_m: 0.008,
+            body_shift_s: 0.6,
         }
     }
 }
@@ -714,6 +742,89 @@ impl Default for ContactParams {
             hole_depth_margin_rad: 0.05,
             position_follow_frames: 3,
         }
+    }
+}
+
+/// The high-level fault tolerance of main-proc (DESIGN §7, paper §7.5.3 and §7.5.4): each
+/// critical potentiometer's leg-pain level and leg-injury agent, and the lesion behaviour.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LesionParams {
+    /// The leg-pain level rises by this for each 0.1 s injury message that declares its
+    /// potentiometer broken (and for each 0.1 s that its leg-proc is silent).
+    pub excite: u8,
+    /// The leg-pain level never exceeds this.
+    pub max_pain: u8,
+    /// Above this the leg is lesioned: 5 messages, half a second of a potentiometer declared
+    /// broken. A low-level verdict that flickers for a frame or two does not lesion a leg.
+    pub lesion_above: u8,
+    /// A lesioned leg is tried again (retry) once every leg-pain level has decayed to this.
+    pub retry_at: u8,
+    /// Every leg-pain level decays by `decay_step` each `decay_period_s` of simulation time. The
+    /// paper decays every 3 s, on a robot with a slower step cycle; here a step cycle is about
+    /// 1 s, and a leg that works on its retry is reintegrated one decay later, so 1.5 s keeps
+    /// that within 2 step cycles. A lesion lasts (lesion_above + 1 − retry_at) decays before its
+    /// retry: 7.5 s.
+    pub decay_period_s: f64,
+    pub decay_step: u8,
+    /// A leg-proc whose injury message is this late (s after the last one) is silent: every
+    /// injury period counts as all its potentiometers broken until it is heard again. The
+    /// message is due every 0.1 s; half a period more for a scheduling hiccup (a late message
+    /// is not a dead processor, and one missed message alone does not lesion a leg).
+    pub message_deadline_s: f64,
+}
+
+impl Default for LesionParams {
+    fn default() -> Self {
+        LesionParams {
+            excite: 1,
+            max_pain: 15,
+            lesion_above: 4,
+            retry_at: 1,
+            decay_period_s: 1.5,
+            decay_step: 1,
+            message_deadline_s: 0.15,
+        }
+    }
+}
+
+impl LesionParams {
+    fn check(&self) -> Result<(), ConfigError> {
+        let bad = |m: String| Err(ConfigError::Invalid(m));
+        if self.excite == 0 {
+            return bad("lesion.excite must be at least 1".into());
+        }
+        if self.max_pain == 0 || self.max_pain > 15 {
+            return bad(format!("lesion.max_pain must be 1 to 15 (it is {})", self.max_pain));
+        }
+        if self.lesion_above >= self.max_pain {
+            return bad(format!(
+                "lesion.lesion_above ({}) must be below lesion.max_pain ({})",
+                self.lesion_above, self.max_pain
+            ));
+        }
+        if self.retry_at == 0 || self.retry_at > self.lesion_above {
+            return bad(format!(
+                "lesion.retry_at ({}) must be 1 to lesion.lesion_above ({})",
+                self.retry_at, self.lesion_above
+            ));
+        }
+        if self.decay_period_s <= 0.0 {
+            return bad(format!(
+                "lesion.decay_period_s must be > 0 (it is {})",
+                self.decay_period_s
+            ));
+        }
+        if self.decay_step == 0 {
+            return bad("lesion.decay_step must be at least 1".into());
+        }
+        if self.message_deadline_s <= 0.0 {
+            return bad(format!(
+                "lesion.message_deadline_s must be > 0 (it is {})",
+                self.message_deadline_s
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -883,6 +994,13 @@ pub struct NetworkParams {
     /// Sensor model, stance: the foot carries load for at least this many frames in a row
     /// (fault-free walks: 9 or more in every stance).
     pub stance_loaded_frames: u32,
+    /// A stance is judged in this many equal parts of its commanded progress, so that a load
+    /// sensor lost early in a stance is found before the stance ends; each part must hold
+    /// `3 * stance_loaded_frames` frames to be judged. Halves: each holds part of the single
+    /// support, when every stance foot carries load. Thirds find a load sensor lost with another
+    /// in a third of a cycle, but a foot that slips (and is then re-placed) carries no load for a
+    /// third of its stance: fault-free walks then declare healthy gauges broken.
+    pub stance_parts: u32,
     /// The position sensor votes "where the servo holds it" while its thigh is within this of
     /// the commanded angle (rad) outside the step-down.
     pub position_track_rad: f32,
@@ -945,6 +1063,7 @@ impl Default for NetworkParams {
             lift_unload_frames: 15,
             swing_exception_frames: 6,
             stance_loaded_frames: 5,
+            stance_parts: 2,
             position_track_rad: 0.15,
             rate_tolerance_rad_s: 1.2,
             rate_command_tolerance_rad_s: 2.0,
@@ -992,6 +1111,7 @@ impl NetworkParams {
             ("network.load_debounce_frames", n.load_debounce_frames),
             ("network.phase_grace_frames", n.phase_grace_frames),
             ("network.phase_min_frames", n.phase_min_frames),
+            ("network.stance_parts", n.stance_parts),
             ("network.recalibration_min_samples", n.recalibration_min_samples),
             (
                 "network.recalibration_min_cycle_frames",

@@ -12,6 +12,7 @@ use body_sim::truth::{TruthTracker, judge_finding};
 use ipc_types::msg::Stamp;
 use ipc_types::{Finding, LEG_COUNT, Leg};
 use leg_proc::controller::{LegController, LegOutput};
+use main_proc::lesion::{LesionEvent, Lesions};
 use main_proc::observer::{LegReport, Observer};
 use main_proc::odometry::LegOdometry;
 use main_proc::walking::{LegObservation, Walker};
@@ -44,6 +45,8 @@ pub struct Outcome {
     /// them had the true foot, on open ground, more than `CONTACT_TRUTH_M` above it.
     pub touch_downs: u32,
     pub early_touch_downs: u32,
+    /// Every lesion, retry and reintegration, with its simulation time.
+    pub lesion_events: Vec<(f64, Leg, LesionEvent)>,
     /// The heading (degrees) leg odometry would have found from the true foot places in the body
     /// frame (what perfect joint sensors would give), over the same supporting feet as the
     /// walker's. Against the walker's odometry it measures what the sensors' errors hide; against
@@ -84,6 +87,11 @@ pub struct LegFrame<'a> {
     pub cycle_clock: f64,
     /// The walker's pauses so far.
     pub pauses: u64,
+    /// The body's true forward position (m) and the walk's state.
+    pub body_x_m: f32,
+    pub walk_state: ipc_types::WalkState,
+    /// The legs the gait walks on.
+    pub usable: [bool; LEG_COUNT],
 }
 
 /// Walks `world` for `seconds` with sensor seed `seed`.
@@ -105,7 +113,10 @@ pub fn walk_with(
     let mut body = Hexapod::new(world, config);
     let mut sensors = SensorPipeline::new(&config.sensors, &config.rates, seed);
     let mut legs: Vec<LegController> = Leg::ALL.iter().map(|l| LegController::new(*l, config)).collect();
-    let mut walker = Walker::new(config.gait.clone(), [true; LEG_COUNT]);
+    let mut walker = Walker::new(config.gait.clone(), &config.body);
+    let mut lesions = Lesions::new(&config.lesion, config.rates.injury_period_s, [true; LEG_COUNT]);
+    let mut lesion_events = Vec::new();
+    let mut next_injury_s = [0.0f64; LEG_COUNT];
     let mut observer = Observer::new(config);
     let mut truth = TruthTracker::default();
     let mut findings = Vec::new();
@@ -156,6 +167,9 @@ pub fn walk_with(
                 true_offset_counts: std::array::from_fn(|c| sensors.true_offset_counts(i, ipc_types::Channel::ALL[c])),
                 cycle_clock: walker.cycle_clock(),
                 pauses: walker.pauses,
+                body_x_m: body.body_pose().0[0],
+                walk_state: walker.state(),
+                usable: walker.gait().usable,
             });
             if out.ground_contact && !contact[i] {
                 touch_downs += 1;
@@ -166,9 +180,15 @@ pub fn walk_with(
                 }
             }
             contact[i] = out.ground_contact;
+            // The potentiometer injury message, every injury period, as leg-proc sends it.
+            if t >= next_injury_s[i] {
+                next_injury_s[i] = t + config.rates.injury_period_s;
+                let events = lesions.message(i, t, out.potentiometer_broken());
+                lesion_events.extend(events.into_iter().map(|(l, e)| (t, Leg::ALL[l], e)));
+            }
             obs[i] = observer.observe(
                 i,
-                Some(LegReport {
+                (!lesions.leg(i).reported_broken()).then_some(LegReport {
                     ground_contact: out.ground_contact,
                     step_in_hole: out.step_in_hole,
                     foot: out.sensed.foot,
@@ -181,6 +201,8 @@ pub fn walk_with(
             (stance && obs[i].ground_contact).then(|| body.foot_in_body_frame(Leg::ALL[i]))
         });
         true_joint_odometry.update(&supporting);
+        lesion_events.extend(lesions.frame(t).into_iter().map(|(l, e)| (t, Leg::ALL[l], e)));
+        walker.set_legs_in_use(lesions.walkable());
         commands = walker.tick(t, &obs);
         for &(finding, leg) in walker.findings() {
             let foot_world = body.foot_world(leg);
@@ -219,7 +241,25 @@ pub fn walk_with(
         yaw_deg: body.body_roll_pitch_yaw()[2].to_degrees(),
         touch_downs,
         early_touch_downs,
+        lesion_events,
         true_joint_odometry_deg: true_joint_odometry.pose().heading.to_degrees(),
+    }
+}
+
+/// Runs `runs` two at a time (the machine's two cores), each on its own thread.
+pub fn in_parallel<T: Send, R: Send>(runs: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+    let f = &f;
+    let mut results = Vec::new();
+    let mut runs = runs.into_iter();
+    loop {
+        let batch: Vec<T> = runs.by_ref().take(2).collect();
+        if batch.is_empty() {
+            return results;
+        }
+        results.extend(std::thread::scope(|scope| {
+            let handles: Vec<_> = batch.into_iter().map(|r| scope.spawn(move || f(r))).collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect::<Vec<_>>()
+        }));
     }
 }
 

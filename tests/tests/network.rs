@@ -7,7 +7,7 @@ use ipc_types::msg::FaultTarget;
 use ipc_types::{CHANNELS_PER_LEG, Channel, FaultMode, LEG_COUNT, Leg};
 use robot_model::schedule::ScheduledFault;
 use robot_model::{StackConfig, World};
-use system_tests::{CONTACT_TRUTH_M, LegFrame, Outcome, sensor_fault_at, walk_with};
+use system_tests::{CONTACT_TRUTH_M, LegFrame, Outcome, in_parallel, sensor_fault_at, walk_with};
 
 fn flat() -> World {
     World::parse(include_str!("../../worlds/flat.toml"), "flat.toml").unwrap()
@@ -127,23 +127,6 @@ fn walk_scored(
     (outcome, s)
 }
 
-/// Runs `runs` two at a time.
-fn in_parallel<T: Send, R: Send>(runs: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
-    let f = &f;
-    let mut results = Vec::new();
-    let mut runs = runs.into_iter();
-    loop {
-        let batch: Vec<T> = runs.by_ref().take(2).collect();
-        if batch.is_empty() {
-            return results;
-        }
-        results.extend(std::thread::scope(|scope| {
-            let handles: Vec<_> = batch.into_iter().map(|r| scope.spawn(move || f(r))).collect();
-            handles.into_iter().map(|h| h.join().unwrap()).collect::<Vec<_>>()
-        }));
-    }
-}
-
 /// A latency as "N.NN step cycles (S.SSS s)".
 fn latency(l: Option<(f64, f64)>) -> String {
     l.map_or("never".into(), |(c, s)| format!("{c:.2} step cycles ({s:.3} s)"))
@@ -178,6 +161,11 @@ fn no_sensor_is_declared_broken_in_fault_free_walking() {
         );
         assert!(!o.truth.fell, "seed {seed} fell");
         assert_eq!(s.false_alarms().count(), 0, "seed {seed}: {:?}", s.verdicts);
+        assert!(
+            o.lesion_events.is_empty(),
+            "seed {seed}: a false lesion: {:?}",
+            o.lesion_events
+        );
         assert_eq!(s.early_touch_downs.iter().sum::<u32>(), 0, "seed {seed}");
         assert_eq!(s.false_hole_frames.iter().sum::<u32>(), 0, "seed {seed}");
         cycles += o.walker.step_cycles;

@@ -538,7 +538,7 @@ fn a_killed_leg_proc_leaves_the_rest_walking(transport: &str) {
             std::thread::sleep(Duration::from_millis(10));
         }
     };
-    sim_time(5.0, "before the kill");
+    let before = sim_time(5.0, "before the kill");
     let victim = list_nodes(&ns)
         .into_iter()
         .find(|n| n.process == "leg-L2")
@@ -547,6 +547,23 @@ fn a_killed_leg_proc_leaves_the_rest_walking(transport: &str) {
     unsafe { libc::kill(victim.pid, libc::SIGKILL) };
     let killed_at = truth.latest().unwrap().map(|t| t.stamp.sim_seconds()).unwrap_or(5.0);
     let later = sim_time(killed_at + 5.0, "after the kill");
+    // The robot walks on without the leg: lesioned, on five legs, at more than half its speed.
+    let six_speed = before.distance_m / (before.stamp.sim_seconds() - 0.5) as f32;
+    let five_speed =
+        (later.distance_m - before.distance_m) / (later.stamp.sim_seconds() - before.stamp.sim_seconds()) as f32;
+    eprintln!(
+        "{transport}: {:.1} mm/s on six legs, {:.1} mm/s after the kill; roll {:.1}°, pitch {:.1}°",
+        six_speed * 1e3,
+        five_speed * 1e3,
+        later.max_abs_roll_deg,
+        later.max_abs_pitch_deg
+    );
+    assert!(five_speed >= 0.5 * six_speed, "{transport}: walking on after the kill");
+    assert_eq!(later.fell, 0, "{transport}: no fall");
+    assert!(
+        later.max_abs_roll_deg <= 15.0 && later.max_abs_pitch_deg <= 15.0,
+        "{transport}: tilt"
+    );
     assert_eq!(later.leg_driven[Leg::L2.index()], 0, "the killed leg has no drive");
     for leg in Leg::ALL.iter().filter(|l| **l != Leg::L2) {
         assert_eq!(later.leg_driven[leg.index()], 1, "{leg} keeps its drive");
@@ -571,6 +588,23 @@ fn a_killed_leg_proc_leaves_the_rest_walking(transport: &str) {
             .any(|e| e["kind"] == "process-died" && e["process"] == "leg-L2"),
         "the launcher reports the death: {events:?}"
     );
+    // A local-processor failure is lesioned like a broken leg, within two step cycles.
+    let cycle_s = s["step_cycle_s"].as_f64().unwrap();
+    let lesion = events
+        .iter()
+        .find(|e| e["kind"] == "leg-lesioned" && e["leg"] == "L2")
+        .unwrap_or_else(|| panic!("{transport}: L2 never lesioned: {events:?}"));
+    let after = (lesion["sim_time_s"].as_f64().unwrap() - killed_at) / cycle_s;
+    eprintln!("{transport}: L2 lesioned {after:.2} step cycles after its leg-proc was killed");
+    assert!(
+        (-0.2..=2.0).contains(&after),
+        "{transport}: lesioned {after:.2} cycles after the kill"
+    );
+    assert_eq!(
+        lesion["false_alarm"], false,
+        "{transport}: a dead leg-proc is a failure"
+    );
+    assert_eq!(s["false_alarms"], 0, "{transport}");
     for (name, status, died) in processes(&s) {
         if name == "leg-L2" {
             assert!(died && status.is_none(), "leg-L2 was killed by a signal");

@@ -229,6 +229,12 @@ impl LowLevelNetwork {
             {
                 self.load_recalibration[k].forget_drift();
             }
+            // The velocity sensor's recalibration was judged by this potentiometer.
+            if injury == Injury::Broken
+                && let Some(&joint) = Joint::ALL.iter().find(|j| Channel::position_of(**j) == channel)
+            {
+                self.rate_recalibration[joint.index()].undo_last_cycle();
+            }
             self.events.push(InjuryEvent { channel, injury });
         }
     }
@@ -321,8 +327,13 @@ impl LowLevelNetwork {
         };
         let in_hole = input.in_hole;
         let on_rail = |c: Channel| matches!(input.counts[c.index()], 0 | 255);
-        // A stance is judged in halves.
-        let part = (input.phase == StepPhase::Stance && input.progress >= 0.5) as u8;
+        // A stance is judged in parts.
+        let part = if input.phase == StepPhase::Stance {
+            let parts = p.stance_parts.max(1);
+            ((input.progress.clamp(0.0, 1.0) * parts as f32) as u32).min(parts - 1) as u8
+        } else {
+            0
+        };
         let mut finished = [None; 3];
         finished[0] = self.contact_phases[0].push(input.phase, part, position_state, on_rail(Channel::ShoulderPos), p);
         for k in 0..2 {
@@ -438,6 +449,11 @@ impl LowLevelNetwork {
                 Some(true) if verdict.potentiometer == Some(true) => {
                     self.rate_windows[j].failed_residual = None;
                 }
+                // (Only against a working potentiometer whose window was clean: a residual
+                // against a dead one is no offset.)
+                Some(false) if !pot_ok || self.erratic_in_window[pot.index()] => {
+                    self.rate_windows[j].failed_residual = None;
+                }
                 Some(false) => {
                     // A steady residual two windows running is a DC step: recalibrated.
                     if let Some(before) = self.rate_windows[j].failed_residual
@@ -489,9 +505,9 @@ impl LowLevelNetwork {
             }
             // A clipped reading (on a rail) stands for what the potentiometer's change says the
             // sensor would have read (noisy, but it keeps the cycle's integral unbiased); a
-            // broken sensor spoils the cycle.
+            // broken sensor, or a broken potentiometer to judge it by, spoils the cycle.
             let vc = self.calibration[i];
-            if self.agents[i].is_broken() {
+            if self.agents[i].is_broken() || self.agents[Channel::position_of(joint).index()].is_broken() {
                 r.spoil();
             } else if matches!(c, 0 | 255) {
                 let rate = (input.joint_angle[j] - self.last_angle[j]) / self.frame_dt;

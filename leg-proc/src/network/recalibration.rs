@@ -136,9 +136,21 @@ pub struct RateRecalibration {
     sum_counts: f64,
     frames: u32,
     start: Option<(f32, f64)>,
+    /// Offset, its time and drift before the last cycle changed them.
+    before_last_cycle: Option<(f32, f64, f32)>,
 }
 
 impl RateRecalibration {
+    /// Takes back what the last cycle taught: its potentiometer was declared broken since, and
+    /// may have been failing in it already.
+    pub fn undo_last_cycle(&mut self) {
+        if let Some((offset, at_s, drift)) = self.before_last_cycle.take() {
+            self.offset = offset;
+            self.at_s = at_s;
+            self.drift_counts_s = drift;
+        }
+    }
+
     /// The offset (counts) at `now_s`, moved on by its drift (for at most
     /// `network.recalibration_extrapolate_s` past the last cycle).
     pub fn offset(&self, now_s: f64, params: &NetworkParams) -> f32 {
@@ -169,6 +181,7 @@ impl RateRecalibration {
             let measured = (self.sum_counts / self.frames as f64) as f32 - expected;
             let middle = start_s + 0.5 * span as f64;
             if measured.abs() <= params.recalibration_max_counts {
+                self.before_last_cycle = Some((self.offset, self.at_s, self.drift_counts_s));
                 let predicted = self.offset(middle, params);
                 let error = measured - predicted;
                 let max = params.recalibration_max_drift_counts_s;
