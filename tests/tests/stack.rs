@@ -1116,6 +1116,65 @@ fn a_timeline_stops_continues_and_kills_leg_procs_at_their_times() {
     every_process_exited_cleanly(&s, &ns, &dir);
 }
 
+/// A local-processor failure is lesioned like a broken leg and reintegrated once the processor is
+/// back (paper §7.5, DESIGN §7): a hung leg-proc (SIGSTOP) is lesioned, and after SIGCONT retried
+/// and reintegrated; a killed one, started again three seconds later, likewise. Each
+/// within two step cycles (of its stop or kill, and of its retry); no fall, no false alarm.
+#[test]
+fn a_hung_or_killed_leg_proc_is_lesioned_and_reintegrated_once_it_is_back() {
+    let _one = serial();
+    let ns = namespace("lesion-procs");
+    let dir = run_dir(&ns);
+    std::fs::create_dir_all(&dir).unwrap();
+    let timeline = dir.join("processes.toml");
+    std::fs::write(
+        &timeline,
+        "[[events]]\nat_s = 3.0\naction = \"stop\"\nprocess = \"leg-R2\"\n\n\
+         [[events]]\nat_s = 6.0\naction = \"cont\"\nprocess = \"leg-R2\"\n\n\
+         [[events]]\nat_s = 13.0\naction = \"kill\"\nprocess = \"leg-L3\"\n\n\
+         [[events]]\nat_s = 16.0\naction = \"restart\"\nprocess = \"leg-L3\"\n",
+    )
+    .unwrap();
+    let timeline_s = timeline.display().to_string();
+    let out = run_lockstep_with(&ns, &dir, Some("worlds/flat.toml"), 26.0, &["--faults", &timeline_s]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&dir);
+    let events = logged(&s);
+    let cycle_s = s["step_cycle_s"].as_f64().unwrap();
+    let first = |kind: &str, who: &str, from_s: f64| -> f64 {
+        events
+            .iter()
+            .find(|e| e.kind == kind && (e.leg == who || e.process == who) && e.sim_time_s >= from_s)
+            .unwrap_or_else(|| panic!("no {kind} of {who} after {from_s} s: {events:?}"))
+            .sim_time_s
+    };
+    for (leg, process, down_kind, up_kind) in [
+        ("R2", "leg-R2", "process-stopped", "process-continued"),
+        ("L3", "leg-L3", "process-died", "process-restarted"),
+    ] {
+        let down = first(down_kind, process, 0.0);
+        let lesioned = first("leg-lesioned", leg, down);
+        let up = first(up_kind, process, down);
+        let retried = first("leg-retried", leg, up);
+        let reintegrated = first("leg-reintegrated", leg, retried);
+        eprintln!(
+            "{process}: lesioned {:.2} step cycles after its {down_kind}, retried {:.2} s after its \
+             {up_kind}, reintegrated {:.2} cycles after the retry",
+            (lesioned - down) / cycle_s,
+            retried - up,
+            (reintegrated - retried) / cycle_s
+        );
+        assert!((lesioned - down) / cycle_s <= 2.0, "{process}: lesioned late");
+        assert!(
+            (reintegrated - retried) / cycle_s <= 2.0,
+            "{process}: reintegrated late"
+        );
+    }
+    assert_eq!(s["fell"], false);
+    assert_eq!(s["false_alarms"], 0, "{events:?}");
+    every_process_exited_cleanly(&s, &ns, &dir);
+}
+
 /// `hannibal restart`: a killed leg-proc is started again and its leg is driven again; a running
 /// one is stopped and started again. Neither needs any clean-up by hand.
 #[test]
