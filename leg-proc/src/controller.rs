@@ -136,6 +136,8 @@ impl LegController {
             commanded_angle: target,
         });
         self.decoder.offset_correction = self.network.offsets();
+        self.decoder.potentiometer_trusted =
+            std::array::from_fn(|j| !self.network.is_broken(Channel::position_of(Joint::ALL[j])));
         let working = self.network.contact_sensors_working();
         let contact = self.ground_contact.decide_held(&filters, ctx.phase, working);
         let hole = step_in_hole(&ctx, &contact, working);

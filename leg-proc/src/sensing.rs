@@ -6,6 +6,12 @@
 //! [`GlitchFilter`] first, which holds the prediction from the last sample and the joint's
 //! velocity sensor instead of a sample that lands implausibly far from it. The load sensors need
 //! no such filter: the ground-contact decision already asks for agreement over sensors and time.
+//!
+//! A potentiometer that is not trusted (its injury agent declares it broken, or its sample lies
+//! outside its plausible band, where a broken wire reads) is replaced by the same prediction for
+//! as long as it is not: the joint's angle dead-reckoned from its velocity sensor, the robust
+//! virtual sensor of a lost potentiometer. The servo keeps the joint where it was meant to be
+//! instead of driving it against a rail until the leg is lesioned.
 
 use ipc_types::{CHANNELS_PER_LEG, Channel, Joint};
 use robot_model::StackConfig;
@@ -43,8 +49,8 @@ pub struct GlitchFilter {
 
 impl GlitchFilter {
     /// Filters one sample (counts); `predicted_change` is the change since the last sample the
-    /// velocity sensor expects (counts).
-    pub fn filter(&mut self, sample: f32, predicted_change: f32, limit_counts: f32) -> f32 {
+    /// velocity sensor expects (counts). An untrusted sample is always replaced by the prediction.
+    pub fn filter(&mut self, sample: f32, predicted_change: f32, limit_counts: f32, trusted: bool) -> f32 {
         let out = match self.last {
             Some(last) => {
                 let predicted = last
@@ -53,7 +59,9 @@ impl GlitchFilter {
                     } else {
                         0.0
                     };
-                if (sample - predicted).abs() > limit_counts && !self.replaced_last {
+                if !trusted {
+                    predicted
+                } else if (sample - predicted).abs() > limit_counts && !self.replaced_last {
                     self.replaced_last = true;
                     self.replaced += 1;
                     predicted
@@ -79,6 +87,11 @@ pub struct Decoder {
     glitch_filters: [GlitchFilter; 3],
     glitch_limit_counts: f32,
     frame_dt: f32,
+    /// Per joint: its potentiometer is trusted (set by the leg controller from the network's
+    /// injury agents); an untrusted one is dead-reckoned from its velocity sensor.
+    pub potentiometer_trusted: [bool; 3],
+    /// Each potentiometer's plausible band of counts (the network's sensor model).
+    potentiometer_band: [(u8, u8); 3],
 }
 
 impl Decoder {
@@ -91,6 +104,11 @@ impl Decoder {
             glitch_filters: [GlitchFilter::default(); 3],
             glitch_limit_counts: config.sensing.potentiometer_glitch_counts,
             frame_dt: config.rates.frame_dt() as f32,
+            potentiometer_trusted: [true; 3],
+            potentiometer_band: std::array::from_fn(|j| {
+                let i = Channel::position_of(Joint::ALL[j]).index();
+                (config.network.band_low_counts[i], config.network.band_high_counts[i])
+            }),
         }
     }
 
@@ -110,9 +128,15 @@ impl Decoder {
         let joint_angle = std::array::from_fn(|j| {
             let pot = Channel::position_of(joints[j]);
             let gain = self.calibration[pot.index()].gain;
-            let raw = counts[pot.index()] as f32;
-            let filtered =
-                self.glitch_filters[j].filter(raw, joint_velocity[j] * self.frame_dt * gain, self.glitch_limit_counts);
+            let count = counts[pot.index()];
+            let (low, high) = self.potentiometer_band[j];
+            let trusted = self.potentiometer_trusted[j] && (low..=high).contains(&count);
+            let filtered = self.glitch_filters[j].filter(
+                count as f32,
+                joint_velocity[j] * self.frame_dt * gain,
+                self.glitch_limit_counts,
+                trusted,
+            );
             self.value_of(pot, filtered)
         });
         let gauge = std::array::from_fn(|j| self.value(Channel::force_of(joints[j]), counts));
@@ -183,16 +207,50 @@ mod tests {
         let mut x = 100.0;
         for _ in 0..5 {
             x += 2.0;
-            assert_eq!(f.filter(x, 2.0, 8.0), x, "a moving joint is followed");
+            assert_eq!(f.filter(x, 2.0, 8.0, true), x, "a moving joint is followed");
         }
         assert_eq!(
-            f.filter(250.0, 2.0, 8.0),
+            f.filter(250.0, 2.0, 8.0, true),
             x + 2.0,
             "a glitch is replaced by the prediction"
         );
-        assert_eq!(f.filter(x + 4.0, 2.0, 8.0), x + 4.0, "and the next sample is taken");
-        assert_eq!(f.filter(0.0, 0.0, 8.0), x + 4.0);
-        assert_eq!(f.filter(0.0, 0.0, 8.0), 0.0, "a wire that stays at the rail is seen");
+        assert_eq!(
+            f.filter(x + 4.0, 2.0, 8.0, true),
+            x + 4.0,
+            "and the next sample is taken"
+        );
+        assert_eq!(f.filter(0.0, 0.0, 8.0, true), x + 4.0);
+        assert_eq!(
+            f.filter(0.0, 0.0, 8.0, true),
+            0.0,
+            "a wire that stays at the rail is seen"
+        );
         assert_eq!(f.replaced, 2);
+    }
+
+    #[test]
+    fn an_untrusted_potentiometer_is_dead_reckoned_from_its_velocity_sensor() {
+        let mut f = GlitchFilter::default();
+        f.filter(120.0, 0.0, 8.0, true);
+        // The wire breaks: the rail is never believed; the joint moves on as its velocity says.
+        assert_eq!(f.filter(0.0, 1.5, 8.0, false), 121.5);
+        assert_eq!(f.filter(0.0, 1.5, 8.0, false), 123.0);
+        assert_eq!(f.filter(0.0, -0.5, 8.0, false), 122.5);
+        // Repaired and trusted again: one sample far off is a glitch, the next is believed.
+        assert_eq!(f.filter(140.0, 0.0, 8.0, true), 122.5);
+        assert_eq!(f.filter(140.0, 0.0, 8.0, true), 140.0);
+    }
+
+    #[test]
+    fn a_potentiometer_on_a_rail_is_not_believed_even_before_it_is_declared_broken() {
+        let config = StackConfig::default();
+        let mut d = Decoder::new(&config, LegKinematics::new(ipc_types::Leg::L1, &config.body));
+        let mut counts = [128u8; CHANNELS_PER_LEG];
+        let before = d.decode(&counts).joint_angle;
+        for _ in 0..10 {
+            counts[Channel::ShoulderPos.index()] = 0;
+            let after = d.decode(&counts).joint_angle;
+            assert!((after[1] - before[1]).abs() < 0.05, "{before:?} {after:?}");
+        }
     }
 }

@@ -69,7 +69,31 @@ impl Gait {
     /// together), each slot the tripod's swing time plus `gait.fewer_legs_landing_s` for the
     /// landing before the next slot lifts. The fewest slots (the fastest gait) whose best
     /// assignment of legs to slots and body shift keeps `gait.min_stability_margin_m` is taken.
+    ///
+    /// The robot is left-right symmetric: of a set of legs and its mirror image, the one whose
+    /// legs come first in `Leg::ALL`'s order is planned, and the other walks its mirror image
+    /// (equally good gaits differ by which search finds first, and must not differ by side).
     pub fn for_legs(usable: [bool; LEG_COUNT], params: &GaitParams, neutral: &[Point; LEG_COUNT]) -> Option<Self> {
+        let mirrored = mirror(usable);
+        if bits(mirrored) < bits(usable) && is_mirror_image(neutral) {
+            return Self::plan(mirrored, params, neutral).map(|g| g.mirrored());
+        }
+        Self::plan(usable, params, neutral)
+    }
+
+    /// This gait on the other side: each leg does what its mirror image did, sideways shifts
+    /// reversed.
+    fn mirrored(self) -> Self {
+        let other = |i: usize| (i + LEG_COUNT / 2) % LEG_COUNT;
+        Gait {
+            phase_offset: std::array::from_fn(|i| self.phase_offset[other(i)]),
+            usable: mirror(self.usable),
+            foot_shift_m: [self.foot_shift_m[0], -self.foot_shift_m[1]],
+            ..self
+        }
+    }
+
+    fn plan(usable: [bool; LEG_COUNT], params: &GaitParams, neutral: &[Point; LEG_COUNT]) -> Option<Self> {
         let legs: Vec<usize> = (0..LEG_COUNT).filter(|&i| usable[i]).collect();
         let n = legs.len();
         if n == LEG_COUNT {
@@ -181,6 +205,22 @@ impl Gait {
             .map(|k| support_margin(&self.stance_feet(neutral, k as f64 / MARGIN_SAMPLES as f64)))
             .fold(f32::INFINITY, f32::min)
     }
+}
+
+/// Each leg's mirror image across the body's centre line (L1 and R1, L2 and R2, L3 and R3).
+fn mirror<T: Copy>(per_leg: [T; LEG_COUNT]) -> [T; LEG_COUNT] {
+    std::array::from_fn(|i| per_leg[(i + LEG_COUNT / 2) % LEG_COUNT])
+}
+
+/// The legs of a set as bits, leg i at bit i.
+fn bits(usable: [bool; LEG_COUNT]) -> u8 {
+    (0..LEG_COUNT).fold(0, |b, i| b | ((usable[i] as u8) << i))
+}
+
+/// The neutral foot places are left-right mirror images (the default robot's are).
+fn is_mirror_image(neutral: &[Point; LEG_COUNT]) -> bool {
+    let m = mirror(*neutral);
+    (0..LEG_COUNT).all(|i| (neutral[i][0] - m[i][0]).abs() < 1e-6 && (neutral[i][1] + m[i][1]).abs() < 1e-6)
 }
 
 /// The neutral foot places of every leg, in the body frame.
@@ -328,6 +368,32 @@ mod tests {
         let g = Gait::for_legs(usable, &GaitParams::default(), &neutral()).unwrap();
         // The feet go towards the lost leg's side (left, +y): the body goes right.
         assert!(g.foot_shift_m[1] > 0.0, "{:?}", g.foot_shift_m);
+    }
+
+    #[test]
+    fn a_leg_lost_on_one_side_gives_the_mirror_image_of_the_gait_for_the_other() {
+        let params = GaitParams::default();
+        for (left, right) in [(Leg::L1, Leg::R1), (Leg::L2, Leg::R2), (Leg::L3, Leg::R3)] {
+            let lose = |l: Leg| {
+                let mut usable = [true; LEG_COUNT];
+                usable[l.index()] = false;
+                Gait::for_legs(usable, &params, &neutral()).unwrap()
+            };
+            let (a, b) = (lose(left), lose(right));
+            assert_eq!(
+                a.foot_shift_m,
+                [b.foot_shift_m[0], -b.foot_shift_m[1]],
+                "{left} {right}"
+            );
+            assert!((a.stability_margin_m - b.stability_margin_m).abs() < 1e-6);
+            for i in 0..LEG_COUNT {
+                assert_eq!(
+                    a.phase_offset[i],
+                    b.phase_offset[(i + 3) % LEG_COUNT],
+                    "{left}: leg {i}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -854,7 +854,16 @@ impl Walker {
             },
         };
         self.stance_height[i] = Some(baseline);
-        relative < baseline.highest - self.params.support_slip_m
+        // A foot that stood higher than it usually lands (it came down on a body tilted towards
+        // it, and lifted its corner as it was pressed down) sinks back to its usual height as it
+        // takes its share of the load: not a slip. It slips below its usual height.
+        let (usual, learnt) = self.touch_down_height[i][0];
+        let from = if learnt >= TOUCH_DOWNS_LEARNT {
+            baseline.highest.min(usual)
+        } else {
+            baseline.highest
+        };
+        relative < from - self.params.support_slip_m
     }
 
     /// One tick at simulation time `now_s`: the command for every leg.
