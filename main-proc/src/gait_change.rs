@@ -5,7 +5,7 @@
 //!
 //! 1. **To a safe moment**: the old gait walks on to its next touch-down, and the clock holds
 //!    there until every leg that stays has landed: every foot is down.
-//! 2. **Putting down** a leg that comes back (a retry): it steps down from where it was held up,
+//! 2. **Putting down** a leg that comes back (a retry): it takes a whole step from where it was held up (its joints seen to follow their commands in the air),
 //!    until it has ground contact.
 //! 3. **Shifting**: the body moves over its planted feet to the new gait's place.
 //!

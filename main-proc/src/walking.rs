@@ -349,8 +349,12 @@ impl Walker {
                 }
             }
             Stage::PuttingDown { leg, since_s } => {
-                let down = self.contact_ticks[leg] >= self.params.touch_down_ticks;
-                if down || now_s - since_s > self.params.step_down_timeout_s as f64 {
+                // A whole step from where the leg was held: its joints are seen to follow their
+                // commands in the air (the retry's test, paper §7.5.4) before it carries load.
+                let (lift, swing, _) = self.swing_times();
+                let t = now_s - since_s - lift - swing;
+                let down = t > 0.0 && self.contact_ticks[leg] >= self.params.touch_down_ticks;
+                if down || t > self.params.step_down_timeout_s as f64 {
                     tracing::info!(leg = %Leg::ALL[leg], sim_s = now_s, ground_contact = down, "leg put down into the walk");
                     self.gait.usable[leg] = true;
                     let stage = GaitChange::next_stage(&change.usable, &self.gait.usable, self.foot_shift, now_s);
@@ -478,10 +482,18 @@ impl Walker {
         }) = self.change
             && leg == i
         {
-            let (_, _, down) = self.swing_times();
+            let (lift, swing, down) = self.swing_times();
+            let t = now_s - since_s;
+            let (phase, progress) = if t < lift {
+                (StepPhase::Lift, t / lift)
+            } else if t < lift + swing {
+                (StepPhase::Swing, (t - lift) / swing)
+            } else {
+                (StepPhase::StepDown, (t - lift - swing) / down)
+            };
             return Some(LegCommand {
-                phase: StepPhase::StepDown as u8,
-                progress: (((now_s - since_s) / down) as f32).min(1.0e3),
+                phase: phase as u8,
+                progress: (progress as f32).min(1.0e3),
                 stride: self.gait.stride_m,
                 ..Default::default()
             });

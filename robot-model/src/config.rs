@@ -1004,6 +1004,18 @@ pub struct NetworkParams {
     /// The position sensor votes "where the servo holds it" while its thigh is within this of
     /// the commanded angle (rad) outside the step-down.
     pub position_track_rad: f32,
+    /// Sensor model of a driven joint (paper §7.5.1): through a lift and swing, where nothing
+    /// holds the leg, its joints follow their commands. Once a joint has been commanded along a
+    /// path of `follow_min_path_rad`, every window judges whether it has moved along it by
+    /// `follow_fraction` of it so far (as its potentiometer sees it): one that has not lost its
+    /// actuator, or its potentiometer lies, and the potentiometer fails (its agreement with its
+    /// velocity sensor, the derivative of its own signal, is then no evidence). The servo's lag
+    /// costs a working joint under a fifth of the path.
+    pub follow_min_path_rad: f32,
+    pub follow_fraction: f32,
+    /// ... for this long after a joint was found not following (s): about a step cycle, so that
+    /// a leg held up out of the way (nothing commanded, nothing to judge) can be reintegrated.
+    pub follow_memory_s: f32,
     /// Joint-rate election: a potentiometer and a velocity sensor agree within this (rad/s) over
     /// a window. A potentiometer count is 0.01 rad, so over 0.05 s its rate is good to about
     /// 0.3 rad/s (one s.d.).
@@ -1065,6 +1077,9 @@ impl Default for NetworkParams {
             stance_loaded_frames: 5,
             stance_parts: 2,
             position_track_rad: 0.15,
+            follow_min_path_rad: 0.2,
+            follow_fraction: 0.4,
+            follow_memory_s: 1.3,
             rate_tolerance_rad_s: 1.2,
             rate_command_tolerance_rad_s: 2.0,
             rate_step_agree_counts: 6.0,

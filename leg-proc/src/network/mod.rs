@@ -37,7 +37,7 @@ use leg_state::{LegState, LoadState};
 use monitor::{Check, PhaseRecorder, SensorMonitor};
 use pain::{Injury, InjuryAgent};
 use recalibration::{RateRecalibration, ZeroLoadRecalibration};
-use sensor_model::{MAX_WINDOW, phase_outcome, phase_plausible};
+use sensor_model::{MAX_WINDOW, joint_follows, phase_outcome, phase_plausible};
 
 /// The ground-contact consensus's voters: the position sensor (its pain is the shoulder
 /// potentiometer's), the vertical force strain gauge and the ankle.
@@ -71,6 +71,8 @@ pub struct NetworkInput<'a> {
 /// The kinds of check that excite or inhibit a sensor's pain.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CheckKind {
+    /// The sensor model of a driven joint: it follows its command in the air.
+    Following,
     /// The sensor monitor's window of samples (band, spikes).
     Samples,
     /// The sensor monitor's phase check against the sensor model.
@@ -140,6 +142,15 @@ pub struct LowLevelNetwork {
     erratic_in_window: [bool; CHANNELS_PER_LEG],
     /// Each joint's sensed angle on the last frame (rad).
     last_angle: [f32; JOINTS_PER_LEG],
+    /// Per joint through the current lift and swing: the commanded path (rad), and how far the
+    /// potentiometer saw the joint move along it.
+    follow: [(f32, f32); JOINTS_PER_LEG],
+    /// Per joint: when its last judgement found it not following its command (s). For a step
+    /// cycle after, its potentiometer's agreement with its velocity sensor (the derivative of its
+    /// own signal) is no evidence.
+    not_following_since: [Option<f64>; JOINTS_PER_LEG],
+    /// Simulation time of the frame being taken in (s).
+    now_s: f64,
 }
 
 impl LowLevelNetwork {
@@ -174,6 +185,9 @@ impl LowLevelNetwork {
             erratic_in_phase: [false; CHANNELS_PER_LEG],
             erratic_in_window: [false; CHANNELS_PER_LEG],
             last_angle: [0.0; JOINTS_PER_LEG],
+            follow: [(0.0, 0.0); JOINTS_PER_LEG],
+            not_following_since: [None; JOINTS_PER_LEG],
+            now_s: 0.0,
         }
     }
 
@@ -215,6 +229,15 @@ impl LowLevelNetwork {
             }
             (CheckKind::Phase | CheckKind::ContactConsensus, Check::Passed) if self.erratic_in_phase[i] => return,
             (CheckKind::RateConsensus, Check::Passed) if self.erratic_in_window[i] => return,
+            (CheckKind::RateConsensus, Check::Passed)
+                if Joint::ALL.iter().any(|j| {
+                    Channel::position_of(*j) == channel
+                        && self.not_following_since[j.index()]
+                            .is_some_and(|t| self.now_s - t < self.params.follow_memory_s as f64)
+                }) =>
+            {
+                return;
+            }
             _ => {}
         }
         let agent = &mut self.agents[channel.index()];
@@ -247,7 +270,11 @@ impl LowLevelNetwork {
     /// One frame; what the injury agents declared on it is in [`Self::events`].
     pub fn update(&mut self, input: &NetworkInput) {
         self.events.clear();
+        self.now_s = input.now_s;
         if self.phase != Some(input.phase) {
+            if input.phase == StepPhase::Lift {
+                self.follow = [(0.0, 0.0); JOINTS_PER_LEG];
+            }
             self.phase = Some(input.phase);
             self.frames_in_phase = 0;
         }
@@ -428,6 +455,19 @@ impl LowLevelNetwork {
             let residual = vel_counts - vc.offset - pot_rate * vc.gain;
             let vel_rate = vc.to_value(vel_counts - self.rate_recalibration[j].offset(input.now_s, &self.params));
             let commanded = (w.commanded[n - 1] - w.commanded[0]) / ((n - 1) as f32 * self.frame_dt);
+            // Through the lift and swing, the joint follows its command (its path so far).
+            // (Only while the joint is commanded to move: a leg held up out of the way shows
+            // nothing.)
+            let moving = (commanded * span).abs() > 0.01 * self.params.follow_min_path_rad;
+            if matches!(input.phase, StepPhase::Lift | StepPhase::Swing) && moving {
+                let f = &mut self.follow[j];
+                f.0 += (commanded * span).abs();
+                f.1 += pot_rate * span * commanded.signum();
+                if let Some(ok) = joint_follows(f.0, f.1, &self.params) {
+                    self.not_following_since[j] = (!ok).then_some(input.now_s);
+                    self.check(pot, CheckKind::Following, Check::of(ok));
+                }
+            }
             let (pot_ok, vel_ok) = (!self.is_broken(pot), !self.is_broken(vel));
             let p = &self.params;
             let mut verdict = elect_joint_rate(

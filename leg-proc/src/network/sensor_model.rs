@@ -128,9 +128,34 @@ pub fn phase_plausible(phase: StepPhase, record: &PhaseRecord, params: &NetworkP
     })
 }
 
+/// The sensor model of a driven joint through a lift and swing (paper §7.5.1): `commanded_path`,
+/// the commanded motion's length so far (rad); `along`, how far the potentiometer saw the joint
+/// move along it. `Some(false)`: the joint does not follow (a lost actuator, or a potentiometer
+/// that lies); `None`: too little commanded yet to tell.
+pub fn joint_follows(commanded_path: f32, along: f32, params: &NetworkParams) -> Option<bool> {
+    (commanded_path >= params.follow_min_path_rad).then_some(along >= params.follow_fraction * commanded_path)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_joint_that_does_not_follow_its_command_in_the_air_fails() {
+        let p = NetworkParams::default();
+        assert_eq!(joint_follows(0.8, 0.7, &p), Some(true), "a lagging servo follows");
+        assert_eq!(
+            joint_follows(0.8, 0.05, &p),
+            Some(false),
+            "a motor that is off does not"
+        );
+        assert_eq!(
+            joint_follows(0.8, -0.3, &p),
+            Some(false),
+            "a joint falling the other way"
+        );
+        assert_eq!(joint_follows(0.05, 0.0, &p), None, "too little commanded to tell");
+    }
 
     #[test]
     fn a_rail_is_outside_the_band_and_a_working_reading_inside() {
