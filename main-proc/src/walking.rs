@@ -482,18 +482,10 @@ impl Walker {
         }) = self.change
             && leg == i
         {
-            let (lift, swing, down) = self.swing_times();
-            let t = now_s - since_s;
-            let (phase, progress) = if t < lift {
-                (StepPhase::Lift, t / lift)
-            } else if t < lift + swing {
-                (StepPhase::Swing, (t - lift) / swing)
-            } else {
-                (StepPhase::StepDown, (t - lift - swing) / down)
-            };
+            let (phase, progress) = self.step_at(now_s - since_s);
             return Some(LegCommand {
                 phase: phase as u8,
-                progress: (progress as f32).min(1.0e3),
+                progress,
                 stride: self.gait.stride_m,
                 ..Default::default()
             });
@@ -505,9 +497,10 @@ impl Walker {
         })
     }
 
-    fn replacement_command(&self, i: usize, r: &Replacement, now_s: f64) -> LegCommand {
+    /// The phase and progress of a single step (lift, swing, then step-down), `t` seconds after
+    /// it began.
+    fn step_at(&self, t: f64) -> (StepPhase, f32) {
         let (lift, swing, down) = self.swing_times();
-        let t = now_s - r.started_s;
         let (phase, progress) = if t < lift {
             (StepPhase::Lift, t / lift)
         } else if t < lift + swing {
@@ -515,9 +508,14 @@ impl Walker {
         } else {
             (StepPhase::StepDown, (t - lift - swing) / down)
         };
+        (phase, progress.min(1.0e3) as f32)
+    }
+
+    fn replacement_command(&self, i: usize, r: &Replacement, now_s: f64) -> LegCommand {
+        let (phase, progress) = self.step_at(now_s - r.started_s);
         LegCommand {
             phase: phase as u8,
-            progress: progress.min(1.0e3) as f32,
+            progress,
             foothold_dx: r.foothold_dx,
             stride: self.leg_stride(i),
             ..Default::default()
