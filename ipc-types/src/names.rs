@@ -103,6 +103,16 @@ impl Channel {
         }
     }
 
+    /// The joint whose potentiometer this channel is, if it is one.
+    pub const fn potentiometer_joint(self) -> Option<Joint> {
+        match self {
+            Channel::HipPos => Some(Joint::Hip),
+            Channel::ShoulderPos => Some(Joint::Shoulder),
+            Channel::KneePos => Some(Joint::Knee),
+            _ => None,
+        }
+    }
+
     /// The velocity channel of a joint.
     pub const fn velocity_of(joint: Joint) -> Channel {
         match joint {

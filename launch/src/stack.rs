@@ -66,14 +66,18 @@ pub struct StackOptions {
     pub placement: Placement,
 }
 
-/// True if the events record a sensor fault on `channel` of `leg` in force at `sim_s`: the last
-/// `fault-injected` or `fault-cleared` of that channel at or before it was an injection.
+/// True if the events record a sensor fault on `channel` of `leg` in force at `sim_s`.
 pub fn fault_active(events: &[Event], leg: Leg, channel: Channel, sim_s: f64) -> bool {
-    let (leg, channel) = (leg.to_string(), channel.to_string());
+    fault_in_force(events, &leg.to_string(), &channel.to_string(), sim_s)
+}
+
+/// True if the last `fault-injected` or `fault-cleared` of `target` (a channel or a joint) of
+/// `leg` at or before `sim_s` was an injection.
+fn fault_in_force(events: &[Event], leg: &str, target: &str, sim_s: f64) -> bool {
     events
         .iter()
         .filter(|e| e.sim_time_s <= sim_s + 1e-9)
-        .filter(|e| e.leg.as_deref() == Some(leg.as_str()) && e.target.as_deref() == Some(channel.as_str()))
+        .filter(|e| e.leg.as_deref() == Some(leg) && e.target.as_deref() == Some(target))
         .rfind(|e| e.kind == "fault-injected" || e.kind == "fault-cleared")
         .is_some_and(|e| e.kind == "fault-injected")
 }
@@ -89,12 +93,9 @@ pub fn leg_failure_active(events: &[Event], leg: Leg, sim_s: f64) -> bool {
         .collect();
     targets.sort_unstable();
     targets.dedup();
-    let faulty = targets.iter().any(|target| {
-        before()
-            .filter(|e| e.leg.as_deref() == Some(name.as_str()) && e.target.as_deref() == Some(*target))
-            .rfind(|e| e.kind == "fault-injected" || e.kind == "fault-cleared")
-            .is_some_and(|e| e.kind == "fault-injected")
-    });
+    let faulty = targets
+        .iter()
+        .any(|target| fault_in_force(events, &name, target, sim_s));
     let down = before()
         .rfind(|e| e.process == process && e.kind.starts_with("process-"))
         .is_some_and(|e| e.kind == "process-died" || e.kind == "process-stopped");

@@ -75,7 +75,7 @@ impl Gait {
     /// (equally good gaits differ by which search finds first, and must not differ by side).
     pub fn for_legs(usable: [bool; LEG_COUNT], params: &GaitParams, neutral: &[Point; LEG_COUNT]) -> Option<Self> {
         let mirrored = mirror(usable);
-        if bits(mirrored) < bits(usable) && is_mirror_image(neutral) {
+        if leg_bits(mirrored) < leg_bits(usable) && is_mirror_image(neutral) {
             return Self::plan(mirrored, params, neutral).map(|g| g.mirrored());
         }
         Self::plan(usable, params, neutral)
@@ -213,7 +213,7 @@ fn mirror<T: Copy>(per_leg: [T; LEG_COUNT]) -> [T; LEG_COUNT] {
 }
 
 /// The legs of a set as bits, leg i at bit i.
-fn bits(usable: [bool; LEG_COUNT]) -> u8 {
+pub fn leg_bits(usable: [bool; LEG_COUNT]) -> u8 {
     (0..LEG_COUNT).fold(0, |b, i| b | ((usable[i] as u8) << i))
 }
 

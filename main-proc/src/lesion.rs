@@ -153,11 +153,6 @@ impl Lesions {
         &self.legs[i]
     }
 
-    /// Per leg: it is part of the walk (working, or being tried again).
-    pub fn in_use(&self) -> [bool; LEG_COUNT] {
-        std::array::from_fn(|i| self.legs[i].in_use())
-    }
-
     /// Per leg: the walk may use it: in use, and its newest message declares no critical
     /// potentiometer broken. A leg declared broken leaves the walk at once (the walk must not
     /// lean on a leg that does not know where its foot is); its lesion decides when it is tried

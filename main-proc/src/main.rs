@@ -15,6 +15,7 @@ use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegLesion, LegStatus, Stamp, WalkFinding};
 use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
+use main_proc::gait::leg_bits;
 use main_proc::lesion::{LesionEvent, LesionState, Lesions};
 use main_proc::liveness::{Change, Liveness};
 use main_proc::observer::{LegReport, Observer};
@@ -228,11 +229,4 @@ fn announce_lesion(
         ..Default::default()
     })?;
     Ok(())
-}
-
-/// Bit i set where `legs[i]` holds.
-fn leg_bits(legs: [bool; LEG_COUNT]) -> u8 {
-    legs.iter()
-        .enumerate()
-        .fold(0, |bits, (i, &on)| bits | ((on as u8) << i))
 }

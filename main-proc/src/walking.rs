@@ -24,7 +24,7 @@ use ipc_types::msg::LegCommand;
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
 use robot_model::config::{BodyGeometry, GaitParams};
 
-use crate::gait::{Gait, Point, neutral_feet};
+use crate::gait::{Gait, Point, leg_bits, neutral_feet};
 use crate::gait_change::{GaitChange, Stage};
 use crate::known_holes::{KnownHoles, Stepper};
 use crate::odometry::{LegOdometry, Pose};
@@ -243,7 +243,7 @@ impl Walker {
             prev_phase: [StepPhase::Stance; LEG_COUNT],
             touch_down_height: [[(0.0, 0); 2]; LEG_COUNT],
             gait_touch_down_heights: Vec::new(),
-            touch_down_heights_of: (1 << LEG_COUNT) - 1,
+            touch_down_heights_of: leg_bits([true; LEG_COUNT]),
             perched_before: [false; LEG_COUNT],
             touch_down_accepted: [false; LEG_COUNT],
             catching: [None; LEG_COUNT],
@@ -387,8 +387,7 @@ impl Walker {
                     }
                 }
                 tracing::info!(sim_s = now_s, usable = ?gait.usable, "the new gait walks");
-                let bits = |u: &[bool; LEG_COUNT]| (0..LEG_COUNT).fold(0u8, |b, i| b | ((u[i] as u8) << i));
-                let (old, new) = (self.touch_down_heights_of, bits(&gait.usable));
+                let (old, new) = (self.touch_down_heights_of, leg_bits(gait.usable));
                 self.touch_down_heights_of = new;
                 self.gait_touch_down_heights.retain(|(b, _)| *b != old);
                 self.gait_touch_down_heights.push((old, self.touch_down_height));

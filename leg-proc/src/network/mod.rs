@@ -230,10 +230,9 @@ impl LowLevelNetwork {
             (CheckKind::Phase | CheckKind::ContactConsensus, Check::Passed) if self.erratic_in_phase[i] => return,
             (CheckKind::RateConsensus, Check::Passed) if self.erratic_in_window[i] => return,
             (CheckKind::RateConsensus, Check::Passed)
-                if Joint::ALL.iter().any(|j| {
-                    Channel::position_of(*j) == channel
-                        && self.not_following_since[j.index()]
-                            .is_some_and(|t| self.now_s - t < self.params.follow_memory_s as f64)
+                if channel.potentiometer_joint().is_some_and(|j| {
+                    self.not_following_since[j.index()]
+                        .is_some_and(|t| self.now_s - t < self.params.follow_memory_s as f64)
                 }) =>
             {
                 return;
@@ -254,7 +253,7 @@ impl LowLevelNetwork {
             }
             // The velocity sensor's recalibration was judged by this potentiometer.
             if injury == Injury::Broken
-                && let Some(&joint) = Joint::ALL.iter().find(|j| Channel::position_of(**j) == channel)
+                && let Some(joint) = channel.potentiometer_joint()
             {
                 self.rate_recalibration[joint.index()].undo_last_cycle();
             }
