@@ -87,8 +87,10 @@ struct Args {
 
 /// How long body-sim waits at start-up for every process to answer its first frame.
 const STARTUP_TIMEOUT: Duration = Duration::from_secs(20);
-/// How often the first frame is re-sent at start-up, for processes that subscribe late.
-const STARTUP_RESEND: Duration = Duration::from_millis(50);
+/// How often a frame whose answers are awaited is sent again, for a process that subscribed
+/// after it went out: at start-up, and in lockstep a process restarted meanwhile (a subscriber
+/// does not see what was sent before it).
+const RESEND_PERIOD: Duration = Duration::from_millis(50);
 /// A paced run that falls this far behind its wall-clock schedule starts a new schedule.
 const MAX_PACED_LAG: Duration = Duration::from_millis(100);
 
@@ -485,13 +487,19 @@ impl Body {
     /// they all answered.
     fn await_answers(&mut self, ports: &Ports, waker: &Waker, bus: &Bus, who: Awaited, until: Instant) -> Result<bool> {
         self.drain(ports)?;
+        let mut resend_at = Instant::now() + RESEND_PERIOD;
         while !self.answered(who) {
-            let left = until.saturating_duration_since(Instant::now());
+            let now = Instant::now();
+            let left = until.saturating_duration_since(now);
             if left.is_zero() || bus.stop_requested() {
                 return Ok(self.answered(who));
             }
+            if now >= resend_at {
+                self.resend(ports)?;
+                resend_at = now + RESEND_PERIOD;
+            }
             // A signal that is not a stop request interrupts the wait, not the frame.
-            waker.wait(left);
+            waker.wait(left.min(resend_at.saturating_duration_since(now)));
             self.drain(ports)?;
         }
         Ok(true)
@@ -603,7 +611,7 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
             break;
         }
         body.resend(ports)?;
-        let resend_at = Instant::now() + STARTUP_RESEND;
+        let resend_at = Instant::now() + RESEND_PERIOD;
         while Instant::now() < resend_at && !body.all_answered() {
             waker.wait(resend_at.saturating_duration_since(Instant::now()));
             body.drain(ports)?;

@@ -58,6 +58,45 @@ pub fn init_tracing() {
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
 }
 
+/// Logs once when body-sim's frames stop coming for a while (wall clock: the simulation's clock
+/// stops with them), and once when they come again; a process that waits for frames stays
+/// blocked on its event meanwhile, and a stop signal still ends it.
+#[derive(Debug)]
+pub struct FrameSilence {
+    last: std::time::Instant,
+    after: std::time::Duration,
+    silent: bool,
+}
+
+impl FrameSilence {
+    pub fn new(after: std::time::Duration) -> Self {
+        FrameSilence {
+            last: std::time::Instant::now(),
+            after,
+            silent: false,
+        }
+    }
+
+    /// A frame came.
+    pub fn frame(&mut self) {
+        self.last = std::time::Instant::now();
+        if std::mem::take(&mut self.silent) {
+            tracing::info!("body frames again");
+        }
+    }
+
+    /// No frame this time round.
+    pub fn none(&mut self) {
+        if !self.silent && self.last.elapsed() > self.after {
+            self.silent = true;
+            tracing::warn!(
+                after_s = self.after.as_secs_f64(),
+                "no body frame: body-sim is silent (stopped, hung or gone); waiting"
+            );
+        }
+    }
+}
+
 /// Logs rejected messages without flooding the log: the first few, then every hundredth.
 #[derive(Debug, Default)]
 pub struct RejectLog {

@@ -392,7 +392,7 @@ fn measure(options: StackOptions, stop: &AtomicBool) -> Result<Measured> {
             let _ = std::fs::remove_dir_all(&run_dir);
             bail!("interrupted");
         }
-        if stack.body_lost() || Instant::now() > limit {
+        if stack.ended().is_some() || Instant::now() > limit {
             stack.stop();
             bail!(
                 "the benchmark stack did not finish; see the logs in {}",

@@ -313,8 +313,8 @@ fn stop_flag() -> Result<Arc<AtomicBool>> {
 struct Finished {
     summary: Summary,
     run_dir: PathBuf,
-    /// body-sim died.
-    lost_body: bool,
+    /// Why the set stopped before its end (body-sim or main-proc lost), if it did.
+    ended: Option<String>,
 }
 
 /// Starts the set, runs it until its duration, a stop signal or the loss of body-sim (live view
@@ -323,15 +323,13 @@ fn run_stack(options: StackOptions, headless: bool, stop: &AtomicBool) -> Result
     let run_dir = options.run_dir.clone();
     let mut stack = Stack::start(options)?;
     let mut next_view = Instant::now() + VIEW_PERIOD;
-    let mut lost_body = false;
     let mut stdout = std::io::stdout();
     loop {
         stack.poll()?;
         if stop.load(Ordering::SeqCst) || stack.finished() {
             break;
         }
-        if stack.body_lost() {
-            lost_body = true;
+        if stack.ended().is_some() {
             break;
         }
         if !headless && Instant::now() >= next_view {
@@ -347,13 +345,14 @@ fn run_stack(options: StackOptions, headless: bool, stop: &AtomicBool) -> Result
     stack.stop();
     let summary = Summary::of(&stack);
     summary.write(&run_dir)?;
-    if lost_body {
-        eprintln!("hannibal: body-sim died; see {}", run_dir.join("body.log").display());
+    let ended = stack.ended().map(str::to_string);
+    if let Some(why) = &ended {
+        eprintln!("hannibal: {why}; the set was stopped (logs in {})", run_dir.display());
     }
     Ok(Finished {
         summary,
         run_dir,
-        lost_body,
+        ended,
     })
 }
 
@@ -362,7 +361,7 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     let Finished {
         summary,
         run_dir,
-        lost_body,
+        ended,
     } = run_stack(options(&args)?, args.headless, &stop)?;
     println!(
         "stopped after {:.1} simulated s ({:.1} wall s): walked {:.2} m, {} step cycles, {} pauses, {}; summary in {}",
@@ -374,7 +373,7 @@ fn run(args: RunArgs) -> Result<ExitCode> {
         if summary.fell { "FELL" } else { "did not fall" },
         run_dir.join("summary.json").display()
     );
-    Ok(if lost_body {
+    Ok(if ended.is_some() {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS

@@ -48,6 +48,11 @@ pub fn send(action: ProcessAction, args: SignalArgs) -> Result<ExitCode> {
             names.join(" ")
         )));
     }
+    if action == ProcessAction::Restart
+        && let Err(e) = robot_model::schedule::restartable(&args.process)
+    {
+        bail!(BadInput(e));
+    }
     let ns = &args.namespace;
     let Some((signal, name)) = signal_of(action) else {
         return restart(ns, &args.process);

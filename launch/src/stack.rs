@@ -151,6 +151,10 @@ pub struct ChildProcess {
     restart_requested: Option<Instant>,
     /// It died and its restart policy starts it again at this time.
     respawn_at: Option<Instant>,
+    /// When it was last started.
+    spawned_at: Instant,
+    /// Killed by the launcher because it hung: why.
+    killed_hung: Option<String>,
 }
 
 impl ChildProcess {
@@ -175,6 +179,8 @@ impl ChildProcess {
         self.stopped = false;
         self.restart_requested = None;
         self.respawn_at = None;
+        self.spawned_at = Instant::now();
+        self.killed_hung = None;
         for warning in placement.apply(&self.name, self.pid) {
             tracing::warn!(process = %self.name, "{warning}");
         }
@@ -354,11 +360,44 @@ pub struct Stack {
     rejected: RejectLog,
     pub truth: Option<GroundTruth>,
     pub gait: Option<GaitCommand>,
+    /// What the main-procs before the one now running counted (a restarted one counts from 0).
+    earlier_counts: WalkCounts,
+    /// When body-sim's clock last moved, and when main-proc last sent a new gait command.
+    clock_moved: Instant,
+    gait_came: Instant,
+    /// Why the set cannot go on (body-sim or main-proc lost for good), once it cannot.
+    ended: Option<String>,
     pub status: [Option<LegStatus>; LEG_COUNT],
     pub events: Vec<Event>,
     pub started: Instant,
     /// How many of the timeline's process events have been played.
     process_events_played: usize,
+}
+
+/// The walk's counts over the whole run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WalkCounts {
+    pub step_cycles: u64,
+    pub pauses: u64,
+    pub hole_replacements: u32,
+}
+
+impl WalkCounts {
+    fn of(g: &GaitCommand) -> Self {
+        WalkCounts {
+            step_cycles: g.step_cycles,
+            pauses: g.pauses,
+            hole_replacements: g.hole_replacements,
+        }
+    }
+
+    fn plus(self, o: WalkCounts) -> Self {
+        WalkCounts {
+            step_cycles: self.step_cycles + o.step_cycles,
+            pauses: self.pauses + o.pauses,
+            hole_replacements: self.hole_replacements + o.hole_replacements,
+        }
+    }
 }
 
 /// The directory of the stack's executables: the launcher's own.
@@ -454,6 +493,10 @@ impl Stack {
             rejected: RejectLog::default(),
             truth: None,
             gait: None,
+            earlier_counts: WalkCounts::default(),
+            clock_moved: Instant::now(),
+            gait_came: Instant::now(),
+            ended: None,
             status: [None; LEG_COUNT],
             events: Vec::new(),
             started: Instant::now(),
@@ -473,6 +516,8 @@ impl Stack {
                 stopped: false,
                 restart_requested: None,
                 respawn_at: None,
+                spawned_at: Instant::now(),
+                killed_hung: None,
             };
             if let Err(e) = child.spawn(&stack.options.placement) {
                 stack.children.push(child);
@@ -494,7 +539,7 @@ impl Stack {
             if t.fell != 0 && self.truth.is_none_or(|old| old.fell == 0) {
                 self.events.push(Event::of_process(
                     t.stamp.sim_seconds(),
-                    "fell",
+                    "fall",
                     "body",
                     format!(
                         "body at {:?}, roll {:.1}°, pitch {:.1}°",
@@ -502,9 +547,28 @@ impl Stack {
                     ),
                 ));
             }
+            if self
+                .truth
+                .is_none_or(|old| old.stamp.sim_time_ns != t.stamp.sim_time_ns)
+            {
+                self.clock_moved = Instant::now();
+            }
             self.truth = Some(t);
         }
         if let Some(g) = self.gait_in.as_ref().map(|i| i.latest()).transpose()?.flatten() {
+            if let Some(old) = self.gait {
+                // A restarted main-proc counts from 0: what the one before counted is kept.
+                let (before, now) = (WalkCounts::of(&old), WalkCounts::of(&g));
+                if now.step_cycles < before.step_cycles
+                    || now.pauses < before.pauses
+                    || now.hole_replacements < before.hole_replacements
+                {
+                    self.earlier_counts = self.earlier_counts.plus(before);
+                }
+            }
+            if self.gait.is_none_or(|old| old.stamp.seq != g.stamp.seq) {
+                self.gait_came = Instant::now();
+            }
             self.gait = Some(g);
         }
         if let Some(inbox) = &self.status_in {
@@ -591,7 +655,13 @@ impl Stack {
             }
             let policy = self.options.restart.of(&name);
             let child = &mut self.children[i];
-            let after = if !policy.respawn {
+            let how = match child.killed_hung.take() {
+                Some(why) => format!("{why}: killed"),
+                None => exit.describe(),
+            };
+            let after = if name == "body" {
+                "not restarted (a new body-sim would be a new run)".to_string()
+            } else if !policy.respawn {
                 "not restarted (respawn is off)".to_string()
             } else if child.restarts >= policy.max_restarts {
                 format!("not restarted: it was restarted {} times already", child.restarts)
@@ -599,13 +669,16 @@ impl Stack {
                 child.respawn_at = Some(Instant::now() + Duration::from_secs_f64(policy.restart_delay_s));
                 format!("restarted in {} s", policy.restart_delay_s)
             };
-            tracing::warn!(process = %name, "process died: {}; {after}", exit.describe());
-            self.events.push(Event::of_process(
-                now,
-                "process-died",
-                &name,
-                format!("{}; {after}", exit.describe()),
-            ));
+            tracing::warn!(process = %name, "process died: {how}; {after}");
+            self.events
+                .push(Event::of_process(now, "process-died", &name, format!("{how}; {after}")));
+            if child.respawn_at.is_none() && self.ended.is_none() && (name == "body" || name == "main") {
+                self.ended = Some(if name == "body" {
+                    format!("body died ({how}): the robot's body and world are gone")
+                } else {
+                    format!("main died ({how}), {after}: nothing walks the robot")
+                });
+            }
         }
         for child in &mut self.children {
             // Asked to restart, but it does not stop: killed.
@@ -624,8 +697,14 @@ impl Stack {
                 ));
             }
         }
+        self.watch_hung();
         // A process stopped (SIGSTOP) or continued since the last look.
-        for child in self.children.iter_mut().filter(|c| c.is_running()) {
+        // (One killed for hanging is neither: it is dying.)
+        for child in self
+            .children
+            .iter_mut()
+            .filter(|c| c.is_running() && c.killed_hung.is_none())
+        {
             let stopped = procfs::state(child.pid) == "stopped";
             if stopped != child.stopped {
                 child.stopped = stopped;
@@ -640,6 +719,59 @@ impl Stack {
             }
         }
         Ok(())
+    }
+
+    /// body-sim or main-proc hung: no output for `restart.hung_after_s` of wall time (body-sim:
+    /// its clock stands still; main-proc: no new gait command while the clock moves). main-proc
+    /// is killed, and restarted if its policy says so; otherwise the set cannot go on. A hung
+    /// leg-proc is left to the robot, which lesions its leg.
+    fn watch_hung(&mut self) {
+        let limit = Duration::from_secs_f64(self.options.restart.hung_after_s);
+        let clock_started = self.sim_time_s() > 0.0;
+        if self.ended.is_some() || self.finished() || !clock_started {
+            return;
+        }
+        let silent_for = |c: &ChildProcess, since: Instant| since.max(c.spawned_at).elapsed();
+        let clock_stands = self
+            .child("body")
+            .filter(|c| c.is_running())
+            .map(|c| silent_for(c, self.clock_moved))
+            .filter(|&d| d > limit);
+        if let Some(d) = clock_stands {
+            let why = format!("body hung: its clock has not moved for {:.1} s", d.as_secs_f64());
+            tracing::error!("{why}; the set stops");
+            self.ended = Some(why);
+            return;
+        }
+        let policy = self.options.restart.of("main");
+        let gait_came = self.gait_came;
+        let Some(main) = self
+            .children
+            .iter_mut()
+            .find(|c| c.name == "main" && c.is_running() && c.killed_hung.is_none() && c.restart_requested.is_none())
+        else {
+            return;
+        };
+        // Only while the clock moves: a body-sim that stopped stops main-proc's gait commands
+        // too (and is the one hung).
+        let silent = silent_for(main, gait_came);
+        if silent <= limit || self.clock_moved.elapsed() > limit / 2 {
+            return;
+        }
+        let why = format!("hung (no gait command for {:.1} s)", silent.as_secs_f64());
+        if policy.respawn && main.restarts < policy.max_restarts {
+            tracing::warn!(process = "main", "{why}: SIGKILL, then a restart");
+            main.killed_hung = Some(why);
+            main.signal(libc::SIGKILL);
+        } else {
+            let after = if policy.respawn {
+                format!("not restarted: it was restarted {} times already", main.restarts)
+            } else {
+                "not restarted (respawn is off)".into()
+            };
+            tracing::error!(process = "main", "{why}, {after}; the set stops");
+            self.ended = Some(format!("main {why}, {after}: nothing walks the robot"));
+        }
     }
 
     /// Sends the signals of the timeline's process events whose time has come (`now`, simulated);
@@ -677,6 +809,10 @@ impl Stack {
             tracing::warn!(process = %name, "restart {why}: no such process in this set");
             return Ok(());
         };
+        if let Err(e) = robot_model::schedule::restartable(name) {
+            tracing::warn!(process = %name, "restart {why} refused: {e}");
+            return Ok(());
+        }
         if child.is_running() {
             tracing::info!(process = %name, "restart {why}: stopping it");
             child.restart_requested = Some(Instant::now());
@@ -700,11 +836,16 @@ impl Stack {
         self.truth.is_some_and(|t| t.finished != 0)
     }
 
-    /// True if body-sim is gone and will not come back: nothing can go on.
-    pub fn body_lost(&self) -> bool {
-        self.children
-            .iter()
-            .any(|c| c.name == "body" && !c.is_running() && c.respawn_at.is_none() && c.restart_requested.is_none())
+    /// Why the set cannot go on, once it cannot: body-sim gone or hung, or main-proc gone or
+    /// hung and not restarted.
+    pub fn ended(&self) -> Option<&str> {
+        self.ended.as_deref()
+    }
+
+    /// The walk's counts over the run, across main-proc restarts.
+    pub fn walk_counts(&self) -> WalkCounts {
+        let now = self.gait.as_ref().map(WalkCounts::of).unwrap_or_default();
+        self.earlier_counts.plus(now)
     }
 
     /// The child process called `name` (`body`, `main`, `leg-L1` ...).

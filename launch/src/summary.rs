@@ -43,6 +43,10 @@ pub struct Summary {
     pub step_cycles: u64,
     pub pauses: u64,
     pub hole_replacements: u32,
+    /// Why the set stopped before its duration or a stop signal: body-sim or main-proc lost
+    /// (dead and not restarted, or hung); absent if it did not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ended_early: Option<String>,
     pub walk_state: String,
     pub stopped_at_cliff: bool,
     /// Final body centre (m, world frame).
@@ -68,6 +72,7 @@ impl Summary {
     pub fn of(stack: &Stack) -> Summary {
         let truth = stack.truth.unwrap_or_default();
         let gait = stack.gait.unwrap_or_default();
+        let counts = stack.walk_counts();
         let sim = truth.stamp.sim_seconds();
         let wall = stack.started.elapsed().as_secs_f64();
         let state = gait.walk_state();
@@ -91,9 +96,10 @@ impl Summary {
             max_abs_pitch_deg: truth.max_abs_pitch_deg as f64,
             heading_error_deg: truth.yaw_deg as f64,
             fell: truth.fell != 0,
-            step_cycles: gait.step_cycles,
-            pauses: gait.pauses,
-            hole_replacements: gait.hole_replacements,
+            step_cycles: counts.step_cycles,
+            pauses: counts.pauses,
+            hole_replacements: counts.hole_replacements,
+            ended_early: stack.ended().map(str::to_string),
             walk_state: state.name().to_string(),
             stopped_at_cliff: state == WalkState::StoppedAtCliff,
             final_body_position: truth.body_position.map(f64::from),
@@ -102,7 +108,7 @@ impl Summary {
             findings,
             false_findings,
             false_alarms: stack.events.iter().filter(|e| e.is_false_alarm()).count() as u32,
-            step_cycle_s: (gait.step_cycles > 0).then(|| sim / gait.step_cycles as f64),
+            step_cycle_s: (counts.step_cycles > 0).then(|| sim / counts.step_cycles as f64),
             processes: stack
                 .children
                 .iter()

@@ -14,14 +14,15 @@ pub fn render(stack: &Stack) -> String {
     let ratio = if wall > 0.0 { sim / wall } else { 0.0 };
     let truth = stack.truth.unwrap_or_default();
     let gait = stack.gait.unwrap_or_default();
+    let counts = stack.walk_counts();
     let _ = writeln!(
         out,
         "hannibal [{}]  sim {sim:7.1} s  wall {wall:7.1} s  sim/real {ratio:5.2}  {}  cycles {}  pauses {}  holes {}  distance {:.2} m  roll {:+.1}°  pitch {:+.1}°{}",
         stack.options.namespace,
         gait.walk_state(),
-        gait.step_cycles,
-        gait.pauses,
-        gait.hole_replacements,
+        counts.step_cycles,
+        counts.pauses,
+        counts.hole_replacements,
         truth.distance_m,
         truth.roll_deg,
         truth.pitch_deg,

@@ -64,6 +64,8 @@ pub struct LegController {
     stance_filter_s: f32,
     /// The last frame's joint targets and foot target, and its time.
     last_target: Option<([f32; 3], Vec3, f64)>,
+    /// main-proc is silent: the leg holds instead of following the (old) gait command.
+    main_silent: bool,
 }
 
 impl LegController {
@@ -85,7 +87,14 @@ impl LegController {
             frame_dt: config.rates.frame_dt() as f32,
             stance_filter_s: config.servo.stance_filter_s,
             last_target: None,
+            main_silent: false,
         }
+    }
+
+    /// main-proc fell silent (`true`: the leg holds, its foot down, [`FootTrajectory::hold`]) or
+    /// is back (it follows the gait commands again).
+    pub fn set_main_silent(&mut self, silent: bool) {
+        self.main_silent = silent;
     }
 
     /// The leg's low-level network (pains, injury states, offsets).
@@ -107,7 +116,11 @@ impl LegController {
     ) -> (LegOutput, &[InjuryEvent]) {
         let sensed = self.decoder.decode(counts);
         let before = self.trajectory.target()[2];
-        let foot_target = self.trajectory.update(cmd, now_s, self.last_contact, sensed.foot);
+        let foot_target = if self.main_silent {
+            self.trajectory.hold(cmd, now_s, self.last_contact)
+        } else {
+            self.trajectory.update(cmd, now_s, self.last_contact, sensed.foot)
+        };
         let descending = self.trajectory.phase() == StepPhase::StepDown && foot_target[2] < before - 1e-6;
         self.descending_frames = if descending { self.descending_frames + 1 } else { 0 };
         let previous = self.last_target.map(|(q, _, _)| q).unwrap_or(sensed.joint_angle);

@@ -13,6 +13,7 @@
 //!   monitors), being built.
 
 pub mod controller;
+pub mod main_silence;
 pub mod network;
 pub mod sensing;
 pub mod servo;

@@ -1,7 +1,8 @@
 //! `leg-proc --leg L1..R3`: the local processor of one leg. One event loop: wait for this leg's
 //! sensor frame, run the leg controller on it (with its low-level fault-tolerance network), answer
 //! with a servo command and a leg status (every sensor's pain, injury state and recalibrated
-//! offset), and send the potentiometer injury message every 0.1 s of simulation time.
+//! offset), and send the potentiometer injury message every 0.1 s of simulation time. Without
+//! gait commands (main-proc silent) the leg holds, its foot down, until they come again.
 
 use std::time::Duration;
 
@@ -11,9 +12,10 @@ use ipc_types::bus::{Wake, Woken};
 use ipc_types::msg::{
     GaitCommand, InjuryMessage, LegCommand, LegStatus, SensorFrame, SensorInjury, ServoCommand, Stamp,
 };
-use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
+use ipc_types::process::{CommonArgs, FrameSilence, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{Leg, StepPhase, Topic, monotonic_ns};
 use leg_proc::controller::LegController;
+use leg_proc::main_silence::{MainChange, MainSilence};
 use leg_proc::network::pain::Injury;
 use robot_model::StackConfig;
 use tracing::{info, warn};
@@ -60,9 +62,11 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
         ..Default::default()
     };
     let mut gait = (0u64, standing);
+    let mut main_silence = MainSilence::new(config.timing.main_silent_after_s);
     let mut next_injury_s = 0.0;
     let mut rejected = RejectLog::default();
     let mut last_answer = None;
+    let mut frame_silence = FrameSilence::new(Duration::from_millis(config.timing.lockstep_answer_timeout_ms));
 
     // Paced, woken ahead of each frame (`timing.wake_ahead_us`).
     let mut frame_wake = config.timing.frame_wake(&config.rates, args.common.lockstep);
@@ -74,11 +78,18 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
         // The newest gait command first: in lockstep it was published before this frame.
         while let Some(g) = gait_in.receive()? {
             match g.validate() {
-                Ok(()) => gait = (g.stamp.seq, g.legs[leg.index()]),
+                Ok(()) => {
+                    gait = (g.stamp.seq, g.legs[leg.index()]);
+                    main_silence.heard(g.stamp.sim_seconds());
+                }
                 Err(e) => rejected.reject(&e),
             }
         }
-        let Some(frame) = sensor_in.latest()? else { continue };
+        let Some(frame) = sensor_in.latest()? else {
+            frame_silence.none();
+            continue;
+        };
+        frame_silence.frame();
         match frame.validate() {
             Ok(l) if l == leg => {}
             Ok(other) => {
@@ -98,6 +109,17 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
         let out = match last_answer {
             Some((seq, out)) if seq == frame.stamp.seq => out,
             _ => {
+                match main_silence.frame(now_s) {
+                    Some(MainChange::Silent) => {
+                        warn!(
+                            sim_s = now_s,
+                            "no gait command: main-proc is silent; the leg holds, its foot down"
+                        )
+                    }
+                    Some(MainChange::Back) => info!(sim_s = now_s, "gait commands again: the leg follows the gait"),
+                    None => {}
+                }
+                controller.set_main_silent(main_silence.silent());
                 let (out, injuries) = controller.step_with_events(&frame.counts, now_s, &gait.1);
                 for event in injuries {
                     let pain = out.pain[event.channel.index()];

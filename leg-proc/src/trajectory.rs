@@ -54,6 +54,9 @@ pub struct FootTrajectory {
     foot_shift: [f32; 2],
     /// The gait epoch last commanded: a stance goes on from where the foot stands when it changes.
     gait_epoch: u8,
+    /// Held while main-proc is silent ([`FootTrajectory::hold`]); the next command starts its
+    /// phase afresh from where the foot is.
+    held: bool,
 }
 
 impl FootTrajectory {
@@ -72,6 +75,7 @@ impl FootTrajectory {
             cleared_at: None,
             foot_shift: [0.0, 0.0],
             gait_epoch: 0,
+            held: false,
         }
     }
 
@@ -97,6 +101,39 @@ impl FootTrajectory {
     /// True once the step-down command has reached the probe depth.
     pub fn probe_at_bottom(&self) -> bool {
         self.phase == StepPhase::StepDown && self.target[2] <= self.lowest_z() + 1e-5
+    }
+
+    /// Advances to `now_s` with no gait to follow (main-proc is silent; `last` is its last
+    /// command): a foot in the air comes straight down where it is until it finds the ground
+    /// (`ground_contact`) or the probe depth, and then stands; a planted foot stays where it is.
+    /// A lesioned leg stays up. The robot stands on all its feet until the gait comes back.
+    pub fn hold(&mut self, last: &LegCommand, now_s: f64, ground_contact: bool) -> Vec3 {
+        if last.lesioned != 0 {
+            return self.target;
+        }
+        if !self.held {
+            self.held = true;
+            if matches!(self.phase, StepPhase::Lift | StepPhase::Swing) {
+                self.phase = StepPhase::StepDown;
+                self.phase_start = self.target;
+                self.phase_start_s = now_s;
+                self.contact_z = None;
+            }
+        }
+        if self.phase == StepPhase::StepDown {
+            let p = &self.params;
+            if ground_contact {
+                // Planted: it stands, pressing the stance preload below where it touched.
+                self.phase = StepPhase::Stance;
+                self.target[2] = self.contact_z.unwrap_or(self.target[2]) - p.stance_preload_m;
+                self.phase_start = self.target;
+                self.phase_start_s = now_s;
+            } else {
+                let elapsed = (now_s - self.phase_start_s) as f32;
+                self.target[2] = (self.phase_start[2] - p.step_down_speed_m_s * elapsed).max(self.lowest_z());
+            }
+        }
+        self.target
     }
 
     fn foothold_x(&self, cmd: &LegCommand) -> f32 {
@@ -127,7 +164,9 @@ impl FootTrajectory {
             cmd.foot_shift_m[1] - self.foot_shift[1],
         ];
         self.foot_shift = cmd.foot_shift_m;
-        if phase != self.phase || stance_restarts {
+        // After a hold the foot is not where the phase left it: the phase starts afresh.
+        let resumed = std::mem::take(&mut self.held);
+        if phase != self.phase || stance_restarts || resumed {
             self.phase_start = self.target;
             if phase != self.phase && phase == StepPhase::Stance {
                 // A planted foot is held where it stands: pulling it to where it was meant to
@@ -246,6 +285,40 @@ mod tests {
         t.update(&cmd(StepPhase::Stance, 0.0), 0.5, true, landed);
         let end = t.update(&cmd(StepPhase::Stance, 1.0), 1.0, true, z(0.0));
         assert!((end[0] - (neutral[0] - 0.025)).abs() < 1e-5, "{end:?}");
+    }
+
+    #[test]
+    fn without_a_gait_a_foot_in_the_air_comes_straight_down_and_a_planted_one_stays() {
+        let params = GaitParams::default();
+        let neutral = [0.13, 0.18, params.stance_z_m];
+        let mut t = FootTrajectory::new(params.clone(), neutral);
+        t.update(&cmd(StepPhase::Lift, 1.0), 0.1, false, z(0.0));
+        let last = cmd(StepPhase::Swing, 0.5);
+        let mid = t.update(&last, 0.2, false, [0.0, 0.0, params.stance_z_m + 0.01]);
+        // main-proc falls silent: down where it is, not on to the foothold.
+        let first = t.hold(&last, 0.25, false);
+        let lower = t.hold(&last, 0.30, false);
+        assert_eq!(t.phase(), StepPhase::StepDown);
+        assert_eq!([lower[0], lower[1]], [mid[0], mid[1]]);
+        assert!(lower[2] < first[2] && first[2] <= mid[2], "{mid:?} {first:?} {lower:?}");
+        let touch = t.target()[2];
+        let stood = t.hold(&last, 0.32, true);
+        assert_eq!(t.phase(), StepPhase::Stance);
+        assert!((stood[2] - (touch - params.stance_preload_m)).abs() < 1e-6);
+        assert_eq!(t.hold(&last, 2.0, false), stood, "it stands, whatever the contact says");
+        // The gait comes back: its stance starts from where the foot stands.
+        let resumed = t.update(&cmd(StepPhase::Stance, 0.8), 2.005, true, stood);
+        assert!((resumed[0] - stood[0]).abs() < 1e-6, "{stood:?} {resumed:?}");
+        // A planted foot is held; a lesioned leg stays up.
+        let planted = t.hold(&cmd(StepPhase::Stance, 0.9), 2.1, true);
+        assert_eq!(t.hold(&cmd(StepPhase::Stance, 0.9), 2.5, false), planted);
+        let mut up = FootTrajectory::new(params.clone(), neutral);
+        let lesioned = LegCommand {
+            lesioned: 1,
+            ..cmd(StepPhase::Swing, 0.5)
+        };
+        let held_up = up.update(&lesioned, 0.1, false, z(0.0));
+        assert_eq!(up.hold(&lesioned, 1.0, false), held_up);
     }
 
     #[test]

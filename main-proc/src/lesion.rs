@@ -128,8 +128,10 @@ impl LegLesion {
 #[derive(Debug, Clone)]
 pub struct Lesions {
     legs: [LegLesion; LEG_COUNT],
-    /// Per leg: simulation time of its newest injury message (of the start, before the first).
-    heard_s: [f64; LEG_COUNT],
+    /// Per leg: simulation time of its newest injury message; before the first, of the first
+    /// frame seen (`None` until then), so a main-proc started in the middle of a run (restarted)
+    /// gives every leg-proc its deadline from then, not from the start of the run.
+    heard_s: [Option<f64>; LEG_COUNT],
     /// Per leg while silent: when its next "all broken" is due.
     silent_next_s: [Option<f64>; LEG_COUNT],
     period_s: f64,
@@ -142,7 +144,7 @@ impl Lesions {
     pub fn new(params: &LesionParams, period_s: f64, started: [bool; LEG_COUNT]) -> Self {
         Lesions {
             legs: std::array::from_fn(|_| LegLesion::new(params)),
-            heard_s: started.map(|s| if s { 0.0 } else { f64::NEG_INFINITY }),
+            heard_s: started.map(|s| if s { None } else { Some(f64::NEG_INFINITY) }),
             silent_next_s: [None; LEG_COUNT],
             period_s,
             deadline_s: params.message_deadline_s,
@@ -163,7 +165,7 @@ impl Lesions {
 
     /// Leg `i`'s injury message, sent at `sim_s`.
     pub fn message(&mut self, i: usize, sim_s: f64, broken: [bool; JOINTS_PER_LEG]) -> Vec<(usize, LesionEvent)> {
-        self.heard_s[i] = self.heard_s[i].max(sim_s);
+        self.heard_s[i] = Some(self.heard_s[i].map_or(sim_s, |h| h.max(sim_s)));
         self.silent_next_s[i] = None;
         self.legs[i]
             .message(sim_s, broken)
@@ -176,7 +178,8 @@ impl Lesions {
     pub fn frame(&mut self, now_s: f64) -> Vec<(usize, LesionEvent)> {
         let mut events = Vec::new();
         for i in 0..LEG_COUNT {
-            if now_s - self.heard_s[i] > self.deadline_s + 1e-9 {
+            let heard_s = *self.heard_s[i].get_or_insert(now_s);
+            if now_s - heard_s > self.deadline_s + 1e-9 {
                 let next = self.silent_next_s[i].get_or_insert(now_s);
                 while *next <= now_s + 1e-9 {
                     let at = *next;
@@ -228,6 +231,30 @@ mod tests {
         );
         assert!(of_l2.iter().any(|(_, e)| *e == LesionEvent::Reintegrated), "{of_l2:?}");
         assert!(lesions.leg(1).in_use());
+    }
+
+    #[test]
+    fn a_main_proc_started_in_the_middle_of_a_run_counts_each_deadline_from_its_first_frame() {
+        let p = LesionParams::default();
+        let mut lesions = Lesions::new(&p, 0.1, [true; LEG_COUNT]);
+        // Restarted at 30 s: its first frame comes before any injury message.
+        assert!(lesions.frame(30.0).is_empty());
+        assert_eq!(lesions.walkable(), [true; LEG_COUNT]);
+        for i in 0..LEG_COUNT {
+            lesions.message(i, 30.05, [false; 3]);
+        }
+        assert!(lesions.frame(30.1).is_empty());
+        assert_eq!(lesions.walkable(), [true; LEG_COUNT]);
+        // A leg-proc that never speaks is still overdue after the deadline.
+        let mut lesions = Lesions::new(&p, 0.1, [true; LEG_COUNT]);
+        lesions.frame(30.0);
+        let t = 30.0 + p.message_deadline_s + 0.01;
+        for i in 1..LEG_COUNT {
+            lesions.message(i, t, [false; 3]);
+        }
+        lesions.frame(t);
+        assert!(lesions.leg(0).leg_pain() > 0, "L1 never heard from");
+        assert!((1..LEG_COUNT).all(|i| lesions.leg(i).leg_pain() == 0));
     }
 
     const BROKEN: [bool; 3] = [false, true, false];

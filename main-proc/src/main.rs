@@ -13,7 +13,7 @@ use clap::Parser;
 use ipc_types::bus::Wake;
 use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegLesion, LegStatus, Stamp, WalkFinding};
-use ipc_types::process::{CommonArgs, RejectLog, bad_input, exit_status, init_tracing};
+use ipc_types::process::{CommonArgs, FrameSilence, RejectLog, bad_input, exit_status, init_tracing};
 use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
 use main_proc::gait::leg_bits;
 use main_proc::lesion::{LesionEvent, LesionState, Lesions};
@@ -87,6 +87,9 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
     let mut pending: Option<(BodyFrame, Instant)> = None;
     let mut rejected = RejectLog::default();
     let mut last_gait: Option<GaitCommand> = None;
+    let mut frame_silence = FrameSilence::new(Duration::from_millis(config.timing.lockstep_answer_timeout_ms));
+    // Simulation time of the last frame walked.
+    let mut walked_s: Option<f64> = None;
 
     // Paced, woken ahead of each body frame (`timing.wake_ahead_us`).
     let mut frame_wake = config.timing.frame_wake(&config.rates, args.common.lockstep);
@@ -120,9 +123,17 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
                 Err(e) => rejected.reject(&e),
             }
         }
-        if let Some(b) = body_in.latest()? {
-            frame_wake.frame_seen(b.stamp.mono_ns);
-            pending = Some((b, Instant::now()));
+        match body_in.latest()? {
+            Some(b) => {
+                frame_silence.frame();
+                frame_wake.frame_seen(b.stamp.mono_ns);
+                // A frame sent again while its answers are awaited keeps its statuses' deadline.
+                if pending.is_none_or(|(p, _)| p.stamp.seq != b.stamp.seq) {
+                    pending = Some((b, Instant::now()));
+                }
+            }
+            None if pending.is_none() => frame_silence.none(),
+            None => {}
         }
         let Some((frame, since)) = pending else { continue };
         let seq = frame.stamp.seq;
@@ -154,6 +165,21 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
         for (i, event) in lesions.frame(frame.stamp.sim_seconds()) {
             announce_lesion(&lesion_out, &lesions, i, event, frame.stamp)?;
         }
+        let now_s = frame.stamp.sim_seconds();
+        if let Some(gap_s) = walked_s.map(|t| now_s - t)
+            && gap_s > config.timing.main_silent_after_s
+        {
+            // The leg-procs held their feet down meanwhile: the walk's clock, support plane and
+            // re-placements are out of date. It starts again from a stand, as a restarted
+            // main-proc's does, and keeps its counts.
+            warn!(
+                sim_s = now_s,
+                gap_s,
+                "main-proc did not run for a while (stopped, or starved of CPU): the walk starts again from a stand"
+            );
+            walker = Walker::new(config.gait.clone(), &config.body).with_counts_of(&walker);
+        }
+        walked_s = Some(now_s);
         walker.set_legs_in_use(lesions.walkable());
         observer.body_frame(frame.roll_counts, frame.pitch_counts, frame.stamp.sim_seconds());
         let observations: [LegObservation; LEG_COUNT] = std::array::from_fn(|i| {

@@ -263,6 +263,15 @@ impl Walker {
         }
     }
 
+    /// This walker, with the counts (step cycles, pauses, re-placements) of `earlier`: a walk
+    /// that starts again goes on counting.
+    pub fn with_counts_of(mut self, earlier: &Walker) -> Walker {
+        self.step_cycles = earlier.step_cycles;
+        self.pauses = earlier.pauses;
+        self.hole_replacements = earlier.hole_replacements;
+        self
+    }
+
     /// What the walk is doing: changing its gait and standing safe show over the walk's own
     /// state.
     pub fn state(&self) -> WalkState {

@@ -126,6 +126,7 @@ impl StackConfig {
             ("gait.slip_window_s", g.slip_window_s),
             ("rates.injury_period_s", r.injury_period_s as f32),
             ("rates.leg_pain_decay_period_s", r.leg_pain_decay_period_s as f32),
+            ("timing.main_silent_after_s", self.timing.main_silent_after_s as f32),
             ("body.body_mass_kg", b.body_mass_kg),
             ("body.coxa_m", b.coxa_m),
             ("body.thigh_m", b.thigh_m),
@@ -286,6 +287,11 @@ pub struct Timing {
     pub paced_status_timeout_ms: u64,
     /// Paced: simulated time without a servo command after which a leg loses drive (s).
     pub paced_silent_after_s: f64,
+    /// Simulated time without a gait command after which a leg-proc takes main-proc as silent
+    /// and holds its leg: a foot in the air comes down where it is, and the robot stands (s).
+    /// A quarter of a step cycle: long past a late gait command (one or two frames), short
+    /// enough that a swinging foot is not left in the air.
+    pub main_silent_after_s: f64,
     /// How often a blocked process wakes to check for a stop signal (ms).
     pub idle_wake_ms: u64,
     /// Paced: body-sim computes a frame's physics steps together, as soon as every process has
@@ -324,6 +330,7 @@ impl Default for Timing {
             lockstep_status_timeout_ms: 1000,
             paced_status_timeout_ms: 3,
             paced_silent_after_s: 0.05,
+            main_silent_after_s: 0.25,
             idle_wake_ms: 100,
             paced_physics_margin_ms: 1.0,
             wake_ahead_us: 0,
@@ -840,6 +847,12 @@ pub struct RestartParams {
     pub restart_delay_s: f64,
     /// Restarts after which a process that keeps dying stays down.
     pub max_restarts: u32,
+    /// Wall-clock seconds without output (ground truth from body-sim, a gait command from
+    /// main-proc) after which the launcher takes body-sim or main-proc as hung: main-proc is then
+    /// killed and restarted if its policy restarts it, and otherwise the set stops. Long enough
+    /// for a lockstep frame that waits on a silent process (`timing.lockstep_answer_timeout_ms`).
+    /// A hung leg-proc is the robot's own business: it lesions the leg.
+    pub hung_after_s: f64,
     /// Per process (`leg-L1` ... `leg-R3`, `main`, `body`): what differs from the default.
     pub processes: BTreeMap<String, ProcessRestart>,
 }
@@ -867,17 +880,18 @@ impl Default for RestartParams {
             respawn: false,
             restart_delay_s: 0.2,
             max_restarts: 5,
+            hung_after_s: 10.0,
             processes: BTreeMap::new(),
         }
     }
 }
 
 impl RestartParams {
-    /// The policy of `process`.
+    /// The policy of `process` (body-sim is never restarted: [`crate::schedule::restartable`]).
     pub fn of(&self, process: &str) -> RestartPolicy {
         let own = self.processes.get(process).cloned().unwrap_or_default();
         RestartPolicy {
-            respawn: own.respawn.unwrap_or(self.respawn),
+            respawn: own.respawn.unwrap_or(self.respawn) && crate::schedule::restartable(process).is_ok(),
             restart_delay_s: own.restart_delay_s.unwrap_or(self.restart_delay_s),
             max_restarts: own.max_restarts.unwrap_or(self.max_restarts),
         }
@@ -892,11 +906,22 @@ impl RestartParams {
                     names.join(" ")
                 )));
             }
+            if own.respawn == Some(true)
+                && let Err(e) = crate::schedule::restartable(name)
+            {
+                return Err(ConfigError::Invalid(format!("restart.processes.{name}.respawn: {e}")));
+            }
             if own.restart_delay_s.is_some_and(|d| d < 0.0) {
                 return Err(ConfigError::Invalid(format!(
                     "restart.processes.{name}.restart_delay_s must be at least 0"
                 )));
             }
+        }
+        if self.hung_after_s <= 0.0 {
+            return Err(ConfigError::Invalid(format!(
+                "restart.hung_after_s must be greater than 0 (it is {})",
+                self.hung_after_s
+            )));
         }
         if self.restart_delay_s < 0.0 {
             return Err(ConfigError::Invalid(
@@ -1203,6 +1228,12 @@ mod tests {
             ("[body]\nsolver_iterations = 0\n", "body.solver_iterations"),
             ("[gait]\nreplace_offsets_m = []\n", "gait.replace_offsets_m"),
             ("[timing]\nidle_wake_ms = 0\n", "timing.idle_wake_ms"),
+            ("[timing]\nmain_silent_after_s = 0.0\n", "timing.main_silent_after_s"),
+            ("[restart]\nhung_after_s = 0.0\n", "restart.hung_after_s"),
+            (
+                "[restart.processes.body]\nrespawn = true\n",
+                "restart.processes.body.respawn",
+            ),
             ("[gait]\nfoot_reach_m = 3.0\n", "neutral foot place"),
             ("[network]\nworking_at = 12\n", "network.working_at (12)"),
             (

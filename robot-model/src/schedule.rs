@@ -74,6 +74,19 @@ pub fn process_names() -> Vec<String> {
     ipc_types::bus::Wake::all().map(|w| w.process_name()).collect()
 }
 
+/// Whether `process` may be restarted: every process but body-sim, which is the robot's body
+/// and its world (a new one would start a new run at simulation time 0). The error says why.
+pub fn restartable(process: &str) -> Result<(), String> {
+    if process == "body" {
+        return Err(
+            "body cannot be restarted: body-sim is the robot's body and its world, and a new one \
+                    would be a new run (stop the set and run it again)"
+                .into(),
+        );
+    }
+    Ok(())
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawSchedule {
@@ -189,6 +202,7 @@ fn process_action(e: &RawEvent) -> Result<Option<ProcessAction>, String> {
     match &e.process {
         None => Err(format!("action `{}` needs `process`", e.action)),
         Some(p) if !names.contains(p) => Err(format!("unknown process `{p}` (expected one of: {})", names.join(" "))),
+        Some(p) if action == ProcessAction::Restart => restartable(p).map(|()| Some(action)),
         Some(_) => Ok(Some(action)),
     }
 }
@@ -325,6 +339,7 @@ kind = "sensor-broken"
                 "unknown action `explode`",
             ),
             ("action = \"kill\"\nprocess = \"leg-L7\"\n", "unknown process `leg-L7`"),
+            ("action = \"restart\"\nprocess = \"body\"\n", "body cannot be restarted"),
             ("action = \"stop\"\n", "needs `process`"),
             (
                 "action = \"cont\"\nprocess = \"main\"\nleg = \"L1\"\n",

@@ -1329,3 +1329,166 @@ fn bad_input_is_named_exits_2_and_starts_nothing() {
     let _ = std::fs::remove_file(&unreachable);
     assert_clean(&ns);
 }
+
+/// One run of [`a_killed_or_hung_main_proc_or_body_sim_is_restarted_or_ends_the_run_cleanly`]:
+/// a timeline of process events, a restart policy, and what the launcher says at the end.
+struct LostProcess {
+    tag: &'static str,
+    /// The timeline's events: (simulation time, action, process).
+    events: &'static [(f64, &'static str, &'static str)],
+    respawn: bool,
+    hung_after_s: f64,
+}
+
+/// A killed or hung main-proc or body-sim (DESIGN §2, issue: local- and whole-processor
+/// failures above the legs). The leg-procs notice a silent main-proc and hold their feet down;
+/// the launcher restarts main-proc if its policy says so (a hung one is killed first), and
+/// otherwise, or when body-sim is lost, stops the whole set cleanly, says why in `summary.json`
+/// (`ended_early`) and exits 1. A main-proc that is continued, or restarted, walks on from a
+/// stand: no fall, no false alarm, and the walk counts go on across the restart. Nothing of any
+/// namespace is left behind.
+#[test]
+fn a_killed_or_hung_main_proc_or_body_sim_is_restarted_or_ends_the_run_cleanly() {
+    let _one = serial();
+    let runs = [
+        LostProcess {
+            tag: "main-kill-respawn",
+            events: &[(4.0, "kill", "main")],
+            respawn: true,
+            hung_after_s: 10.0,
+        },
+        LostProcess {
+            tag: "main-stop-cont",
+            events: &[(4.0, "stop", "main"), (7.0, "cont", "main")],
+            respawn: false,
+            hung_after_s: 10.0,
+        },
+        LostProcess {
+            tag: "main-hung-respawn",
+            events: &[(4.0, "stop", "main")],
+            respawn: true,
+            hung_after_s: 2.0,
+        },
+        LostProcess {
+            tag: "main-kill",
+            events: &[(4.0, "kill", "main")],
+            respawn: false,
+            hung_after_s: 10.0,
+        },
+        LostProcess {
+            tag: "main-hung",
+            events: &[(4.0, "stop", "main")],
+            respawn: false,
+            hung_after_s: 2.0,
+        },
+        LostProcess {
+            tag: "body-kill",
+            events: &[(4.0, "kill", "body")],
+            respawn: true,
+            hung_after_s: 10.0,
+        },
+        LostProcess {
+            tag: "body-hung",
+            events: &[(4.0, "stop", "body")],
+            respawn: true,
+            hung_after_s: 2.0,
+        },
+    ];
+    for run in runs {
+        let ns = namespace(run.tag);
+        let dir = run_dir(&ns);
+        std::fs::create_dir_all(&dir).unwrap();
+        let timeline = dir.join("timeline.toml");
+        let text: String = run
+            .events
+            .iter()
+            .map(|(at, action, process)| {
+                format!("[[events]]\nat_s = {at}\naction = \"{action}\"\nprocess = \"{process}\"\n\n")
+            })
+            .collect();
+        std::fs::write(&timeline, text).unwrap();
+        let config = dir.join("config.toml");
+        std::fs::write(&config, format!("[restart]\nhung_after_s = {}\n", run.hung_after_s)).unwrap();
+        let (timeline_s, config_s) = (timeline.display().to_string(), config.display().to_string());
+        let respawn = if run.respawn { "--respawn" } else { "--no-respawn" };
+        let out = run_lockstep_with(
+            &ns,
+            &dir,
+            Some("worlds/flat.toml"),
+            16.0,
+            &["--faults", &timeline_s, "--config", &config_s, respawn],
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+        let s = summary(&dir);
+        let events = logged(&s);
+        let kinds = |process: &str| -> Vec<String> {
+            events
+                .iter()
+                .filter(|e| e.process == process && e.kind.starts_with("process-"))
+                .map(|e| e.kind.clone())
+                .collect()
+        };
+        let ended = s["ended_early"].as_str().unwrap_or_default().to_string();
+        let (distance, cycles) = (s["distance_m"].as_f64().unwrap(), s["step_cycles"].as_u64().unwrap());
+        eprintln!(
+            "{}: walked {distance:.2} m in {:.1} s, {cycles} step cycles; ended early: {ended:?}; main: {:?}",
+            run.tag,
+            s["sim_seconds"],
+            kinds("main")
+        );
+        let walks_on = run.tag != "main-kill" && run.tag != "main-hung" && !run.tag.starts_with("body");
+        if walks_on {
+            assert!(out.status.success(), "{}: {stderr}", run.tag);
+            assert!(ended.is_empty(), "{}: {ended}", run.tag);
+            // 4 s of walking before, and at least as much after (the whole run walks 1.3 m).
+            assert!(distance > 0.6, "{}: walked {distance} m", run.tag);
+            assert!(cycles >= 8, "{}: {cycles} step cycles", run.tag);
+            assert_eq!(s["fell"], false, "{}", run.tag);
+            for axis in ["max_abs_roll_deg", "max_abs_pitch_deg"] {
+                assert!(s[axis].as_f64().unwrap() < 15.0, "{}: {axis} {}", run.tag, s[axis]);
+            }
+            assert_eq!(s["false_alarms"], 0, "{}: {events:?}", run.tag);
+            let legs_held = std::fs::read_to_string(dir.join("leg-L1.log"))
+                .unwrap()
+                .contains("main-proc is silent; the leg holds");
+            let started_again = std::fs::read_to_string(dir.join("main.log"))
+                .unwrap()
+                .contains("the walk starts again from a stand");
+            match run.tag {
+                "main-kill-respawn" => assert_eq!(kinds("main"), ["process-died", "process-restarted"]),
+                "main-stop-cont" => {
+                    assert_eq!(kinds("main"), ["process-stopped", "process-continued"]);
+                    assert!(
+                        legs_held && started_again,
+                        "held {legs_held}, started again {started_again}"
+                    );
+                }
+                _ => {
+                    assert_eq!(kinds("main"), ["process-stopped", "process-died", "process-restarted"]);
+                    let died = events.iter().find(|e| e.kind == "process-died").unwrap();
+                    assert!(died.detail.contains("hung"), "{died:?}");
+                    assert!(legs_held);
+                }
+            }
+        } else {
+            assert_eq!(out.status.code(), Some(1), "{}: {stderr}", run.tag);
+            let (who, why) = match run.tag {
+                "main-kill" => ("main", "main died"),
+                "main-hung" => ("main", "main hung"),
+                "body-kill" => ("body", "body died"),
+                _ => ("body", "body hung"),
+            };
+            assert!(ended.starts_with(why), "{}: {ended}", run.tag);
+            assert!(stderr.contains(why), "{}: {stderr}", run.tag);
+            // It stopped at once, not at the end of its duration; and body-sim is never restarted.
+            assert!(s["sim_seconds"].as_f64().unwrap() < 16.0, "{}", run.tag);
+            assert!(!kinds(who).contains(&"process-restarted".to_string()), "{}", run.tag);
+            // The others were stopped cleanly by the launcher.
+            for (name, status, _) in processes(&s).into_iter().filter(|(n, _, _)| n != who) {
+                assert_eq!(status, Some(0), "{}: {name}", run.tag);
+            }
+        }
+        assert_clean(&ns);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
