@@ -1,0 +1,249 @@
+//! The cliff (paper §8.2): the front foot that found it is held up, the other five sweep the
+//! body back over their planted feet, the held foot is put down as far back as it reaches, the
+//! robot walks backwards a few step cycles, and the walk stops.
+
+use ipc_types::msg::LegCommand;
+use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
+
+use super::{LegObservation, Walker};
+
+/// The body moving back over planted feet, away from a cliff.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct WeightShift {
+    pub(super) started_s: f64,
+    /// Each leg's stance progress when the shift began.
+    pub(super) from_progress: [f32; LEG_COUNT],
+    /// The shift is over and the held foot is being put down.
+    pub(super) done: bool,
+}
+
+impl Walker {
+    /// A cliff ahead: hold the front leg up and back off; once stopped, a foot that finds no
+    /// ground where it can reach stays up.
+    pub(super) fn stop_at_cliff(&mut self, i: usize, now_s: f64) {
+        self.replacing[i] = None;
+        self.landing_late = [false; LEG_COUNT];
+        match self.state {
+            WalkState::BackingOff | WalkState::StoppedAtCliff if self.held_up.is_some_and(|h| h != i) => {
+                // The other front foot too: it goes as far back as it reaches.
+                self.start_replacement(i, now_s, None);
+            }
+            WalkState::StoppedAtCliff => {
+                tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "no ground within reach: the foot stays up");
+                self.held_up = Some(i);
+            }
+            _ => {
+                tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "cliff ahead: backing off from the edge");
+                self.findings.push((Finding::Cliff, Leg::ALL[i]));
+                self.state = WalkState::BackingOff;
+                self.held_up = Some(i);
+            }
+        }
+    }
+
+    /// The command of a leg while the robot backs off from a cliff.
+    pub(super) fn backing_off_command(&self, i: usize, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> LegCommand {
+        if self.held_up == Some(i) {
+            return LegCommand {
+                phase: StepPhase::Lift as u8,
+                progress: 1.0,
+                stride: self.params.stride_m,
+                ..Default::default()
+            };
+        }
+        match &self.shift {
+            Some(shift) => {
+                let u = ((now_s - shift.started_s) / self.params.cliff_shift_s as f64).clamp(0.0, 1.0) as f32;
+                LegCommand {
+                    phase: StepPhase::Stance as u8,
+                    progress: shift.from_progress[i] + u,
+                    stride: -self.params.cliff_shift_m,
+                    ..Default::default()
+                }
+            }
+            // First every foot down: a foot in the air steps down where it is going.
+            None if self.prev_phase[i] != StepPhase::Stance && !legs[i].ground_contact => LegCommand {
+                phase: StepPhase::StepDown as u8,
+                stride: self.params.stride_m,
+                ..Default::default()
+            },
+            None => LegCommand {
+                phase: StepPhase::Stance as u8,
+                progress: self.last_progress[i],
+                ..Default::default()
+            },
+        }
+    }
+
+    /// Backing off: starts the weight shift once every foot but the held one is down; once the
+    /// shift is done, puts the held foot down, as far back as it reaches, and starts the retreat.
+    pub(super) fn back_off(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
+        if self.retreat_until.is_some() {
+            return;
+        }
+        let down = |i: usize| Some(i) == self.held_up || !legs[i].alive || legs[i].ground_contact;
+        match self.shift {
+            None if self.replacing.iter().all(Option::is_none) && (0..LEG_COUNT).all(down) => {
+                self.shift = Some(WeightShift {
+                    started_s: now_s,
+                    from_progress: self.last_progress,
+                    done: false,
+                });
+            }
+            Some(s) if !s.done && now_s - s.started_s >= self.params.cliff_shift_s as f64 => {
+                tracing::warn!(
+                    sim_s = now_s,
+                    "weight moved back from the cliff: the held foot goes down"
+                );
+                self.shift = Some(WeightShift { done: true, ..s });
+                if let Some(h) = self.held_up.take() {
+                    let farthest_back = -self.params.max_foot_dx_m - 0.5 * self.params.stride_m;
+                    self.replace_at(h, now_s, None, farthest_back);
+                }
+            }
+            Some(s) if s.done && self.replacing.iter().all(Option::is_none) => {
+                tracing::warn!(sim_s = now_s, "every foot down: stepping back from the cliff");
+                self.shift = None;
+                // The gait restarts from a touch-down, where one tripod has just landed and the
+                // other is about to lift.
+                self.clock = self.next_touch_down(self.clock);
+                self.retreat_until = Some(self.next_touch_down(self.clock + self.params.cliff_retreat_cycles as f64));
+            }
+            _ => {}
+        }
+    }
+
+    /// Backing off from a cliff: before the weight shift every foot is put down, and one stepping
+    /// down over the edge too finds a hole and is re-placed behind it; then the shift and the
+    /// held foot ([`Walker::back_off`]).
+    pub(super) fn check_cliff(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
+        if self.state != WalkState::BackingOff {
+            return;
+        }
+        if self.shift.is_none() && self.retreat_until.is_none() {
+            for i in 0..LEG_COUNT {
+                let stepping_down = self.replacing[i].is_none()
+                    && self.held_up != Some(i)
+                    && self.prev_phase[i] == StepPhase::StepDown
+                    && !legs[i].contact();
+                if stepping_down && self.found_no_ground(i, now_s, legs) {
+                    self.on_hole(i, now_s, Finding::Hole);
+                }
+            }
+        }
+        // (A hole found there may have ended the backing off.)
+        if self.state == WalkState::BackingOff {
+            self.back_off(now_s, legs);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testing::*;
+    use super::*;
+
+    #[test]
+    fn a_front_foot_stepping_down_over_the_edge_while_backing_off_is_re_placed_not_waited_for() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let (l1, r1) = (Leg::L1.index(), Leg::R1.index());
+        let mut t = 0.0;
+        let mut cliff_with_r1_in_the_air = false;
+        while t < 12.0 {
+            let cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+                obs[i].step_in_hole = false;
+            }
+            // L1 finds a hole once; soon after, while R1 is in the air, the ground under L1
+            // gives way: the second front hole, so a cliff, with R1 still to come down.
+            if (2.5..2.9).contains(&t) && phase(&cmds[l1]) == StepPhase::StepDown && w.hole_replacements == 0 {
+                obs[l1].ground_contact = false;
+                obs[l1].step_in_hole = true;
+            }
+            let slip = w.hole_replacements == 1 && t > 3.0 && phase(&cmds[r1]) == StepPhase::Swing;
+            if slip && w.state() == WalkState::Walking {
+                obs[l1].foot_z_level = standing_on_flat_ground()[l1].foot_z_level - 0.03;
+            } else {
+                obs[l1].foot_z_level = standing_on_flat_ground()[l1].foot_z_level;
+            }
+            if w.state() == WalkState::BackingOff
+                && phase(&cmds[r1]) == StepPhase::StepDown
+                && w.replacing[r1].is_none()
+                && cmds[r1].stride > 0.0
+            {
+                // R1 comes down over the edge (wherever it comes down before it is re-placed, and
+                // before the robot steps back): no ground.
+                cliff_with_r1_in_the_air = true;
+                obs[r1].ground_contact = false;
+                obs[r1].step_in_hole = true;
+            }
+            t += DT;
+        }
+        assert!(cliff_with_r1_in_the_air, "the scenario happened");
+        assert_eq!(w.state(), WalkState::StoppedAtCliff, "the back-off went on to the end");
+    }
+
+    #[test]
+    fn both_front_legs_in_holes_mean_a_cliff_the_body_shifts_back_steps_back_and_the_walk_stops() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+        let mut t = 0.0;
+        let mut obs = all(true);
+        let mut shifted = false;
+        let mut stepped_back = false;
+        let mut held = None;
+        while t < 10.0 {
+            let cmds = w.tick(t, &obs);
+            if w.state() == WalkState::BackingOff && cmds.iter().any(|c| phase(c) == StepPhase::Swing && c.stride < 0.0)
+            {
+                stepped_back = true;
+            }
+            if w.state() == WalkState::BackingOff && !stepped_back {
+                // One front foot is held up; the others, once down, sweep forward together.
+                held = held.or_else(|| {
+                    [Leg::L1, Leg::R1]
+                        .into_iter()
+                        .find(|l| phase(&cmds[l.index()]) == StepPhase::Lift)
+                });
+                let planted: Vec<_> = cmds
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| Some(Leg::ALL[*i]) != held)
+                    .collect();
+                if planted
+                    .iter()
+                    .all(|(_, c)| phase(c) == StepPhase::Stance && c.stride < 0.0)
+                {
+                    shifted = true;
+                }
+            }
+            for leg in [Leg::L1, Leg::R1] {
+                // The edge: a front foot put down at or ahead of its forward foothold.
+                let c = cmds[leg.index()];
+                let over_edge = phase(&c) == StepPhase::StepDown && c.foothold_dx >= 0.0;
+                obs[leg.index()].ground_contact = !over_edge && phase(&c) != StepPhase::Lift;
+                obs[leg.index()].step_in_hole = over_edge;
+            }
+            t += DT;
+        }
+        assert!(held.is_some(), "the front foot that found the edge is held up");
+        assert!(
+            shifted,
+            "the body shifts back over the planted feet before the walk stops"
+        );
+        assert!(stepped_back, "then the robot walks backwards before it stops");
+        assert_eq!(w.state(), WalkState::StoppedAtCliff);
+        let cycles = w.step_cycles;
+        for _ in 0..400 {
+            let cmds = w.tick(t, &obs);
+            assert!(
+                cmds.iter().all(|c| phase(c) != StepPhase::Swing || c.foothold_dx < 0.0),
+                "no step forward"
+            );
+            t += DT;
+        }
+        assert_eq!(w.step_cycles, cycles, "a stopped robot takes no more steps");
+    }
+}

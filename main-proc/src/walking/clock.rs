@@ -1,0 +1,465 @@
+//! The step-cycle clock and the gait: each leg's phase from its place in the gait, the clock
+//! held at a touch-down that lacks contact (a pause, paper Fig 8), the gait of the legs in use
+//! and its change at a safe moment (a leg lost or back), and the stride per side that holds the
+//! heading.
+
+use ipc_types::msg::LegCommand;
+use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
+
+use crate::gait::{Gait, leg_bits};
+use crate::gait_change::{GaitChange, Stage};
+
+use super::{LegObservation, Walker};
+
+impl Walker {
+    /// The legs the lesion mechanisms leave in use (lesioned legs are not): the gait follows
+    /// them, changing at the next safe moment. A leg that leaves the walk counts as having ground
+    /// contact from now on (paper §7.5.2, masking).
+    pub fn set_legs_in_use(&mut self, in_use: [bool; LEG_COUNT]) {
+        if in_use == self.legs_in_use {
+            return;
+        }
+        self.legs_in_use = in_use;
+        let now_s = self.last_s.unwrap_or(0.0);
+        let target = Gait::for_legs(in_use, &self.params, &self.neutral);
+        match target {
+            Some(g) => tracing::info!(
+                usable = ?in_use, duty_factor = g.duty_factor, margin_m = g.stability_margin_m,
+                shift_m = ?g.foot_shift_m, "gait change planned"
+            ),
+            None => {
+                tracing::warn!(usable = ?in_use, "no statically stable gait on the legs in use: the robot will stand")
+            }
+        }
+        let unchanged = !self.standing_safe
+            && target.is_some_and(|g| g.usable == self.gait.usable && g.foot_shift_m == self.foot_shift);
+        if unchanged {
+            self.change = None;
+            return;
+        }
+        let stage = match self.change {
+            // Already stopped with every foot down: on from there.
+            Some(c) if !matches!(c.stage, Stage::ToSafeMoment { .. }) => {
+                GaitChange::next_stage(&in_use, &self.gait.usable, self.foot_shift, now_s)
+            }
+            Some(c) => c.stage,
+            None => Stage::ToSafeMoment {
+                stop_at: self.next_touch_down(self.clock),
+            },
+        };
+        self.change = Some(GaitChange {
+            usable: in_use,
+            target,
+            stage,
+        });
+    }
+
+    /// A gait change holds the walk: a leg is being put down, or the body shifts.
+    pub(super) fn holding_for_change(&self) -> bool {
+        self.change
+            .is_some_and(|c| !matches!(c.stage, Stage::ToSafeMoment { .. }))
+    }
+
+    /// Leg `i` takes part in the walk now: in use, and in the gait (or being put down into it).
+    pub(super) fn in_walk(&self, i: usize) -> bool {
+        let putting_down =
+            matches!(self.change, Some(GaitChange { stage: Stage::PuttingDown { leg, .. }, .. }) if leg == i);
+        self.legs_in_use[i] && (self.gait.usable[i] || putting_down)
+    }
+
+    /// The gait change's next stage, once its conditions hold.
+    pub(super) fn advance_change(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
+        let Some(change) = self.change else { return };
+        let contact = |i: usize| !legs[i].alive || legs[i].ground_contact;
+        match change.stage {
+            Stage::ToSafeMoment { stop_at } => {
+                let busy = self.state == WalkState::BackingOff
+                    || self.replacing.iter().any(Option::is_some)
+                    || self.catching.iter().any(Option::is_some);
+                let still = matches!(self.state, WalkState::Standing | WalkState::StoppedAtCliff) || self.standing_safe;
+                let at_stop = still || self.clock >= stop_at - 1e-9;
+                let all_down = (0..LEG_COUNT).all(contact) && !self.landing_late.iter().any(|l| *l);
+                if !busy && at_stop && all_down {
+                    tracing::info!(sim_s = now_s, "every foot down: changing the gait");
+                    let stage = GaitChange::next_stage(&change.usable, &self.gait.usable, self.foot_shift, now_s);
+                    self.change = Some(GaitChange { stage, ..change });
+                }
+            }
+            Stage::PuttingDown { leg, since_s } => {
+                // A whole step from where the leg was held: its joints are seen to follow their
+                // commands in the air (the retry's test, paper §7.5.4) before it carries load.
+                let (lift, swing, _) = self.swing_times();
+                let t = now_s - since_s - lift - swing;
+                let down = t > 0.0 && self.contact_ticks[leg] >= self.params.touch_down_ticks;
+                if down || t > self.params.step_down_timeout_s as f64 {
+                    tracing::info!(leg = %Leg::ALL[leg], sim_s = now_s, ground_contact = down, "leg put down into the walk");
+                    self.gait.usable[leg] = true;
+                    let stage = GaitChange::next_stage(&change.usable, &self.gait.usable, self.foot_shift, now_s);
+                    self.change = Some(GaitChange { stage, ..change });
+                }
+            }
+            Stage::Shifting { .. } => {
+                if let Some((at, done)) = change.body_shift(now_s, self.params.body_shift_s) {
+                    self.foot_shift = at;
+                    if done {
+                        self.finish_change(change, now_s);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The new gait takes over, a fresh step cycle from the current clock: its first leg lifts.
+    pub(super) fn finish_change(&mut self, change: GaitChange, now_s: f64) {
+        self.change = None;
+        self.gait_epoch = self.gait_epoch.wrapping_add(1);
+        self.landing_late = [false; LEG_COUNT];
+        self.waiting_since = [None; LEG_COUNT];
+        match change.target {
+            Some(mut gait) => {
+                let start = self.clock.fract() as f32;
+                for (i, offset) in gait.phase_offset.iter_mut().enumerate() {
+                    if gait.usable[i] {
+                        *offset = (*offset + start).rem_euclid(1.0);
+                    }
+                }
+                tracing::info!(sim_s = now_s, usable = ?gait.usable, "the new gait walks");
+                let (old, new) = (self.touch_down_heights_of, leg_bits(gait.usable));
+                self.touch_down_heights_of = new;
+                self.gait_touch_down_heights.retain(|(b, _)| *b != old);
+                self.gait_touch_down_heights.push((old, self.touch_down_height));
+                self.touch_down_height = self
+                    .gait_touch_down_heights
+                    .iter()
+                    .find(|(b, _)| *b == new)
+                    .map_or([[(0.0, 0); 2]; LEG_COUNT], |(_, h)| *h);
+                self.gait = gait;
+                self.standing_safe = false;
+            }
+            None => {
+                tracing::warn!(sim_s = now_s, usable = ?change.usable, "standing on the legs in use");
+                self.gait.usable = change.usable;
+                self.standing_safe = true;
+            }
+        }
+    }
+
+    /// The step phase and progress of leg `i` at the current clock.
+    pub(super) fn nominal(&self, i: usize) -> (StepPhase, f32) {
+        let s = self.gait.swing_fraction();
+        let u = self.gait.leg_phase(i, self.clock);
+        let p = &self.params;
+        let lift_end = s * p.lift_fraction;
+        let swing_end = s * (p.lift_fraction + p.swing_fraction);
+        if u < lift_end {
+            (StepPhase::Lift, u / lift_end)
+        } else if u < swing_end {
+            (StepPhase::Swing, (u - lift_end) / (swing_end - lift_end))
+        } else if u < s {
+            (StepPhase::StepDown, (u - swing_end) / (s - swing_end))
+        } else {
+            (StepPhase::Stance, (u - s) / self.gait.duty_factor)
+        }
+    }
+
+    /// Seconds of each part of a swing.
+    pub(super) fn swing_times(&self) -> (f64, f64, f64) {
+        let swing_s = (self.gait.swing_fraction() * self.gait.cycle_s) as f64;
+        (
+            swing_s * self.params.lift_fraction as f64,
+            swing_s * self.params.swing_fraction as f64,
+            swing_s * self.params.step_down_fraction as f64,
+        )
+    }
+
+    /// The first clock value at or after `clock` at which a leg touches down (ends its swing), so
+    /// that the clock can stop there with every foot on the ground or just about to lift.
+    pub(super) fn next_touch_down(&self, clock: f64) -> f64 {
+        let s = self.gait.swing_fraction() as f64;
+        (0..LEG_COUNT)
+            .filter(|&i| self.gait.usable[i])
+            .map(|i| {
+                let base = self.gait.phase_offset[i] as f64 + s;
+                base + (clock - base).ceil()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Leg `i`'s command where the lesion behaviour or a gait change decides it: a leg out of
+    /// the walk is held up out of the way (its sensor model reads it as a swing); a leg coming
+    /// back steps down; while the walk holds for a change, every other leg stands.
+    pub(super) fn change_command(&self, i: usize, now_s: f64) -> Option<LegCommand> {
+        if !self.in_walk(i) {
+            return Some(LegCommand {
+                phase: StepPhase::Swing as u8,
+                lesioned: 1,
+                ..Default::default()
+            });
+        }
+        if let Some(GaitChange {
+            stage: Stage::PuttingDown { leg, since_s },
+            ..
+        }) = self.change
+            && leg == i
+        {
+            let (phase, progress) = self.step_at(now_s - since_s);
+            return Some(LegCommand {
+                phase: phase as u8,
+                progress,
+                stride: self.gait.stride_m,
+                ..Default::default()
+            });
+        }
+        (self.holding_for_change() || self.standing_safe).then(|| LegCommand {
+            phase: StepPhase::Stance as u8,
+            progress: self.last_progress[i],
+            ..Default::default()
+        })
+    }
+
+    /// The phase and progress of a single step (lift, swing, then step-down), `t` seconds after
+    /// it began.
+    pub(super) fn step_at(&self, t: f64) -> (StepPhase, f32) {
+        let (lift, swing, down) = self.swing_times();
+        let (phase, progress) = if t < lift {
+            (StepPhase::Lift, t / lift)
+        } else if t < lift + swing {
+            (StepPhase::Swing, (t - lift) / swing)
+        } else {
+            (StepPhase::StepDown, (t - lift - swing) / down)
+        };
+        (phase, progress.min(1.0e3) as f32)
+    }
+
+    /// The stride of the walk: backwards while stepping back from a cliff. Footholds are offsets
+    /// from half a stride ahead of a foot's neutral place in the walking direction.
+    pub(super) fn walking_stride(&self) -> f32 {
+        if self.retreat_until.is_some() {
+            -self.gait.stride_m
+        } else {
+            self.gait.stride_m
+        }
+    }
+
+    /// Leg `i`'s stride: the walk's, lengthened on one side and shortened on the other so that
+    /// the body turns back to the heading it started with (leg odometry tells how far it has
+    /// turned). Walking backwards, the same correction turns the other way, so it is applied
+    /// to the stride's length, not its sign.
+    pub(super) fn leg_stride(&self, i: usize) -> f32 {
+        let stride = self.walking_stride();
+        let side = if Leg::ALL[i].is_left() { 1.0 } else { -1.0 };
+        let max = self.params.heading_max_correction;
+        let correction = (self.params.heading_gain * self.odometry.pose().heading as f32).clamp(-max, max);
+        stride + side * correction * stride.abs()
+    }
+
+    /// The step-cycle clock, advanced by `dt` unless something holds it: a foot being re-placed
+    /// or caught (`replacing`), a gait change waiting at its safe moment, a safe stand, or a pause.
+    /// A leg that touches down without contact lands late while the clock runs; the next leg to
+    /// lift waits for it (a pause, paper Fig 8). A touch-down is also where a foot is found in a
+    /// hole or perched on an edge.
+    pub(super) fn advance_clock(&mut self, now_s: f64, dt: f64, legs: &[LegObservation; LEG_COUNT], replacing: bool) {
+        let retreating = self.state == WalkState::BackingOff && self.retreat_until.is_some();
+        let holding = self.holding_for_change() || self.standing_safe;
+        if (matches!(self.state, WalkState::Walking | WalkState::Paused) || retreating) && !replacing && !holding {
+            let waiting = self.pause_until_s.is_some_and(|until| now_s < until);
+            if !waiting {
+                self.pause_until_s = None;
+                if !retreating {
+                    self.state = WalkState::Walking;
+                }
+                let dc = dt / self.gait.cycle_s as f64;
+                let s = self.gait.swing_fraction();
+                let mut blocked = None;
+                for i in 0..LEG_COUNT {
+                    if !self.gait.usable[i] {
+                        continue;
+                    }
+                    let u = self.gait.leg_phase(i, self.clock);
+                    let touching_down = u < s && (u as f64 + dc) >= s as f64;
+                    if !(touching_down || self.landing_late[i]) {
+                        self.waiting_since[i] = None;
+                        continue;
+                    }
+                    // Walking backwards from a cliff, a touch-down holds the clock as before;
+                    // walking on, the clock runs on while the foot lands (`landing_late`).
+                    let late_allowed = !retreating;
+                    if !legs[i].contact() {
+                        if late_allowed {
+                            self.landing_late[i] = true;
+                        } else {
+                            blocked = Some(i);
+                        }
+                        if self.found_no_ground(i, now_s, legs) {
+                            // (Re-placing the foot, or the cliff, ends its landing.)
+                            blocked = Some(i);
+                            self.on_hole(i, now_s, Finding::Hole);
+                        }
+                    } else if late_allowed && self.contact_ticks[i] < self.params.touch_down_ticks {
+                        // Down, but its planted place is not yet known well enough to judge it.
+                        self.landing_late[i] = true;
+                        self.waiting_since[i] = None;
+                    } else if !retreating && !self.touch_down_accepted[i] && self.perched(i, legs) {
+                        // (Walking backwards from a cliff, each foot comes down where it stood a
+                        // step before: known ground, and a touch-down at the back of the leg's
+                        // reach, whose height the forward walk has not taught.)
+                        tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "foot is perched on an edge");
+                        blocked = Some(i);
+                        self.waiting_since[i] = None;
+                        self.on_hole(i, now_s, Finding::Perch);
+                    } else {
+                        self.landing_late[i] = false;
+                        self.waiting_since[i] = None;
+                    }
+                }
+                // The next leg to lift waits for every leg that is still landing: the legs in the
+                // air may only leave when the ones that should carry the body do.
+                if blocked.is_none() && self.landing_late.iter().any(|l| *l) {
+                    blocked = (0..LEG_COUNT).find(|&i| {
+                        let u = self.gait.leg_phase(i, self.clock);
+                        self.gait.usable[i] && !self.landing_late[i] && u >= s && u as f64 + dc >= 1.0
+                    });
+                }
+                match blocked {
+                    Some(_) if self.state == WalkState::BackingOff => {}
+                    Some(_) if self.replacing.iter().any(Option::is_some) => self.state = WalkState::Paused,
+                    Some(_) => {
+                        self.pauses += 1;
+                        self.pause_until_s = Some(now_s + self.params.pause_interval_s as f64);
+                        self.state = WalkState::Paused;
+                    }
+                    None => {
+                        let before = self.clock.floor();
+                        self.clock += dc;
+                        // A gait change waits at its safe moment.
+                        if let Some(GaitChange {
+                            stage: Stage::ToSafeMoment { stop_at },
+                            ..
+                        }) = self.change
+                        {
+                            self.clock = self.clock.min(stop_at.max(before));
+                        }
+                        if let Some(end) = self.retreat_until.filter(|end| self.clock >= *end) {
+                            self.clock = end;
+                            self.retreat_until = None;
+                            self.state = WalkState::StoppedAtCliff;
+                            tracing::warn!(sim_s = now_s, "stepped back from the cliff: the walk stops");
+                        }
+                        if self.clock.floor() > before {
+                            self.step_cycles += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testing::*;
+    use super::*;
+
+    #[test]
+    fn the_tripod_alternates_and_counts_step_cycles_without_pauses_when_contact_is_prompt() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut t = 0.0;
+        let mut saw_a_swing_with_b_in_stance = false;
+        while t < 5.5 {
+            // Contact whenever a leg is stepping down or standing.
+            let cmds = w.tick(t, &all(true));
+            let a = phase(&cmds[Leg::L1.index()]);
+            let b = phase(&cmds[Leg::R1.index()]);
+            assert_eq!(a, phase(&cmds[Leg::R2.index()]));
+            assert_eq!(b, phase(&cmds[Leg::L2.index()]));
+            if a == StepPhase::Swing && b == StepPhase::Stance {
+                saw_a_swing_with_b_in_stance = true;
+            }
+            t += DT;
+        }
+        assert!(saw_a_swing_with_b_in_stance);
+        assert_eq!(w.pauses, 0);
+        assert!((4..=5).contains(&w.step_cycles), "{}", w.step_cycles);
+    }
+
+    /// Walks 5 s with every leg's contact decided `late_s` after its step-down time is over.
+    fn walk_with_late_contact(late_s: f64) -> Walker {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut over_since: [Option<f64>; LEG_COUNT] = [None; LEG_COUNT];
+        let mut cmds = w.tick(0.0, &all(true));
+        let mut t = DT;
+        while t < 5.5 {
+            let obs = std::array::from_fn(|i| LegObservation {
+                alive: true,
+                ground_contact: phase(&cmds[i]) == StepPhase::Stance || over_since[i].is_some_and(|s| t - s >= late_s),
+                ..Default::default()
+            });
+            cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                // Past its step-down time, a leg that has not landed goes on stepping down.
+                let over = phase(&cmds[i]) == StepPhase::StepDown && cmds[i].progress >= 1.0;
+                if over {
+                    over_since[i].get_or_insert(t);
+                } else if phase(&cmds[i]) != StepPhase::Stance {
+                    over_since[i] = None;
+                }
+            }
+            t += DT;
+        }
+        w
+    }
+
+    #[test]
+    fn a_contact_decided_after_the_step_down_time_costs_no_pause_if_it_comes_before_the_next_lift() {
+        let p = GaitParams::default();
+        let overlap_s = (p.tripod_duty_factor as f64 - 0.5) * p.cycle_s as f64;
+        let w = walk_with_late_contact(0.5 * overlap_s);
+        assert_eq!(w.pauses, 0);
+        assert!((4..=5).contains(&w.step_cycles), "{}", w.step_cycles);
+        // Later than the other tripod's lift, it costs pauses.
+        assert!(walk_with_late_contact(1.5 * overlap_s).pauses > 0);
+    }
+
+    #[test]
+    fn a_stepping_leg_without_contact_costs_pauses_and_holds_the_cycle() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut t = 0.0;
+        // Settling (0.5 s) and the first swing (0.5 s), then 0.5 s waiting for contact.
+        while t < 1.5 {
+            w.tick(t, &all(false));
+            t += DT;
+        }
+        assert_eq!(w.state(), WalkState::Paused);
+        assert!(w.pauses >= 8, "{}", w.pauses);
+        assert_eq!(w.step_cycles, 0);
+    }
+
+    #[test]
+    fn a_body_that_turns_left_over_its_planted_feet_lengthens_the_left_stride_to_turn_back() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let standing = standing_on_flat_ground();
+        let mut obs = standing;
+        let mut t = 0.0;
+        // Standing (settling), the body turns 0.05 rad to the left over its six planted feet:
+        // seen from the body, the feet turn the other way.
+        for k in 0..=100 {
+            let a = -0.05 * k as f32 / 100.0;
+            let (s, c) = a.sin_cos();
+            for i in 0..LEG_COUNT {
+                let [x, y, z] = standing[i].foot;
+                obs[i].foot = [c * x - s * y, s * x + c * y, z];
+            }
+            w.tick(t, &obs);
+            t += DT;
+            if w.state() != WalkState::Standing {
+                break;
+            }
+        }
+        assert!((w.odometry().heading - 0.05).abs() < 0.005, "{:?}", w.odometry());
+        let stride = GaitParams::default().stride_m;
+        let left = w.leg_stride(Leg::L2.index());
+        let right = w.leg_stride(Leg::R2.index());
+        assert!(left > stride && right < stride, "left {left}, right {right}");
+        assert!((left + right - 2.0 * stride).abs() < 1e-6, "the mean stride is kept");
+    }
+}

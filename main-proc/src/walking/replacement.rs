@@ -1,0 +1,248 @@
+//! Re-placement: a foot that stepped in a hole, is perched on an edge or slipped is lifted and
+//! put down at the next foothold offset while the others wait; footholds are chosen clear of the
+//! holes already found; both front legs in holes close together, or no foothold left, mean a
+//! cliff.
+
+use ipc_types::msg::LegCommand;
+use ipc_types::{Finding, LEG_COUNT, Leg, WalkState};
+
+use crate::known_holes::Stepper;
+
+use super::{LegObservation, Walker};
+
+/// A foot being re-placed after a hole.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Replacement {
+    /// Index into the foothold offsets tried (or `None` when stepping back from a cliff).
+    pub(super) attempt: Option<usize>,
+    /// When the leg was first commanded into step-down (s); `None` while it is still lifting
+    /// or swinging.
+    pub(super) step_down_s: Option<f64>,
+    pub(super) foothold_dx: f32,
+    pub(super) started_s: f64,
+    /// It began with a supporting foot that slipped.
+    pub(super) slipped: bool,
+}
+
+impl Walker {
+    pub(super) fn replacement_command(&self, i: usize, r: &Replacement, now_s: f64) -> LegCommand {
+        let (phase, progress) = self.step_at(now_s - r.started_s);
+        LegCommand {
+            phase: phase as u8,
+            progress,
+            foothold_dx: r.foothold_dx,
+            stride: self.leg_stride(i),
+            ..Default::default()
+        }
+    }
+
+    /// The foothold offset for the step leg `i` begins now: where its foot lands is predicted
+    /// from where it stands, the stride, and the body's travel over the swing; if that is near
+    /// a known hole, the re-placement offset that keeps it farthest away.
+    pub(super) fn foothold_clear_of_holes(&self, i: usize, leg: &LegObservation) -> f32 {
+        if self.known_holes.is_empty() {
+            return 0.0;
+        }
+        let p = &self.params;
+        let stride = self.leg_stride(i);
+        let travel = self.walking_stride() * self.gait.swing_fraction() / self.gait.duty_factor;
+        let pose = self.odometry.pose();
+        let landing = |dx: f32| {
+            let target_dx = (0.5 * stride + dx).clamp(-p.max_foot_dx_m, p.max_foot_dx_m);
+            pose.to_ground([leg.foot[0] + target_dx - leg.foot_dx + travel, leg.foot[1]])
+        };
+        self.known_holes
+            .foothold_offset(self.stepper(i), p.known_hole_keep_out_m, &p.replace_offsets_m, landing)
+    }
+
+    /// Leg `i`'s safe spot as a foothold offset: ground it has stood on.
+    pub(super) fn safe_foothold(&self, i: usize) -> f32 {
+        (self.safe_dx[i] - 0.5 * self.params.stride_m).max(-self.params.max_foot_dx_m)
+    }
+
+    /// Keeps the place of leg `i`'s foot, which found the ground gone, among the known holes.
+    pub(super) fn remember_hole(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) {
+        let foot = legs[i].foot;
+        let place = self.odometry.pose().to_ground([foot[0], foot[1]]);
+        self.known_holes.remember(place, Leg::ALL[i].is_front());
+    }
+
+    /// Leg `i` as the known holes judge its footholds.
+    pub(super) fn stepper(&self, i: usize) -> Stepper {
+        let heading = self.odometry.pose().heading;
+        Stepper {
+            front: Leg::ALL[i].is_front(),
+            heading: [heading.cos(), heading.sin()],
+        }
+    }
+
+    pub(super) fn start_replacement(&mut self, i: usize, now_s: f64, attempt: Option<usize>) {
+        let safe = self.safe_foothold(i);
+        let foothold_dx = match attempt {
+            // A front foot that finds a hole goes back to ground it has stood on: the hole may be
+            // the edge of a cliff, whose rim must not carry it.
+            Some(0) if Leg::ALL[i].is_front() => safe,
+            Some(a) => self.params.replace_offsets_m[a],
+            None => safe,
+        };
+        self.replace_at(i, now_s, attempt, foothold_dx);
+    }
+
+    /// Re-places leg `i`'s foot at `foothold_dx` (offset from its forward foothold).
+    pub(super) fn replace_at(&mut self, i: usize, now_s: f64, attempt: Option<usize>, foothold_dx: f32) {
+        self.landing_late[i] = false;
+        self.replacing[i] = Some(Replacement {
+            attempt,
+            foothold_dx,
+            started_s: now_s,
+            step_down_s: None,
+            slipped: false,
+        });
+    }
+
+    /// A leg stepped in a hole at `now_s`.
+    pub(super) fn on_hole(&mut self, i: usize, now_s: f64, finding: Finding) {
+        let leg = Leg::ALL[i];
+        self.findings.push((finding, leg));
+        // A foot that finds a hole again soon after being re-placed goes on to the next foothold.
+        let window = self.params.cliff_window_cycles as f64 * self.gait.cycle_s as f64;
+        let recent = self.last_attempt[i]
+            .filter(|(t, _)| now_s - t <= window)
+            .map(|(_, a)| a);
+        let next = match self.replacing[i] {
+            // Backing off from a cliff, a foot goes only backwards: to ground it has stood on.
+            _ if self.state == WalkState::BackingOff => None,
+            Some(Replacement { attempt: Some(a), .. }) => Some(a + 1),
+            Some(Replacement { attempt: None, .. }) => None,
+            None => Some(recent.map_or(0, |a| a + 1)),
+        };
+        if let Some(a) = next {
+            self.last_attempt[i] = Some((now_s, a));
+        }
+        if leg.is_front() && self.retreat_until.is_none() {
+            // Repeated holes at the front, on either side, mean the ground ahead is gone.
+            let previous = self.front_hole_s.replace(now_s);
+            if previous.is_some_and(|t| now_s - t <= window) {
+                return self.stop_at_cliff(i, now_s);
+            }
+        }
+        // Only the front legs meet ground nobody has stood on: a middle or rear foot that has
+        // tried every foothold starts again from the first.
+        let offsets = self.params.replace_offsets_m.len();
+        let next = match next {
+            Some(a) if a >= offsets && (!leg.is_front() || self.retreat_until.is_some()) => Some(a % offsets),
+            other => other,
+        };
+        match next {
+            Some(a) if a < offsets => {
+                self.hole_replacements += 1;
+                tracing::info!(leg = %leg, attempt = a, sim_s = now_s, "stepped in a hole: re-placing the foot");
+                self.start_replacement(i, now_s, Some(a));
+            }
+            Some(_) => self.stop_at_cliff(i, now_s),
+            // Stepping back from a cliff found a hole too: keep trying the same safe spot.
+            None => self.start_replacement(i, now_s, None),
+        }
+    }
+
+    /// Feet being re-placed: done once down with contact (and not perched), or on to the next
+    /// foothold if the foot stepped in a hole again or found nothing by its step-down timeout.
+    pub(super) fn check_replacements(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
+        for i in 0..LEG_COUNT {
+            let Some(step_down_s) = self.replacing[i].and_then(|r| r.step_down_s) else {
+                continue;
+            };
+            let caught = now_s - step_down_s > self.params.step_down_timeout_s as f64;
+            if legs[i].contact() && self.perched(i, legs) {
+                tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "re-placed foot is perched on an edge");
+                self.on_hole(i, now_s, Finding::Perch);
+            } else if legs[i].contact() {
+                self.replacing[i] = None;
+                self.touch_down_accepted[i] = true;
+            } else if legs[i].step_in_hole || caught {
+                self.on_hole(i, now_s, Finding::Hole);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testing::*;
+    use super::*;
+
+    #[test]
+    fn a_foot_caught_without_contact_or_hole_is_re_placed_after_the_step_down_timeout() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+        let mut obs = all(true);
+        obs[Leg::R2.index()].ground_contact = false;
+        let mut t = 0.0;
+        while t < 1.0 + params.step_down_timeout_s as f64 + 0.1 {
+            w.tick(t, &obs);
+            t += DT;
+        }
+        assert_eq!(w.hole_replacements, 1);
+        assert_ne!(w.state(), WalkState::StoppedAtCliff);
+    }
+
+    #[test]
+    fn a_foot_in_a_hole_is_re_placed_at_the_next_foothold() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut t = 0.0;
+        let mut obs = all(true);
+        let mut replaced_dx = None;
+        while t < 3.0 {
+            let cmds = w.tick(t, &obs);
+            let l2 = cmds[Leg::L2.index()];
+            // L2 finds a hole on its first step-down, and ground at the re-placed foothold.
+            obs[Leg::L2.index()].ground_contact = !(phase(&l2) == StepPhase::StepDown && l2.foothold_dx == 0.0);
+            obs[Leg::L2.index()].step_in_hole = !obs[Leg::L2.index()].ground_contact;
+            if l2.foothold_dx != 0.0 && replaced_dx.is_none() {
+                replaced_dx = Some(l2.foothold_dx);
+            }
+            t += DT;
+        }
+        assert_eq!(replaced_dx, Some(GaitParams::default().replace_offsets_m[0]));
+        assert!(w.hole_replacements >= 1);
+        assert_ne!(w.state(), WalkState::StoppedAtCliff);
+        assert!(w.step_cycles >= 1);
+    }
+
+    #[test]
+    fn a_foot_bound_for_a_place_where_a_hole_was_found_steps_clear_of_it() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let l2 = Leg::L2.index();
+        let neutral = obs[l2].foot;
+        // Where L2's usual foothold is on the ground at the end of its next swing: half a stride
+        // ahead of its neutral place, and the body's travel over the swing further.
+        let travel = params.stride_m * w.gait().swing_fraction() / w.gait().duty_factor;
+        let usual = [neutral[0] + 0.5 * params.stride_m + travel, neutral[1], neutral[2]];
+        let mut t = 0.0;
+        let mut found_hole = false;
+        let mut next_step_dx = Vec::new();
+        while t < 4.0 {
+            let cmds = w.tick(t, &obs);
+            let c = cmds[l2];
+            // L2's first step-down finds a hole at its usual foothold (the odometry does not move:
+            // the feet stand still in the body frame); its re-placement finds ground.
+            let in_hole = !found_hole && phase(&c) == StepPhase::StepDown && c.foothold_dx == 0.0;
+            found_hole |= w.findings().iter().any(|f| f.1 == Leg::L2);
+            obs[l2].ground_contact = !in_hole;
+            obs[l2].step_in_hole = in_hole;
+            obs[l2].foot = if in_hole { usual } else { neutral };
+            if found_hole && w.replacing[l2].is_none() && phase(&c) == StepPhase::Swing {
+                next_step_dx.push(c.foothold_dx);
+            }
+            t += DT;
+        }
+        assert!(found_hole);
+        let dx = *next_step_dx.first().expect("L2 steps again after its re-placement");
+        assert!(
+            dx.abs() >= params.replace_offsets_m[0].abs() - 1e-6,
+            "foothold offset {dx}"
+        );
+    }
+}

@@ -1,0 +1,409 @@
+//! Support and slips: the plane of the supporting feet, a foot put down lower than usual against
+//! it (perched on the rim of a hole), a supporting foot that sinks below the others (slipped into
+//! a hole), and the catch that follows a slip (every foot in the air comes straight down).
+
+use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
+
+use super::{LegObservation, Walker};
+
+/// Touch-downs a leg makes on open ground before its usual touch-down height is trusted.
+pub(super) const TOUCH_DOWNS_LEARNT: u32 = 3;
+
+/// Feet nearer a line than this (m, the spread across their narrowest direction) make no plane
+/// to judge a foot against: all on one side of the body (a lost leg and a swinging one leave
+/// that), their few millimetres of sensor error would tilt it by degrees.
+pub(super) const PLANE_MIN_SPREAD_M: f64 = 0.03;
+
+/// The height of `point` above the plane fitted (least squares) through `feet`, all in the body
+/// frame; `None` with fewer than three feet or feet near a line.
+pub(super) fn height_above_plane(point: [f32; 3], feet: &[[f32; 3]]) -> Option<f32> {
+    if feet.len() < 3 {
+        return None;
+    }
+    let n = feet.len() as f64;
+    let mean = |k: usize| feet.iter().map(|f| f[k] as f64).sum::<f64>() / n;
+    let (mx, my, mz) = (mean(0), mean(1), mean(2));
+    // z − mz = b (x − mx) + c (y − my): the normal equations of the centred fit.
+    let (mut sxx, mut sxy, mut syy, mut sxz, mut syz) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for f in feet {
+        let (x, y, z) = (f[0] as f64 - mx, f[1] as f64 - my, f[2] as f64 - mz);
+        sxx += x * x;
+        sxy += x * y;
+        syy += y * y;
+        sxz += x * z;
+        syz += y * z;
+    }
+    // The feet's spread across their narrowest direction: the smaller eigenvalue of their
+    // covariance.
+    let narrow = 0.5 * (sxx + syy) - (0.25 * (sxx - syy) * (sxx - syy) + sxy * sxy).sqrt();
+    if narrow / n < PLANE_MIN_SPREAD_M * PLANE_MIN_SPREAD_M {
+        return None;
+    }
+    let det = sxx * syy - sxy * sxy;
+    let b = (sxz * syy - syz * sxy) / det;
+    let c = (syz * sxx - sxz * sxy) / det;
+    let ground = mz + b * (point[0] as f64 - mx) + c * (point[1] as f64 - my);
+    Some((point[2] as f64 - ground) as f32)
+}
+
+/// How high a supporting foot has stood against the other supporting feet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct StanceHeight {
+    /// The other supporting feet, one bit per leg.
+    pub(super) reference: u8,
+    /// The highest the foot has stood above them (m).
+    pub(super) highest: f32,
+}
+
+impl Walker {
+    /// True if leg `i` is in stance in the walk: alive, not being re-placed, not held up.
+    pub(super) fn in_stance(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        legs[i].alive
+            && self.replacing[i].is_none()
+            && self.held_up != Some(i)
+            && self.prev_phase[i] == StepPhase::Stance
+    }
+
+    /// True if leg `i` stands on the ground and carries the body.
+    pub(super) fn supports(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        self.in_stance(i, legs) && legs[i].ground_contact
+    }
+
+    /// Leg `i` is stepping down without ground contact: true (and its wait is over) once its
+    /// step-in-hole sensor fires or it has waited the step-down timeout.
+    pub(super) fn found_no_ground(&mut self, i: usize, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        let since = *self.waiting_since[i].get_or_insert(now_s);
+        let found_none = legs[i].step_in_hole || now_s - since > self.params.step_down_timeout_s as f64;
+        if found_none {
+            self.waiting_since[i] = None;
+        }
+        found_none
+    }
+
+    /// Foot `i`'s height above the plane through the other supporting feet (m).
+    pub(super) fn height_above_support(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> Option<f32> {
+        let mut feet = [[0.0f32; 3]; LEG_COUNT];
+        let mut n = 0;
+        for j in (0..LEG_COUNT).filter(|&j| j != i && self.supports(j, legs)) {
+            feet[n] = legs[j].foot;
+            n += 1;
+        }
+        height_above_plane(legs[i].foot, &feet[..n])
+    }
+
+    /// True if foot `i`, just put down, found the ground lower than the plane under the supporting
+    /// feet by more than the perch depth: it rests on the rim of a hole or an edge, and would
+    /// slide off once it carries the body.
+    pub(super) fn perched(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        let Some(height) = self.height_above_support(i, legs) else {
+            return false;
+        };
+        let backing_off = (self.state == WalkState::BackingOff) as usize;
+        let (usual, learnt) = self.touch_down_height[i][backing_off];
+        let below = usual - height;
+        tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "touch-down");
+        // After a perch the next foothold is taken as it is: if it looks no better, the
+        // difference may be the leg's, not the ground's (and it is learnt). If it slips, the slip
+        // check catches it.
+        let retry = std::mem::take(&mut self.perched_before[i]);
+        if !retry && learnt >= TOUCH_DOWNS_LEARNT && below > self.params.perch_depth_m {
+            self.perched_before[i] = true;
+            return true;
+        }
+        // Once learnt, a touch-down higher than usual counts as at most half the perch depth
+        // higher: a foot put down while the body tips over a slipped foot, or on a bump, is not
+        // the leg's usual, and must not make the next ordinary touch-down look perched. (A lower
+        // one is either a perch or, taken after a perch, the leg's own drift, learnt in full.)
+        let weight = 1.0 / (learnt + 1).min(TOUCH_DOWNS_LEARNT * 2) as f32;
+        let limit = if learnt >= TOUCH_DOWNS_LEARNT {
+            0.5 * self.params.perch_depth_m
+        } else {
+            f32::INFINITY
+        };
+        let error = (height - usual).min(limit);
+        self.touch_down_height[i][backing_off] = (usual + weight * error, learnt + 1);
+        false
+    }
+
+    /// True if supporting foot `i` has sunk by more than the slip depth below where it stood
+    /// earlier in this stance, against the other supporting feet. With three or more others, its
+    /// height is taken above the plane through them, in the body frame (which needs no
+    /// inclinometer: the body's tilt does not change it); with two, in the level frame against
+    /// their mean. Each foot is compared with itself: a leg whose sensors read it a few
+    /// millimetres low is not slipping.
+    pub(super) fn sank_below_support(
+        &mut self,
+        i: usize,
+        dt: f64,
+        supporting: &[bool; LEG_COUNT],
+        legs: &[LegObservation; LEG_COUNT],
+    ) -> bool {
+        let mut feet = [[0.0f32; 3]; LEG_COUNT];
+        let (mut others, mut level_sum, mut reference) = (0, 0.0, 0u8);
+        for j in (0..LEG_COUNT).filter(|&j| j != i && supporting[j]) {
+            feet[others] = legs[j].foot;
+            level_sum += legs[j].foot_z_level;
+            others += 1;
+            reference |= 1 << j;
+        }
+        let relative = match height_above_plane(legs[i].foot, &feet[..others]) {
+            Some(h) if others >= 3 => h,
+            // (Three or more feet near a line, on one side of the body, leave nothing to judge
+            // by: the level frame lags a body that rolls over them.)
+            _ if others == 2 => legs[i].foot_z_level - level_sum / others as f32,
+            _ => return false,
+        };
+        let forget = self.params.support_slip_m * dt as f32 / self.params.slip_window_s;
+        // Another set of feet gives another reference: the sensors' errors of each foot shift
+        // it by some millimetres, so the foot starts again against the new one.
+        let baseline = match self.stance_height[i] {
+            Some(h) if h.reference == reference => StanceHeight {
+                highest: (h.highest - forget).max(relative),
+                ..h
+            },
+            _ => StanceHeight {
+                reference,
+                highest: relative,
+            },
+        };
+        self.stance_height[i] = Some(baseline);
+        // A foot that stood higher than it usually lands (it came down on a body tilted towards
+        // it, and lifted its corner as it was pressed down) sinks back to its usual height as it
+        // takes its share of the load: not a slip. It slips below its usual height.
+        let (usual, learnt) = self.touch_down_height[i][0];
+        let from = if learnt >= TOUCH_DOWNS_LEARNT {
+            baseline.highest.min(usual)
+        } else {
+            baseline.highest
+        };
+        relative < from - self.params.support_slip_m
+    }
+
+    /// A supporting foot that lost the ground under it slipped off an edge into a hole: it is
+    /// re-placed like a foot that stepped in one, and may step back behind the edge. One slip at
+    /// a time: while a slipped foot is being caught and re-placed, the body tips with it, and the
+    /// feet that still stand must not be lifted for what that does to their heights.
+    pub(super) fn check_slips(&mut self, now_s: f64, dt: f64, legs: &[LegObservation; LEG_COUNT]) {
+        let recovering = self.catching.iter().any(Option::is_some)
+            || (0..LEG_COUNT).any(|i| self.replacing[i].is_some_and(|r| r.slipped));
+        if recovering
+            || !matches!(
+                self.state,
+                WalkState::Walking | WalkState::Paused | WalkState::BackingOff
+            )
+        {
+            return;
+        }
+        let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| self.in_stance(i, legs));
+        for i in 0..LEG_COUNT {
+            if !supporting[i] {
+                self.stance_height[i] = None;
+            }
+            let sunk = supporting[i] && self.sank_below_support(i, dt, &supporting, legs);
+            self.sunk_frames[i] = if sunk { self.sunk_frames[i] + 1 } else { 0 };
+        }
+        for i in (0..LEG_COUNT).filter(|&i| supporting[i]) {
+            if self.sunk_frames[i] >= self.params.slip_frames.max(1) {
+                self.sunk_frames[i] = 0;
+                tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "supporting foot slipped off an edge");
+                self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
+                self.remember_hole(i, legs);
+                // The body is about to tip over the lost foot: every foot in the air comes
+                // straight down to catch it, unless that is near a known hole (the edge the
+                // foot slipped off, for the other front foot): then down at its safe spot.
+                for j in (0..LEG_COUNT).filter(|&j| j != i && !supporting[j] && legs[j].alive) {
+                    if self.replacing[j].is_none() && self.held_up != Some(j) && self.catching[j].is_none() {
+                        self.catching[j] = Some(false);
+                        self.landing_late[j] = false;
+                        let here = self.odometry.pose().to_ground([legs[j].foot[0], legs[j].foot[1]]);
+                        let clear = self
+                            .known_holes
+                            .is_clear(here, self.stepper(j), self.params.known_hole_keep_out_m);
+                        self.catch_dx[j] = (!clear).then(|| self.safe_foothold(j));
+                    }
+                }
+                self.on_hole(i, now_s, Finding::Slip);
+                if let Some(r) = &mut self.replacing[i] {
+                    r.slipped = true;
+                }
+                // The slipped foot was among every other foot's reference: they start again.
+                self.stance_height = [None; LEG_COUNT];
+            }
+        }
+    }
+
+    /// The catch after a slip: a foot stepping straight down stands once it has contact, and the
+    /// catch ends once every caught foot is down and no foot is being re-placed. True while a
+    /// foot is being re-placed or caught (the clock then waits).
+    pub(super) fn settle_catches(&mut self, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        for (catching, leg) in self.catching.iter_mut().zip(legs) {
+            if *catching == Some(false) && leg.contact() {
+                *catching = Some(true);
+            }
+        }
+        let caught_feet_down = self.catching.iter().all(|c| *c != Some(false));
+        if caught_feet_down && self.replacing.iter().all(Option::is_none) {
+            self.catching = [None; LEG_COUNT];
+            self.catch_dx = [None; LEG_COUNT];
+        }
+        self.replacing.iter().any(Option::is_some) || self.catching.iter().any(Option::is_some)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testing::*;
+    use super::*;
+
+    #[test]
+    fn the_support_plane_gives_a_foots_height_above_the_ground_under_the_others() {
+        // Feet on a plane tilted 0.1 rad about y: z = -0.09 - 0.1 x.
+        let on_plane = |x: f32, y: f32| [x, y, -0.09 - 0.1 * x];
+        let feet = [on_plane(0.2, 0.2), on_plane(-0.1, 0.18), on_plane(0.05, -0.2)];
+        let mut low = on_plane(0.15, -0.19);
+        low[2] -= 0.005;
+        assert!((height_above_plane(low, &feet).unwrap() + 0.005).abs() < 1e-5);
+        assert_eq!(height_above_plane(low, &feet[..2]), None, "two feet make no plane");
+        let in_a_line = [[0.1, 0.0, -0.09], [0.2, 0.0, -0.09], [0.3, 0.0, -0.09]];
+        assert_eq!(height_above_plane(low, &in_a_line), None);
+        // The three feet of one side, a few millimetres off their line: no plane either.
+        let one_side = [
+            [0.16, -0.155, -0.093],
+            [0.056, -0.154, -0.092],
+            [-0.142, -0.152, -0.091],
+        ];
+        assert_eq!(height_above_plane(low, &one_side), None);
+    }
+
+    #[test]
+    fn a_foot_put_down_lower_than_usual_is_perched_on_an_edge_and_re_placed() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let l1 = Leg::L1.index();
+        let mut t = 0.0;
+        // Several steps on flat ground teach each leg its usual touch-down height; then L1's foot
+        // comes down 6 mm lower than the others, on the rim of a hole.
+        while t < 6.0 {
+            let cmds = w.tick(t, &obs);
+            let rim = t > 4.0 && phase(&cmds[l1]) == StepPhase::StepDown;
+            obs[l1].foot[2] = standing_on_flat_ground()[l1].foot[2] - if rim { 0.006 } else { 0.0 };
+            if w.hole_replacements > 0 {
+                break;
+            }
+            t += DT;
+        }
+        assert_eq!(w.hole_replacements, 1, "the perched foot is re-placed");
+        assert!(t > 4.0, "no false alarm on flat ground");
+    }
+
+    #[test]
+    fn a_leg_that_reads_low_at_every_foothold_learns_it_and_walks_on() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let l2 = Leg::L2.index();
+        let mut t = 0.0;
+        // After a few steps L2's sensed foot reads 6 mm low for good (a calibration drift, not
+        // the ground): each re-placed foot stands, the leg learns its new usual height, and the
+        // re-placements stop.
+        let mut replaced_by_8_s = 0;
+        while t < 12.0 {
+            w.tick(t, &obs);
+            if t > 4.0 {
+                obs[l2].foot[2] = standing_on_flat_ground()[l2].foot[2] - 0.006;
+            }
+            if t < 8.0 {
+                replaced_by_8_s = w.hole_replacements;
+            }
+            t += DT;
+        }
+        assert!(replaced_by_8_s > 0, "the low foot is re-placed at first");
+        assert_eq!(w.hole_replacements, replaced_by_8_s, "then no more re-placements");
+        assert!(w.step_cycles >= 6, "{}", w.step_cycles);
+        assert_eq!(w.state(), WalkState::Walking);
+    }
+
+    #[test]
+    fn a_supporting_foot_that_slips_makes_the_feet_in_the_air_come_down() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let mut t = 0.0;
+        let mut caught = false;
+        while t < 4.0 {
+            let cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            let in_air: Vec<usize> = (0..LEG_COUNT)
+                .filter(|&i| phase(&cmds[i]) == StepPhase::Swing)
+                .collect();
+            if t > 2.0 && !in_air.is_empty() && !caught {
+                // Mid-swing of one tripod, a foot of the other slips 3 cm down into a hole.
+                let slipped = (0..LEG_COUNT).find(|i| phase(&cmds[*i]) == StepPhase::Stance).unwrap();
+                obs[slipped].foot_z_level -= 0.03;
+                obs[slipped].foot[2] -= 0.03;
+                // One frame is not yet a slip (it could be noise); a few in a row are.
+                let mut next = w.tick(t + DT, &obs);
+                assert_eq!(phase(&next[slipped]), StepPhase::Stance, "one frame is not a slip");
+                for k in 2..=GaitParams::default().slip_frames {
+                    next = w.tick(t + k as f64 * DT, &obs);
+                }
+                t += GaitParams::default().slip_frames as f64 * DT;
+                for i in in_air {
+                    assert_eq!(phase(&next[i]), StepPhase::StepDown, "{} comes down", Leg::ALL[i]);
+                }
+                assert_ne!(
+                    phase(&next[slipped]),
+                    StepPhase::Stance,
+                    "the slipped foot is re-placed"
+                );
+                caught = true;
+                obs[slipped].foot_z_level += 0.03;
+                obs[slipped].foot[2] += 0.03;
+            }
+            t += DT;
+        }
+        assert!(caught);
+        assert!(
+            w.step_cycles >= 2,
+            "and then the walk goes on: {} cycles, {:?}, replacing {:?}, catching {:?}",
+            w.step_cycles,
+            w.state(),
+            w.replacing,
+            w.catching
+        );
+    }
+
+    #[test]
+    fn a_front_foot_caught_when_the_other_slips_off_an_edge_comes_down_at_its_safe_spot() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let (l1, r1, l2) = (Leg::L1.index(), Leg::R1.index(), Leg::L2.index());
+        let mut t = 0.0;
+        while t < 4.0 {
+            let cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            if t > 2.0 && phase(&cmds[r1]) == StepPhase::Swing && phase(&cmds[l1]) == StepPhase::Stance {
+                // L1 slides off an edge while R1 swings forward beside it: the edge may run across
+                // the front, so R1 comes down on ground it stood on, not where it is; L2, far
+                // behind the edge, comes straight down.
+                obs[l1].foot_z_level -= 0.03;
+                obs[l1].foot[2] -= 0.03;
+                let mut next = cmds;
+                for k in 1..=params.slip_frames {
+                    next = w.tick(t + k as f64 * DT, &obs);
+                }
+                assert_eq!(phase(&next[r1]), StepPhase::StepDown);
+                assert_eq!(next[r1].foothold_dx, w.safe_foothold(r1));
+                assert_ne!(w.safe_foothold(r1), obs[r1].foot_dx - 0.5 * w.leg_stride(r1));
+                assert_eq!(phase(&next[l2]), StepPhase::StepDown);
+                assert_eq!(next[l2].foothold_dx, obs[l2].foot_dx - 0.5 * w.leg_stride(l2));
+                return;
+            }
+            t += DT;
+        }
+        panic!("R1 never swung while L1 stood");
+    }
+}
