@@ -140,3 +140,203 @@ fn a_broken_potentiometer_lesions_its_leg_and_a_repaired_one_is_retried_and_rein
         assert_eq!(t.at(seconds).3, all, "{name}: six legs at the end");
     }
 }
+
+/// A walk with `faults` on flat ground, and its L1-frame timeline; `watch` sees every frame.
+fn walk_timeline(
+    seed: u64,
+    seconds: f64,
+    faults: &[robot_model::schedule::ScheduledFault],
+    watch: &mut dyn FnMut(&system_tests::LegFrame),
+) -> (system_tests::Outcome, Timeline) {
+    let mut timeline = Timeline { frames: Vec::new() };
+    let o = walk_with(&flat(), &StackConfig::default(), seconds, seed, faults, &mut |f| {
+        watch(f);
+        if f.leg == Leg::L1 {
+            timeline
+                .frames
+                .push((f.sim_s, f.cycle_clock, f.body_x_m, f.usable, f.walk_state));
+        }
+    });
+    (o, timeline)
+}
+
+/// Paper Fig 16, concurrent failures: a local failure on one leg (its ankle sensor disconnected,
+/// masked by its own leg-proc) and a global one on another (a shoulder potentiometer, which
+/// lesions the leg) at the same moment. The ankle is declared broken and its leg walks on; the
+/// other leg is lesioned within 2 step cycles and the walk goes on on five legs at more than half
+/// its speed, without a fall; after the clear, both are working again and the walk is on six
+/// legs. Two pairings, each on its own seed.
+#[test]
+fn a_local_failure_on_one_leg_and_a_global_one_on_another_at_once_are_masked_and_lesioned() {
+    let (inject_s, clear_s, seconds) = (6.0, 16.0, 28.0);
+    let runs = [(Leg::L1, Leg::R2, 3u64), (Leg::R3, Leg::L2, 7)];
+    let results = in_parallel(runs.to_vec(), |(local, global, seed)| {
+        let faults = [
+            sensor_fault_at(inject_s, local, Channel::Ankle, Some((FaultMode::Disconnect, None))),
+            sensor_fault_at(
+                inject_s,
+                global,
+                Channel::ShoulderPos,
+                Some((FaultMode::Disconnect, None)),
+            ),
+            sensor_fault_at(clear_s, local, Channel::Ankle, None),
+            sensor_fault_at(clear_s, global, Channel::ShoulderPos, None),
+        ];
+        // When the local leg's ankle was first declared broken, and when last working again.
+        let (mut ankle_broken, mut ankle_working) = (None, None);
+        let ankle = 1u16 << Channel::Ankle.index();
+        let (o, t) = walk_timeline(seed, seconds, &faults, &mut |f| {
+            if f.leg == local && f.sim_s >= inject_s {
+                if f.out.broken_channels & ankle != 0 {
+                    ankle_broken.get_or_insert(f.sim_s);
+                } else if ankle_broken.is_some() {
+                    ankle_working.get_or_insert(f.sim_s);
+                }
+            }
+        });
+        (local, global, o, t, ankle_broken, ankle_working)
+    });
+    let all = [true; LEG_COUNT];
+    for (local, global, o, t, ankle_broken, ankle_working) in &results {
+        let name = format!("{local} ankle with {global} shoulder potentiometer");
+        let period = (inject_s - 2.0) / (t.at(inject_s).1 - t.at(2.0).1);
+        let event = |kind: LesionEvent, from_s: f64| {
+            o.lesion_events
+                .iter()
+                .find(|(s, l, e)| *s >= from_s && l == global && *e == kind)
+                .map(|e| e.0)
+        };
+        let broken = ankle_broken.unwrap_or_else(|| panic!("{name}: the ankle was never declared broken"));
+        let lesioned = event(LesionEvent::Lesioned, inject_s).unwrap_or_else(|| panic!("{name}: never lesioned"));
+        let mut five = all;
+        five[global.index()] = false;
+        let on_five = t
+            .gait_is(five, inject_s)
+            .unwrap_or_else(|| panic!("{name}: never on five legs"));
+        let (six_speed, five_speed) = (t.speed(2.0, inject_s), t.speed(on_five + 1.0, clear_s));
+        let reintegrated =
+            event(LesionEvent::Reintegrated, clear_s).unwrap_or_else(|| panic!("{name}: never reintegrated"));
+        // The ankle's checks need the phases of a step: counted on the walk's clock, which holds
+        // while the gait changes to five legs.
+        let walked = t.at(broken).1 - t.at(inject_s).1;
+        eprintln!(
+            "{name}: ankle declared broken {:.2} step cycles after the faults ({walked:.2} cycles walked); \
+             {global} lesioned after {:.2} cycles; speed on five legs {:.0} % of six; ankle working {:.2} s and {global} reintegrated {:.2} s \
+             after the clear; roll {:.1}°, pitch {:.1}°, {} false findings",
+            (broken - inject_s) / period,
+            (lesioned - inject_s) / period,
+            100.0 * five_speed / six_speed,
+            ankle_working.map_or(f64::NAN, |w| w - clear_s),
+            reintegrated - clear_s,
+            o.truth.max_abs_roll_deg,
+            o.truth.max_abs_pitch_deg,
+            o.false_findings().count()
+        );
+        assert!(walked <= 1.0, "{name}: the ankle late");
+        assert!((lesioned - inject_s) / period <= 2.0, "{name}: lesioned late");
+        assert!(five_speed >= 0.5 * six_speed, "{name}: five legs too slow");
+        assert!(
+            o.lesion_events.iter().all(|(_, l, _)| l == global),
+            "{name}: the locally failed leg was lesioned: {:?}",
+            o.lesion_events
+        );
+        assert!(
+            ankle_working.is_some_and(|w| w > clear_s),
+            "{name}: the ankle never worked again"
+        );
+        assert!(!o.truth.fell, "{name}: fell");
+        assert!(
+            o.truth.max_abs_roll_deg <= 15.0 && o.truth.max_abs_pitch_deg <= 15.0,
+            "{name}: tilted"
+        );
+        assert_eq!(t.at(seconds).3, all, "{name}: six legs at the end");
+    }
+}
+
+/// Two non-adjacent legs lost one after the other (paper §7.5: Hannibal walks on five): on the
+/// first the walk goes on on five legs; on the second it stands (`safe-stand`), as no gait on
+/// four legs keeps `gait.min_stability_margin_m` with the body held at one place over its feet
+/// (README); it does not fall, and once both legs are repaired they are reintegrated and it walks
+/// on six again.
+#[test]
+fn two_non_adjacent_legs_lost_one_after_the_other_leave_the_robot_standing_safely_until_repaired() {
+    let (first_s, second_s, clear_s, seconds) = (5.0, 11.0, 18.0, 32.0);
+    let runs = [(Leg::L2, Leg::R3, 4u64), (Leg::R1, Leg::L3, 6)];
+    let results = in_parallel(runs.to_vec(), |(first, second, seed)| {
+        let faults = [
+            sensor_fault_at(
+                first_s,
+                first,
+                Channel::ShoulderPos,
+                Some((FaultMode::Disconnect, None)),
+            ),
+            sensor_fault_at(second_s, second, Channel::HipPos, Some((FaultMode::Disconnect, None))),
+            sensor_fault_at(clear_s, first, Channel::ShoulderPos, None),
+            sensor_fault_at(clear_s, second, Channel::HipPos, None),
+        ];
+        let (o, t) = walk_timeline(seed, seconds, &faults, &mut |_| {});
+        (first, second, o, t)
+    });
+    let all = [true; LEG_COUNT];
+    for (first, second, o, t) in &results {
+        let name = format!("{first} then {second}");
+        let lesioned = |leg: &Leg, from_s: f64| {
+            o.lesion_events
+                .iter()
+                .find(|(s, l, e)| *s >= from_s && l == leg && *e == LesionEvent::Lesioned)
+                .map(|e| e.0)
+                .unwrap_or_else(|| panic!("{name}: {leg} never lesioned"))
+        };
+        let (l1, l2) = (lesioned(first, first_s), lesioned(second, second_s));
+        let mut five = all;
+        five[first.index()] = false;
+        let on_five = t
+            .gait_is(five, first_s)
+            .unwrap_or_else(|| panic!("{name}: never on five legs"));
+        let standing = t
+            .frames
+            .iter()
+            .find(|f| f.0 >= l2 && f.4 == WalkState::SafeStand)
+            .map(|f| f.0)
+            .unwrap_or_else(|| panic!("{name}: no safe stand"));
+        let stood_m = t.at(clear_s).2 - t.at(standing + 0.5).2;
+        let reintegrated = |leg: &Leg| {
+            o.lesion_events
+                .iter()
+                .any(|(s, l, e)| *s >= clear_s && l == leg && *e == LesionEvent::Reintegrated)
+        };
+        let end_speed = t.speed(seconds - 4.0, seconds);
+        eprintln!(
+            "{name}: five legs {:.2} s after the first fault; the second lesioned {:.2} s after its fault, \
+             standing {:.2} s after that, moving {:.1} mm while it stood; walking at {:.1} mm/s at the end; \
+             roll {:.1}°, pitch {:.1}°",
+            on_five - first_s,
+            l2 - second_s,
+            standing - l2,
+            stood_m * 1e3,
+            end_speed * 1e3,
+            o.truth.max_abs_roll_deg,
+            o.truth.max_abs_pitch_deg,
+        );
+        assert!(
+            l1 < second_s && on_five < second_s,
+            "{name}: not on five legs before the second fault"
+        );
+        assert!(
+            stood_m.abs() < 0.02,
+            "{name}: walked on in the safe stand ({stood_m} m)"
+        );
+        assert!(!o.truth.fell, "{name}: fell");
+        assert!(
+            o.truth.max_abs_roll_deg <= 15.0 && o.truth.max_abs_pitch_deg <= 15.0,
+            "{name}: tilted"
+        );
+        assert!(
+            reintegrated(first) && reintegrated(second),
+            "{name}: {:?}",
+            o.lesion_events
+        );
+        assert_eq!(t.at(seconds).3, all, "{name}: six legs at the end");
+        assert!(end_speed > 0.02, "{name}: not walking at the end");
+    }
+}
