@@ -66,6 +66,7 @@ pub struct LegController {
     last_target: Option<([f32; 3], Vec3, f64)>,
     /// main-proc is silent: the leg holds instead of following the (old) gait command.
     main_silent: bool,
+    lesioned_knee_fold_rad: f32,
 }
 
 impl LegController {
@@ -88,6 +89,7 @@ impl LegController {
             stance_filter_s: config.servo.stance_filter_s,
             last_target: None,
             main_silent: false,
+            lesioned_knee_fold_rad: config.gait.lesioned_knee_fold_rad,
         }
     }
 
@@ -124,7 +126,12 @@ impl LegController {
         let descending = self.trajectory.phase() == StepPhase::StepDown && foot_target[2] < before - 1e-6;
         self.descending_frames = if descending { self.descending_frames + 1 } else { 0 };
         let previous = self.last_target.map(|(q, _, _)| q).unwrap_or(sensed.joint_angle);
-        let target = self.kinematics.inverse(foot_target).unwrap_or(previous);
+        let mut target = self.kinematics.inverse(foot_target).unwrap_or(previous);
+        // A lesioned leg whose shoulder has lost its actuator cannot be held up by it: the knee
+        // folds the shin up instead, so that the foot hangs clear of the ground.
+        if cmd.lesioned != 0 && self.network.not_following(Joint::Shoulder) {
+            target[2] = self.lesioned_knee_fold_rad;
+        }
         let lowest_foot = [foot_target[0], foot_target[1], self.trajectory.lowest_z()];
         let lowest_shoulder = self.kinematics.inverse(lowest_foot).map(|q| q[1]).unwrap_or(target[1]);
         let ground_foot = [foot_target[0], foot_target[1], self.trajectory.stance_z()];
@@ -149,8 +156,7 @@ impl LegController {
             commanded_angle: target,
         });
         self.decoder.offset_correction = self.network.offsets();
-        self.decoder.potentiometer_trusted =
-            std::array::from_fn(|j| !self.network.is_broken(Channel::position_of(Joint::ALL[j])));
+        self.decoder.potentiometer_trusted = std::array::from_fn(|j| self.network.potentiometer_usable(Joint::ALL[j]));
         let working = self.network.contact_sensors_working();
         let contact = self.ground_contact.decide_held(&filters, ctx.phase, working);
         let hole = step_in_hole(&ctx, &contact, working);

@@ -569,6 +569,10 @@ pub struct GaitParams {
     pub stride_m: f32,
     /// Foot lift above the stance height (m).
     pub lift_height_m: f32,
+    /// A lesioned leg whose shoulder has lost its actuator hangs from it; its knee is folded to
+    /// this angle (rad, within `motor.limits_rad`'s knee range) so that the shin, folded up
+    /// along the hanging thigh, keeps the foot off the ground instead of dragging it.
+    pub lesioned_knee_fold_rad: f32,
     /// A swing ends this far above the stance height (m), and the step-down goes on from there.
     /// A swing that ends lower lands sooner but meets the rims of holes more often (README).
     pub swing_end_height_m: f32,
@@ -671,6 +675,7 @@ impl Default for GaitParams {
             step_down_fraction: 0.3,
             stride_m: 0.05,
             lift_height_m: 0.03,
+            lesioned_knee_fold_rad: 2.5,
             swing_end_height_m: 0.03,
             stance_z_m: -0.09,
             stance_preload_m: 0.003,
@@ -1030,17 +1035,31 @@ pub struct NetworkParams {
     /// the commanded angle (rad) outside the step-down.
     pub position_track_rad: f32,
     /// Sensor model of a driven joint (paper §7.5.1): through a lift and swing, where nothing
-    /// holds the leg, its joints follow their commands. Once a joint has been commanded along a
-    /// path of `follow_min_path_rad`, every window judges whether it has moved along it by
-    /// `follow_fraction` of it so far (as its potentiometer sees it): one that has not lost its
-    /// actuator, or its potentiometer lies, and the potentiometer fails (its agreement with its
-    /// velocity sensor, the derivative of its own signal, is then no evidence). The servo's lag
-    /// costs a working joint under a fifth of the path.
+    /// holds the leg, its joints follow their commands. Every window compares how far behind its
+    /// command the potentiometer sees the joint with
+    /// the closest it has been since the lift began: a joint more than `follow_lag_rad` further
+    /// behind has lost its actuator, or its potentiometer lies, and the potentiometer fails;
+    /// once the command has moved `follow_min_path_rad`, one within it passes. Until the joint
+    /// is found following again, nothing else its potentiometer passes counts (its agreement
+    /// with its velocity sensor is the derivative of its own signal). Working servos fall
+    /// behind by up to 0.12 rad in a lift (fault-free walks); a shoulder without its motor by
+    /// the whole lift, about 0.4 rad.
     pub follow_min_path_rad: f32,
-    pub follow_fraction: f32,
-    /// ... for this long after a joint was found not following (s): about a step cycle, so that
-    /// a leg held up out of the way (nothing commanded, nothing to judge) can be reintegrated.
-    pub follow_memory_s: f32,
+    pub follow_lag_rad: f32,
+    /// ... behind the command as a working servo follows it: at most at the motor's no-load
+    /// speed, and with this time constant (s), so that a command that jumps (a leg lifted out
+    /// of the way while backing off from a cliff) is not held against the joint.
+    pub follow_time_constant_s: f32,
+    /// A joint held still in the air, past the start of its phase (a leg held up out of the way) is
+    /// within this of its command (rad), as its potentiometer sees it: a servo holding an
+    /// unloaded leg is within a few hundredths; a joint without its actuator hangs where gravity
+    /// takes it. This is how a held-up leg whose actuator works again is found following.
+    pub follow_hold_rad: f32,
+    /// In stance, a joint more than this off its command (rad) does not hold its load: its
+    /// potentiometer fails as one that does not follow. Fault-free walks of the default world
+    /// (seeds 1-6, 60 s) stay within 0.13 (hip), 0.23 (shoulder) and 0.37 rad (knee, on a foot
+    /// slipping off an edge); a shoulder without its actuator folds by a radian under the body.
+    pub follow_stance_rad: f32,
     /// Joint-rate election: a potentiometer and a velocity sensor agree within this (rad/s) over
     /// a window. A potentiometer count is 0.01 rad, so over 0.05 s its rate is good to about
     /// 0.3 rad/s (one s.d.).
@@ -1103,8 +1122,10 @@ impl Default for NetworkParams {
             stance_parts: 2,
             position_track_rad: 0.15,
             follow_min_path_rad: 0.2,
-            follow_fraction: 0.4,
-            follow_memory_s: 1.3,
+            follow_lag_rad: 0.3,
+            follow_time_constant_s: 0.05,
+            follow_hold_rad: 0.2,
+            follow_stance_rad: 0.5,
             rate_tolerance_rad_s: 1.2,
             rate_command_tolerance_rad_s: 2.0,
             rate_step_agree_counts: 6.0,
@@ -1166,6 +1187,10 @@ impl NetworkParams {
             ("network.phase_spike_rate", n.phase_spike_rate),
             ("network.phase_spikes_min", n.phase_spikes_min),
             ("network.position_track_rad", n.position_track_rad),
+            ("network.follow_hold_rad", n.follow_hold_rad),
+            ("network.follow_lag_rad", n.follow_lag_rad),
+            ("network.follow_time_constant_s", n.follow_time_constant_s),
+            ("network.follow_stance_rad", n.follow_stance_rad),
             ("network.rate_tolerance_rad_s", n.rate_tolerance_rad_s),
             ("network.rate_command_tolerance_rad_s", n.rate_command_tolerance_rad_s),
             ("network.rate_step_agree_counts", n.rate_step_agree_counts),

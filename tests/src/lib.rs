@@ -89,6 +89,8 @@ pub struct LegFrame<'a> {
     pub pauses: u64,
     /// The body's true forward position (m) and the walk's state.
     pub body_x_m: f32,
+    /// The body's true roll and pitch (degrees).
+    pub body_roll_pitch_deg: [f32; 2],
     pub walk_state: ipc_types::WalkState,
     /// The legs the gait walks on.
     pub usable: [bool; LEG_COUNT],
@@ -168,6 +170,10 @@ pub fn walk_with(
                 cycle_clock: walker.cycle_clock(),
                 pauses: walker.pauses,
                 body_x_m: body.body_pose().0[0],
+                body_roll_pitch_deg: {
+                    let [roll, pitch, _] = body.body_roll_pitch_yaw();
+                    [roll.to_degrees(), pitch.to_degrees()]
+                },
                 walk_state: walker.state(),
                 usable: walker.gait().usable,
             });
@@ -270,15 +276,25 @@ pub fn sensor_fault_at(
     channel: ipc_types::Channel,
     fault: Option<(ipc_types::FaultMode, Option<f32>)>,
 ) -> ScheduledFault {
-    use ipc_types::msg::{FaultAction, FaultRequest, FaultTarget};
+    fault_at(at_s, leg, ipc_types::msg::FaultTarget::Channel(channel), fault)
+}
+
+/// A fault on `target` (a channel or a joint) of `leg` (`None`: its clear) at `at_s`, as a
+/// timeline holds it.
+pub fn fault_at(
+    at_s: f64,
+    leg: Leg,
+    target: ipc_types::msg::FaultTarget,
+    fault: Option<(ipc_types::FaultMode, Option<f32>)>,
+) -> ScheduledFault {
+    use ipc_types::msg::{FaultAction, FaultRequest};
     let action = match fault {
         Some((mode, value)) => FaultAction::Inject { mode, value },
         None => FaultAction::Clear,
     };
     ScheduledFault {
         at_s,
-        request: FaultRequest::new(leg, FaultTarget::Channel(channel), action)
-            .unwrap_or_else(|e| panic!("a sensor fault on {leg} {channel}: {e}")),
+        request: FaultRequest::new(leg, target, action).unwrap_or_else(|e| panic!("a fault on {leg} {target}: {e}")),
         line: 0,
     }
 }

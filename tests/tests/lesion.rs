@@ -4,10 +4,11 @@
 //! on without it, retries it, and reintegrates it once the fault is cleared. Scored against truth
 //! in simulation time; each test prints what it measured.
 
-use ipc_types::{Channel, FaultMode, LEG_COUNT, Leg, WalkState};
+use ipc_types::msg::FaultTarget;
+use ipc_types::{Channel, FaultMode, Joint, LEG_COUNT, Leg, WalkState};
 use main_proc::lesion::LesionEvent;
 use robot_model::{StackConfig, World};
-use system_tests::{in_parallel, sensor_fault_at, walk_with};
+use system_tests::{fault_at, in_parallel, sensor_fault_at, walk_with};
 
 fn flat() -> World {
     World::parse(include_str!("../../worlds/flat.toml"), "flat.toml").unwrap()
@@ -40,38 +41,53 @@ impl Timeline {
 }
 
 /// A potentiometer disconnected (hip or shoulder) on a front, a middle and a rear leg of either
-/// side, each on its own sensor seed: the leg is
-/// lesioned within 2 step cycles, the walk goes on without it at more than half the six-legged
-/// speed with roll and pitch within ±15° and no fall; after the clear the leg is retried, the
-/// six-legged gait resumes, and the leg is reintegrated within 2 step cycles of the retry.
+/// side, each on its own sensor seed: the leg is lesioned within 2 step cycles, the walk goes on
+/// without it at more than half the six-legged speed with roll and pitch within ±15° and no fall;
+/// after the clear the leg is retried, the six-legged gait resumes, and the leg is reintegrated
+/// within 2 step cycles of the retry.
 #[test]
 fn a_broken_potentiometer_lesions_its_leg_and_a_repaired_one_is_retried_and_reintegrated() {
-    let (inject_s, clear_s, seconds) = (6.0, 16.0, 30.0);
     let mut runs = Vec::new();
     for (leg, seed) in [(Leg::L1, 3), (Leg::L2, 4), (Leg::R3, 5), (Leg::R1, 6)] {
         for channel in [Channel::ShoulderPos, Channel::HipPos] {
-            runs.push((leg, channel, seed));
+            runs.push((leg, FaultTarget::Channel(channel), FaultMode::Disconnect, seed));
         }
     }
-    let config = StackConfig::default();
-    let results = in_parallel(runs, |(leg, channel, seed)| {
+    lesioned_and_reintegrated(runs);
+}
+
+/// An actuator lost (paper §7.5.1): a shoulder's motor cut (`motor-off`, only the gearbox drags)
+/// or its output shaft sheared (`shaft-shear`, the joint swings free), on a front leg and on a
+/// middle leg of either side. The failure is inferred from the potentiometer's: the joint does
+/// not follow its command, and the leg is lesioned as for a broken potentiometer, with the same
+/// bounds. A retry while the actuator is still lost puts the leg down for one step, which finds
+/// it again; after the repair the retried leg follows its command and is reintegrated. (A rear
+/// leg's actuator lost still makes the robot fall: README.)
+#[test]
+fn a_lost_shoulder_actuator_lesions_its_leg_and_a_repaired_one_is_reintegrated() {
+    let mut runs = Vec::new();
+    for (leg, seed) in [(Leg::L1, 5), (Leg::R2, 3), (Leg::L2, 6)] {
+        for mode in [FaultMode::MotorOff, FaultMode::ShaftShear] {
+            runs.push((leg, FaultTarget::Joint(Joint::Shoulder), mode, seed));
+        }
+    }
+    lesioned_and_reintegrated(runs);
+}
+
+/// Runs each (leg, target, mode, seed): the fault at 6 s, its clear at 16 s, 30 s on flat ground;
+/// checks the bounds of the two tests above and prints what it measured.
+fn lesioned_and_reintegrated(runs: Vec<(Leg, FaultTarget, FaultMode, u64)>) {
+    let (inject_s, clear_s, seconds) = (6.0, 16.0, 30.0);
+    let results = in_parallel(runs, |(leg, target, mode, seed)| {
         let faults = [
-            sensor_fault_at(inject_s, leg, channel, Some((FaultMode::Disconnect, None))),
-            sensor_fault_at(clear_s, leg, channel, None),
+            fault_at(inject_s, leg, target, Some((mode, None))),
+            fault_at(clear_s, leg, target, None),
         ];
-        let mut timeline = Timeline { frames: Vec::new() };
-        let o = walk_with(&flat(), &config, seconds, seed, &faults, &mut |f| {
-            if f.leg == Leg::L1 {
-                timeline
-                    .frames
-                    .push((f.sim_s, f.cycle_clock, f.body_x_m, f.usable, f.walk_state));
-            }
-        });
-        (leg, channel, o, timeline)
+        let (o, timeline) = walk_timeline(seed, seconds, &faults, &mut |_| {});
+        (leg, format!("{leg} {target} {mode} (seed {seed})"), o, timeline)
     });
     let all = [true; LEG_COUNT];
-    for (leg, channel, o, t) in &results {
-        let name = format!("{leg} {channel}");
+    for (leg, name, o, t) in &results {
         let event = |kind: LesionEvent, from_s: f64| {
             o.lesion_events
                 .iter()
@@ -94,7 +110,7 @@ fn a_broken_potentiometer_lesions_its_leg_and_a_repaired_one_is_retried_and_rein
         let reintegrated =
             event(LesionEvent::Reintegrated, retried).unwrap_or_else(|| panic!("{name}: never reintegrated"));
         let on_six = t
-            .gait_is(all, clear_s)
+            .gait_is(all, retried)
             .unwrap_or_else(|| panic!("{name}: six legs never again"));
         eprintln!(
             "{name}: lesioned {:.2} step cycles ({:.3} s) after the fault, five legs {:.2} cycles after it; \

@@ -117,6 +117,19 @@ fn median3(a: u8, b: u8, c: u8) -> f32 {
     a.max(b).min(a.min(b).max(c)) as f32
 }
 
+/// A joint through a lift and swing, for its sensor model ([`joint_follows`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Follow {
+    /// The command as a working joint would follow it.
+    ideal: f32,
+    /// The closest the joint has been to it (rad).
+    closest: f32,
+    /// How far it has moved (rad).
+    moved: f32,
+    /// The joint was found not following in this lift and swing.
+    failed: bool,
+}
+
 /// The low-level network of one leg.
 #[derive(Debug, Clone)]
 pub struct LowLevelNetwork {
@@ -142,15 +155,22 @@ pub struct LowLevelNetwork {
     erratic_in_window: [bool; CHANNELS_PER_LEG],
     /// Each joint's sensed angle on the last frame (rad).
     last_angle: [f32; JOINTS_PER_LEG],
-    /// Per joint through the current lift and swing: the commanded path (rad), and how far the
-    /// potentiometer saw the joint move along it.
-    follow: [(f32, f32); JOINTS_PER_LEG],
-    /// Per joint: when its last judgement found it not following its command (s). For a step
-    /// cycle after, its potentiometer's agreement with its velocity sensor (the derivative of its
-    /// own signal) is no evidence.
-    not_following_since: [Option<f64>; JOINTS_PER_LEG],
+    /// Per joint through the current lift and swing (from its first window): see [`Follow`].
+    follow: [Option<Follow>; JOINTS_PER_LEG],
+    /// Per joint: its last judgement found it not following its command. Until one finds it
+    /// following again (moving with its command in the air, or held where it is commanded while
+    /// the leg is held up), nothing else its potentiometer passes is evidence that it works: its
+    /// agreement with its velocity sensor is the derivative of its own signal, and a dead
+    /// actuator leaves the potentiometer reading true.
+    not_following: [bool; JOINTS_PER_LEG],
+    /// Per joint: its potentiometer's last window of samples failed, and its last rate election
+    /// against its velocity sensor: evidence that the potentiometer lies.
+    samples_failed: [bool; JOINTS_PER_LEG],
+    rate_failed: [bool; JOINTS_PER_LEG],
     /// Simulation time of the frame being taken in (s).
     now_s: f64,
+    /// No joint moves faster than its motor's no-load speed (rad/s).
+    max_joint_rate_rad_s: f32,
 }
 
 impl LowLevelNetwork {
@@ -172,6 +192,7 @@ impl LowLevelNetwork {
             contact: config.contact.clone(),
             calibration,
             frame_dt: config.rates.frame_dt() as f32,
+            max_joint_rate_rad_s: config.motor.no_load_speed_rad_s,
             agents: Default::default(),
             monitors,
             load_states: Default::default(),
@@ -185,8 +206,10 @@ impl LowLevelNetwork {
             erratic_in_phase: [false; CHANNELS_PER_LEG],
             erratic_in_window: [false; CHANNELS_PER_LEG],
             last_angle: [0.0; JOINTS_PER_LEG],
-            follow: [(0.0, 0.0); JOINTS_PER_LEG],
-            not_following_since: [None; JOINTS_PER_LEG],
+            follow: [None; JOINTS_PER_LEG],
+            not_following: [false; JOINTS_PER_LEG],
+            samples_failed: [false; JOINTS_PER_LEG],
+            rate_failed: [false; JOINTS_PER_LEG],
             now_s: 0.0,
         }
     }
@@ -194,6 +217,23 @@ impl LowLevelNetwork {
     /// True while the channel's injury agent holds it broken.
     pub fn is_broken(&self, channel: Channel) -> bool {
         self.agents[channel.index()].is_broken()
+    }
+
+    /// Whether the servo may go on using `joint`'s potentiometer: it works, or it is declared
+    /// broken only because its joint does not follow its command (a lost actuator, paper
+    /// §7.5.1: the potentiometer still reads where the joint is), its samples holding and it
+    /// agreeing with its velocity sensor. One that lies is dead-reckoned instead
+    /// ([`crate::sensing::Decoder`]).
+    pub fn potentiometer_usable(&self, joint: Joint) -> bool {
+        let j = joint.index();
+        !self.is_broken(Channel::position_of(joint))
+            || (self.not_following[j] && !self.samples_failed[j] && !self.rate_failed[j])
+    }
+
+    /// `joint` was last found not following its command (its actuator is lost, or its
+    /// potentiometer lies).
+    pub fn not_following(&self, joint: Joint) -> bool {
+        self.not_following[joint.index()]
     }
 
     /// Bit i set: channel i is broken.
@@ -222,6 +262,13 @@ impl LowLevelNetwork {
 
     fn check(&mut self, channel: Channel, kind: CheckKind, check: Check) {
         let i = channel.index();
+        if let Some(j) = channel.potentiometer_joint() {
+            match kind {
+                CheckKind::Samples => self.samples_failed[j.index()] = check == Check::Failed,
+                CheckKind::RateConsensus => self.rate_failed[j.index()] = check == Check::Failed,
+                _ => {}
+            }
+        }
         match (kind, check) {
             (CheckKind::Samples, Check::Failed) => {
                 self.erratic_in_phase[i] = true;
@@ -229,11 +276,11 @@ impl LowLevelNetwork {
             }
             (CheckKind::Phase | CheckKind::ContactConsensus, Check::Passed) if self.erratic_in_phase[i] => return,
             (CheckKind::RateConsensus, Check::Passed) if self.erratic_in_window[i] => return,
-            (CheckKind::RateConsensus, Check::Passed)
-                if channel.potentiometer_joint().is_some_and(|j| {
-                    self.not_following_since[j.index()]
-                        .is_some_and(|t| self.now_s - t < self.params.follow_memory_s as f64)
-                }) =>
+            (kind, Check::Passed)
+                if kind != CheckKind::Following
+                    && channel
+                        .potentiometer_joint()
+                        .is_some_and(|j| self.not_following[j.index()]) =>
             {
                 return;
             }
@@ -272,7 +319,7 @@ impl LowLevelNetwork {
         self.now_s = input.now_s;
         if self.phase != Some(input.phase) {
             if input.phase == StepPhase::Lift {
-                self.follow = [(0.0, 0.0); JOINTS_PER_LEG];
+                self.follow = [None; JOINTS_PER_LEG];
             }
             self.phase = Some(input.phase);
             self.frames_in_phase = 0;
@@ -454,18 +501,48 @@ impl LowLevelNetwork {
             let residual = vel_counts - vc.offset - pot_rate * vc.gain;
             let vel_rate = vc.to_value(vel_counts - self.rate_recalibration[j].offset(input.now_s, &self.params));
             let commanded = (w.commanded[n - 1] - w.commanded[0]) / ((n - 1) as f32 * self.frame_dt);
-            // Through the lift and swing, the joint follows its command (its path so far).
-            // (Only while the joint is commanded to move: a leg held up out of the way shows
-            // nothing.)
+            // The joint follows its command: through the lift and swing, held still in the air,
+            // and (failing only) in stance.
             let moving = (commanded * span).abs() > 0.01 * self.params.follow_min_path_rad;
-            if matches!(input.phase, StepPhase::Lift | StepPhase::Swing) && moving {
-                let f = &mut self.follow[j];
-                f.0 += (commanded * span).abs();
-                f.1 += pot_rate * span * commanded.signum();
-                if let Some(ok) = joint_follows(f.0, f.1, &self.params) {
-                    self.not_following_since[j] = (!ok).then_some(input.now_s);
-                    self.check(pot, CheckKind::Following, Check::of(ok));
-                }
+            let in_air = matches!(input.phase, StepPhase::Lift | StepPhase::Swing);
+            let (angle, command) = (pc.to_value(last), w.commanded[n - 1]);
+            let judged = if in_air && moving {
+                // A working joint follows its command as a servo does: at most at its motor's
+                // no-load speed, and lagging like a first-order system
+                // (`network.follow_time_constant_s`), so a command that jumps is not held
+                // against it.
+                let window_s = n as f32 * self.frame_dt;
+                let max_step = self.max_joint_rate_rad_s * window_s;
+                let smoothing = 1.0 - (-window_s / self.params.follow_time_constant_s).exp();
+                let f = self.follow[j].get_or_insert(Follow {
+                    ideal: command,
+                    closest: (command - angle).abs(),
+                    moved: 0.0,
+                    failed: false,
+                });
+                let step = ((command - f.ideal) * smoothing).clamp(-max_step, max_step);
+                f.ideal += step;
+                f.moved += step.abs();
+                let lag = (f.ideal - angle).abs();
+                f.closest = f.closest.min(lag);
+                // A joint found not following in this lift and swing is not found following in
+                // it again (a limp joint meets a command that comes back down to it).
+                let verdict = joint_follows(f.moved, lag - f.closest, &self.params);
+                f.failed |= verdict == Some(false);
+                verdict.filter(|ok| !(*ok && f.failed))
+            } else if in_air && !moving && self.frames_in_phase > self.params.phase_settle_frames {
+                // Held still in the air (a leg held up out of the way): where it is commanded.
+                Some((angle - command).abs() <= self.params.follow_hold_rad)
+            } else if input.phase == StepPhase::Stance && self.frames_in_phase > self.params.phase_settle_frames {
+                // In stance, a joint far off its command does not hold its load. (Only a failure
+                // counts: a lost actuator may hold for a while under a light load.)
+                ((angle - command).abs() > self.params.follow_stance_rad).then_some(false)
+            } else {
+                None
+            };
+            if let Some(ok) = judged {
+                self.not_following[j] = !ok;
+                self.check(pot, CheckKind::Following, Check::of(ok));
             }
             let (pot_ok, vel_ok) = (!self.is_broken(pot), !self.is_broken(vel));
             let p = &self.params;

@@ -128,12 +128,17 @@ pub fn phase_plausible(phase: StepPhase, record: &PhaseRecord, params: &NetworkP
     })
 }
 
-/// The sensor model of a driven joint through a lift and swing (paper §7.5.1): `commanded_path`,
-/// the commanded motion's length so far (rad); `along`, how far the potentiometer saw the joint
-/// move along it. `Some(false)`: the joint does not follow (a lost actuator, or a potentiometer
-/// that lies); `None`: too little commanded yet to tell.
-pub fn joint_follows(commanded_path: f32, along: f32, params: &NetworkParams) -> Option<bool> {
-    (commanded_path >= params.follow_min_path_rad).then_some(along >= params.follow_fraction * commanded_path)
+/// The sensor model of a driven joint through a lift and swing (paper §7.5.1): `moved`, how far
+/// its command has moved so far (rad, as a working servo would follow it); `lag_growth`, how
+/// much further from that command the potentiometer sees the joint than the closest it has been
+/// since the lift began. A working servo lags a little and catches up; a joint without its
+/// actuator (or a potentiometer that lies) falls behind by the whole motion. `Some(false)`: it
+/// does not follow; `None`: too little commanded yet to tell.
+pub fn joint_follows(moved: f32, lag_growth: f32, params: &NetworkParams) -> Option<bool> {
+    if lag_growth > params.follow_lag_rad {
+        return Some(false);
+    }
+    (moved >= params.follow_min_path_rad).then_some(true)
 }
 
 #[cfg(test)]
@@ -143,18 +148,20 @@ mod tests {
     #[test]
     fn a_joint_that_does_not_follow_its_command_in_the_air_fails() {
         let p = NetworkParams::default();
-        assert_eq!(joint_follows(0.8, 0.7, &p), Some(true), "a lagging servo follows");
+        assert_eq!(joint_follows(0.8, 0.15, &p), Some(true), "a lagging servo follows");
+        assert_eq!(joint_follows(0.4, 0.4, &p), Some(false), "a motor that is off does not");
         assert_eq!(
-            joint_follows(0.8, 0.05, &p),
-            Some(false),
-            "a motor that is off does not"
-        );
-        assert_eq!(
-            joint_follows(0.8, -0.3, &p),
+            joint_follows(0.4, 0.45, &p),
             Some(false),
             "a joint falling the other way"
         );
+        assert_eq!(joint_follows(0.4, -0.5, &p), Some(true), "a joint catching up");
         assert_eq!(joint_follows(0.05, 0.0, &p), None, "too little commanded to tell");
+        assert_eq!(
+            joint_follows(0.05, 0.5, &p),
+            Some(false),
+            "but a joint left behind fails at once"
+        );
     }
 
     #[test]

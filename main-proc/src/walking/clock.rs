@@ -186,10 +186,15 @@ impl Walker {
     }
 
     /// Leg `i`'s command where the lesion behaviour or a gait change decides it: a leg out of
-    /// the walk is held up out of the way (its sensor model reads it as a swing); a leg coming
-    /// back steps down; while the walk holds for a change, every other leg stands.
+    /// the walk is held up out of the way (its sensor model reads it as a swing), but one that
+    /// leaves it in the middle of its stance first ends that stance as the gait it leaves would
+    /// have it (lifted at once from under the body, it would drop the body onto the corner it
+    /// held); a leg coming back steps down; while the walk holds for a change, every other leg
+    /// stands.
     pub(super) fn change_command(&self, i: usize, now_s: f64) -> Option<LegCommand> {
-        if !self.in_walk(i) {
+        let ends_its_stance =
+            self.gait.usable[i] && self.prev_phase[i] == StepPhase::Stance && self.nominal(i).0 == StepPhase::Stance;
+        if !self.in_walk(i) && !ends_its_stance {
             return Some(LegCommand {
                 phase: StepPhase::Swing as u8,
                 lesioned: 1,
