@@ -214,12 +214,28 @@ fn it_walks_over_semaphore_wake_ups_and_unix_and_udp_sockets_and_leaves_nothing_
     }
 }
 
+/// 60 s paced to real time on flat ground, as a person runs it: it walks on, and no sensor is
+/// declared broken and no leg lesioned (DESIGN §7: no false lesion in a paced run of 60 s).
 #[test]
-fn it_walks_60_s_on_flat_ground() {
+fn it_walks_60_s_paced_on_flat_ground_without_a_false_lesion() {
     let _one = serial();
     let ns = namespace("walks");
     let dir = run_dir(&ns);
-    let out = run_lockstep(&ns, &dir, Some("worlds/flat.toml"), 60.0);
+    let dir_s = dir.display().to_string();
+    let out = hannibal(&[
+        "run",
+        "--headless",
+        "--duration",
+        "60",
+        "--world",
+        "worlds/flat.toml",
+        "--ns",
+        ns.as_str(),
+        "--run-dir",
+        &dir_s,
+    ])
+    .output()
+    .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s = summary(&dir);
     assert!(s["sim_seconds"].as_f64().unwrap() >= 59.99, "{s}");
@@ -228,6 +244,16 @@ fn it_walks_60_s_on_flat_ground() {
     assert!(s["max_abs_pitch_deg"].as_f64().unwrap() <= 15.0);
     assert_eq!(s["fell"], Value::Bool(false));
     assert!(s["step_cycles"].as_u64().unwrap() >= 40, "{}", s["step_cycles"]);
+    let verdicts: Vec<_> = logged(&s)
+        .into_iter()
+        .filter(|e| e.kind == "sensor-broken" || e.kind == "leg-lesioned")
+        .collect();
+    eprintln!(
+        "paced 60 s: {} m, {} step cycles, {} pauses, real-time factor {:.3}, verdicts {verdicts:?}",
+        s["distance_m"], s["step_cycles"], s["pauses"], s["real_time_factor"]
+    );
+    assert!(verdicts.is_empty(), "{verdicts:?}");
+    assert_eq!(s["false_alarms"], 0);
     for (name, status, _) in processes(&s) {
         assert_eq!(status, Some(0), "{name}");
     }
