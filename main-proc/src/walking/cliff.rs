@@ -17,6 +17,19 @@ pub(super) struct WeightShift {
     pub(super) done: bool,
 }
 
+/// What the walk knows of a cliff ahead.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Cliff {
+    /// When a front leg (L1 or R1) last stepped in a hole.
+    pub(super) front_hole_s: Option<f64>,
+    /// Backing off from a cliff: the front leg held up, and the weight shift once every other
+    /// foot is down.
+    pub(super) held_up: Option<usize>,
+    pub(super) shift: Option<WeightShift>,
+    /// Walking backwards from a cliff until the step-cycle clock reaches this value.
+    pub(super) retreat_until: Option<f64>,
+}
+
 impl Walker {
     /// A cliff ahead: hold the front leg up and back off; once stopped, a foot that finds no
     /// ground where it can reach stays up.
@@ -24,26 +37,26 @@ impl Walker {
         self.replacing[i] = None;
         self.landing_late = [false; LEG_COUNT];
         match self.state {
-            WalkState::BackingOff | WalkState::StoppedAtCliff if self.held_up.is_some_and(|h| h != i) => {
+            WalkState::BackingOff | WalkState::StoppedAtCliff if self.cliff.held_up.is_some_and(|h| h != i) => {
                 // The other front foot too: it goes as far back as it reaches.
                 self.start_replacement(i, now_s, None);
             }
             WalkState::StoppedAtCliff => {
                 tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "no ground within reach: the foot stays up");
-                self.held_up = Some(i);
+                self.cliff.held_up = Some(i);
             }
             _ => {
                 tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "cliff ahead: backing off from the edge");
                 self.findings.push((Finding::Cliff, Leg::ALL[i]));
                 self.state = WalkState::BackingOff;
-                self.held_up = Some(i);
+                self.cliff.held_up = Some(i);
             }
         }
     }
 
     /// The command of a leg while the robot backs off from a cliff.
     pub(super) fn backing_off_command(&self, i: usize, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> LegCommand {
-        if self.held_up == Some(i) {
+        if self.cliff.held_up == Some(i) {
             return LegCommand {
                 phase: StepPhase::Lift as u8,
                 progress: 1.0,
@@ -51,7 +64,7 @@ impl Walker {
                 ..Default::default()
             };
         }
-        match &self.shift {
+        match &self.cliff.shift {
             Some(shift) => {
                 let u = ((now_s - shift.started_s) / self.params.cliff_shift_s as f64).clamp(0.0, 1.0) as f32;
                 LegCommand {
@@ -78,13 +91,13 @@ impl Walker {
     /// Backing off: starts the weight shift once every foot but the held one is down; once the
     /// shift is done, puts the held foot down, as far back as it reaches, and starts the retreat.
     pub(super) fn back_off(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
-        if self.retreat_until.is_some() {
+        if self.cliff.retreat_until.is_some() {
             return;
         }
-        let down = |i: usize| Some(i) == self.held_up || !legs[i].alive || legs[i].ground_contact;
-        match self.shift {
+        let down = |i: usize| Some(i) == self.cliff.held_up || !legs[i].alive || legs[i].ground_contact;
+        match self.cliff.shift {
             None if self.replacing.iter().all(Option::is_none) && (0..LEG_COUNT).all(down) => {
-                self.shift = Some(WeightShift {
+                self.cliff.shift = Some(WeightShift {
                     started_s: now_s,
                     from_progress: self.last_progress,
                     done: false,
@@ -95,19 +108,20 @@ impl Walker {
                     sim_s = now_s,
                     "weight moved back from the cliff: the held foot goes down"
                 );
-                self.shift = Some(WeightShift { done: true, ..s });
-                if let Some(h) = self.held_up.take() {
+                self.cliff.shift = Some(WeightShift { done: true, ..s });
+                if let Some(h) = self.cliff.held_up.take() {
                     let farthest_back = -self.params.max_foot_dx_m - 0.5 * self.params.stride_m;
                     self.replace_at(h, now_s, None, farthest_back);
                 }
             }
             Some(s) if s.done && self.replacing.iter().all(Option::is_none) => {
                 tracing::warn!(sim_s = now_s, "every foot down: stepping back from the cliff");
-                self.shift = None;
+                self.cliff.shift = None;
                 // The gait restarts from a touch-down, where one tripod has just landed and the
                 // other is about to lift.
                 self.clock = self.next_touch_down(self.clock);
-                self.retreat_until = Some(self.next_touch_down(self.clock + self.params.cliff_retreat_cycles as f64));
+                self.cliff.retreat_until =
+                    Some(self.next_touch_down(self.clock + self.params.cliff_retreat_cycles as f64));
             }
             _ => {}
         }
@@ -120,10 +134,10 @@ impl Walker {
         if self.state != WalkState::BackingOff {
             return;
         }
-        if self.shift.is_none() && self.retreat_until.is_none() {
+        if self.cliff.shift.is_none() && self.cliff.retreat_until.is_none() {
             for i in 0..LEG_COUNT {
                 let stepping_down = self.replacing[i].is_none()
-                    && self.held_up != Some(i)
+                    && self.cliff.held_up != Some(i)
                     && self.prev_phase[i] == StepPhase::StepDown
                     && !legs[i].contact();
                 if stepping_down && self.found_no_ground(i, now_s, legs) {

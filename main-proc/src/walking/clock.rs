@@ -75,7 +75,7 @@ impl Walker {
             Stage::ToSafeMoment { stop_at } => {
                 let busy = self.state == WalkState::BackingOff
                     || self.replacing.iter().any(Option::is_some)
-                    || self.catching.iter().any(Option::is_some);
+                    || self.support.catching.iter().any(Option::is_some);
                 let still = matches!(self.state, WalkState::Standing | WalkState::StoppedAtCliff) || self.standing_safe;
                 let at_stop = still || self.clock >= stop_at - 1e-9;
                 let all_down = (0..LEG_COUNT).all(contact) && !self.landing_late.iter().any(|l| *l);
@@ -124,15 +124,7 @@ impl Walker {
                     }
                 }
                 tracing::info!(sim_s = now_s, usable = ?gait.usable, "the new gait walks");
-                let (old, new) = (self.touch_down_heights_of, leg_bits(gait.usable));
-                self.touch_down_heights_of = new;
-                self.gait_touch_down_heights.retain(|(b, _)| *b != old);
-                self.gait_touch_down_heights.push((old, self.touch_down_height));
-                self.touch_down_height = self
-                    .gait_touch_down_heights
-                    .iter()
-                    .find(|(b, _)| *b == new)
-                    .map_or([[(0.0, 0); 2]; LEG_COUNT], |(_, h)| *h);
+                self.support.change_gait(leg_bits(gait.usable));
                 self.gait = gait;
                 self.standing_safe = false;
             }
@@ -239,7 +231,7 @@ impl Walker {
     /// The stride of the walk: backwards while stepping back from a cliff. Footholds are offsets
     /// from half a stride ahead of a foot's neutral place in the walking direction.
     pub(super) fn walking_stride(&self) -> f32 {
-        if self.retreat_until.is_some() {
+        if self.cliff.retreat_until.is_some() {
             -self.gait.stride_m
         } else {
             self.gait.stride_m
@@ -264,7 +256,7 @@ impl Walker {
     /// lift waits for it (a pause, paper Fig 8). A touch-down is also where a foot is found in a
     /// hole or perched on an edge.
     pub(super) fn advance_clock(&mut self, now_s: f64, dt: f64, legs: &[LegObservation; LEG_COUNT], replacing: bool) {
-        let retreating = self.state == WalkState::BackingOff && self.retreat_until.is_some();
+        let retreating = self.state == WalkState::BackingOff && self.cliff.retreat_until.is_some();
         let holding = self.holding_for_change() || self.standing_safe;
         if (matches!(self.state, WalkState::Walking | WalkState::Paused) || retreating) && !replacing && !holding {
             let waiting = self.pause_until_s.is_some_and(|until| now_s < until);
@@ -344,9 +336,9 @@ impl Walker {
                         {
                             self.clock = self.clock.min(stop_at.max(before));
                         }
-                        if let Some(end) = self.retreat_until.filter(|end| self.clock >= *end) {
+                        if let Some(end) = self.cliff.retreat_until.filter(|end| self.clock >= *end) {
                             self.clock = end;
-                            self.retreat_until = None;
+                            self.cliff.retreat_until = None;
                             self.state = WalkState::StoppedAtCliff;
                             tracing::warn!(sim_s = now_s, "stepped back from the cliff: the walk stops");
                         }

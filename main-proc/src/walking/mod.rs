@@ -28,7 +28,7 @@ use ipc_types::msg::LegCommand;
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
 use robot_model::config::{BodyGeometry, GaitParams};
 
-use crate::gait::{Gait, Point, leg_bits, neutral_feet};
+use crate::gait::{Gait, Point, neutral_feet};
 use crate::gait_change::GaitChange;
 use crate::known_holes::KnownHoles;
 use crate::odometry::{LegOdometry, Pose};
@@ -38,9 +38,7 @@ mod clock;
 mod replacement;
 mod support;
 
-use cliff::WeightShift;
 use replacement::Replacement;
-use support::StanceHeight;
 
 /// Time the robot stands still at the start, settling on its legs (s).
 const SETTLE_S: f64 = 0.5;
@@ -70,10 +68,6 @@ impl LegObservation {
     }
 }
 
-/// Per leg, walking and backing off: its usual touch-down height above the plane of the
-/// supporting feet (m), and how many touch-downs it has learnt from.
-pub(super) type TouchDownHeights = [[(f32, u32); 2]; LEG_COUNT];
-
 /// The walking behaviour's state.
 #[derive(Debug, Clone)]
 pub struct Walker {
@@ -101,38 +95,13 @@ pub struct Walker {
     /// Where each foot should step back to if the ground ahead is gone: a known-safe foothold,
     /// as a fore-aft offset from its neutral place in the body frame (m).
     safe_dx: [f32; LEG_COUNT],
-    /// When a front leg (L1 or R1) last stepped in a hole.
-    front_hole_s: Option<f64>,
-    /// Backing off from a cliff: the front leg held up, and the weight shift once every other
-    /// foot is down.
-    held_up: Option<usize>,
-    shift: Option<WeightShift>,
-    /// Walking backwards from a cliff until the step-cycle clock reaches this value.
-    retreat_until: Option<f64>,
     /// The stance progress last commanded to each leg (a weight shift continues from it).
     last_progress: [f32; LEG_COUNT],
     /// Per leg: when it last stepped in a hole, and the foothold attempt that followed.
     last_attempt: [Option<(f64, usize)>; LEG_COUNT],
     prev_phase: [StepPhase; LEG_COUNT],
-    /// Per leg: the foot was found perched at its last foothold.
-    perched_before: [bool; LEG_COUNT],
     /// Per leg: its foot is down where a re-placement put it, and is not checked again.
     touch_down_accepted: [bool; LEG_COUNT],
-    /// Per leg: its usual touch-down height above the plane of the supporting feet (m), and how
-    /// many touch-downs that has learnt from, walking and (apart) backing off from a cliff.
-    /// Calibration errors and the legs' places in the gait make it differ by some millimetres
-    /// from leg to leg; backing off, the feet come down at the back of their reach, where the
-    /// sensors' errors put them at other heights, and the few touch-downs before the weight
-    /// shift do not learn enough to judge one.
-    touch_down_height: TouchDownHeights,
-    /// The usual touch-down heights each other gait has learnt (its usable legs as bits): the
-    /// body stands elsewhere over the feet in each, which moves them by millimetres.
-    gait_touch_down_heights: Vec<(u8, TouchDownHeights)>,
-    /// The gait `touch_down_height` belongs to (its usable legs as bits).
-    touch_down_heights_of: u8,
-    /// The catch after a supporting foot slipped: the feet that were in the air step straight
-    /// down (`Some(false)`) and then stand (`Some(true)`) until the walk goes on.
-    catching: [Option<bool>; LEG_COUNT],
     /// When each leg began waiting at the end of its step-down for ground contact.
     waiting_since: [Option<f64>; LEG_COUNT],
     /// Per leg: its step-down time is over, but it has not yet landed (no ground contact, or not
@@ -143,22 +112,19 @@ pub struct Walker {
     contact_ticks: [u32; LEG_COUNT],
     /// The body's heading and travel from its supporting feet.
     odometry: LegOdometry,
-    /// Per leg: frames in a row its supporting foot has been seen sunk below the others.
-    sunk_frames: [u32; LEG_COUNT],
-    /// Per leg: the highest its supporting foot has stood in this stance against the other
-    /// supporting feet, while they stayed the same feet.
-    stance_height: [Option<StanceHeight>; LEG_COUNT],
     /// What this tick found about the ground (holes, perches, slips, a cliff), per leg.
     findings: Vec<(Finding, Leg)>,
     /// Where the feet found holes, on the ground.
     known_holes: KnownHoles,
     /// Per leg: the foothold offset of its current step, clear of the known holes (m).
     foothold_dx: [f32; LEG_COUNT],
-    /// Per leg being caught: the foothold it steps down at, if not where it is (m).
-    catch_dx: [Option<f32>; LEG_COUNT],
     pub pauses: u64,
     pub step_cycles: u64,
     pub hole_replacements: u32,
+    /// The cliff: found, backed off from, stepped back from.
+    cliff: cliff::Cliff,
+    /// The support plane and slips: each foot's usual touch-down heights, the catch.
+    support: support::Support,
 }
 
 impl Walker {
@@ -182,32 +148,22 @@ impl Walker {
             pause_until_s: None,
             replacing: [None; LEG_COUNT],
             safe_dx: [0.0; LEG_COUNT],
-            front_hole_s: None,
-            held_up: None,
-            shift: None,
-            retreat_until: None,
             last_progress: [0.0; LEG_COUNT],
             last_attempt: [None; LEG_COUNT],
             prev_phase: [StepPhase::Stance; LEG_COUNT],
-            touch_down_height: [[(0.0, 0); 2]; LEG_COUNT],
-            gait_touch_down_heights: Vec::new(),
-            touch_down_heights_of: leg_bits([true; LEG_COUNT]),
-            perched_before: [false; LEG_COUNT],
             touch_down_accepted: [false; LEG_COUNT],
-            catching: [None; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
             landing_late: [false; LEG_COUNT],
             contact_ticks: [0; LEG_COUNT],
             odometry: LegOdometry::default(),
-            sunk_frames: [0; LEG_COUNT],
-            stance_height: [None; LEG_COUNT],
             findings: Vec::with_capacity(LEG_COUNT),
             known_holes: KnownHoles::default(),
             foothold_dx: [0.0; LEG_COUNT],
-            catch_dx: [None; LEG_COUNT],
             pauses: 0,
             step_cycles: 0,
             hole_replacements: 0,
+            cliff: cliff::Cliff::default(),
+            support: support::Support::new(),
         }
     }
 
@@ -268,7 +224,7 @@ impl Walker {
                 continue;
             }
             self.replacing[i] = None;
-            self.catching[i] = None;
+            self.support.catching[i] = None;
             self.landing_late[i] = false;
             self.waiting_since[i] = None;
         }
@@ -305,12 +261,12 @@ impl Walker {
         if let Some(r) = &self.replacing[i] {
             return self.replacement_command(i, r, now_s);
         }
-        match self.catching[i] {
+        match self.support.catching[i] {
             // Straight down from where the foot is (or at its safe spot).
             Some(false) => {
                 return LegCommand {
                     phase: StepPhase::StepDown as u8,
-                    foothold_dx: self.catch_dx[i].unwrap_or(legs[i].foot_dx - 0.5 * self.leg_stride(i)),
+                    foothold_dx: self.support.catch_dx[i].unwrap_or(legs[i].foot_dx - 0.5 * self.leg_stride(i)),
                     stride: self.leg_stride(i),
                     ..Default::default()
                 };
@@ -324,9 +280,9 @@ impl Walker {
             None => {}
         }
         match self.state {
-            WalkState::BackingOff if self.retreat_until.is_some() => {}
+            WalkState::BackingOff if self.cliff.retreat_until.is_some() => {}
             WalkState::BackingOff => return self.backing_off_command(i, now_s, legs),
-            WalkState::StoppedAtCliff if self.held_up == Some(i) => {
+            WalkState::StoppedAtCliff if self.cliff.held_up == Some(i) => {
                 return self.backing_off_command(i, now_s, legs);
             }
             // (The walk's own state is never one of the last two: `state()` shows them.)
@@ -377,7 +333,7 @@ impl Walker {
                 self.touch_down_accepted[i] = false;
             }
             let begins_step = phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance;
-            let retreating = self.state == WalkState::BackingOff && self.retreat_until.is_some();
+            let retreating = self.state == WalkState::BackingOff && self.cliff.retreat_until.is_some();
             if begins_step && (self.state == WalkState::Walking || retreating) && self.replacing[i].is_none() {
                 self.foothold_dx[i] = self.foothold_clear_of_holes(i, &legs[i]);
                 if self.foothold_dx[i] != 0.0 {

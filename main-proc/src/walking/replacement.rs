@@ -119,9 +119,9 @@ impl Walker {
         if let Some(a) = next {
             self.last_attempt[i] = Some((now_s, a));
         }
-        if leg.is_front() && self.retreat_until.is_none() {
+        if leg.is_front() && self.cliff.retreat_until.is_none() {
             // Repeated holes at the front, on either side, mean the ground ahead is gone.
-            let previous = self.front_hole_s.replace(now_s);
+            let previous = self.cliff.front_hole_s.replace(now_s);
             if previous.is_some_and(|t| now_s - t <= window) {
                 return self.stop_at_cliff(i, now_s);
             }
@@ -130,7 +130,7 @@ impl Walker {
         // tried every foothold starts again from the first.
         let offsets = self.params.replace_offsets_m.len();
         let next = match next {
-            Some(a) if a >= offsets && (!leg.is_front() || self.retreat_until.is_some()) => Some(a % offsets),
+            Some(a) if a >= offsets && (!leg.is_front() || self.cliff.retreat_until.is_some()) => Some(a % offsets),
             other => other,
         };
         match next {

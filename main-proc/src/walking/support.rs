@@ -4,6 +4,8 @@
 
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
 
+use crate::gait::leg_bits;
+
 use super::{LegObservation, Walker};
 
 /// Touch-downs a leg makes on open ground before its usual touch-down height is trusted.
@@ -55,12 +57,74 @@ pub(super) struct StanceHeight {
     pub(super) highest: f32,
 }
 
+/// Per leg, walking and backing off: its usual touch-down height above the plane of the
+/// supporting feet (m), and how many touch-downs it has learnt from.
+pub(super) type TouchDownHeights = [[(f32, u32); 2]; LEG_COUNT];
+
+/// The support plane's memory and the catch after a slip.
+#[derive(Debug, Clone)]
+pub(super) struct Support {
+    /// Per leg: the foot was found perched at its last foothold.
+    pub(super) perched_before: [bool; LEG_COUNT],
+    /// Per leg: its usual touch-down height above the plane of the supporting feet (m), and how
+    /// many touch-downs that has learnt from, walking and (apart) backing off from a cliff.
+    /// Calibration errors and the legs' places in the gait make it differ by some millimetres
+    /// from leg to leg; backing off, the feet come down at the back of their reach, where the
+    /// sensors' errors put them at other heights, and the few touch-downs before the weight
+    /// shift do not learn enough to judge one.
+    pub(super) touch_down_height: TouchDownHeights,
+    /// The usual touch-down heights each other gait has learnt (its usable legs as bits): the
+    /// body stands elsewhere over the feet in each, which moves them by millimetres.
+    pub(super) gait_touch_down_heights: Vec<(u8, TouchDownHeights)>,
+    /// The gait `touch_down_height` belongs to (its usable legs as bits).
+    pub(super) touch_down_heights_of: u8,
+    /// The catch after a supporting foot slipped: the feet that were in the air step straight
+    /// down (`Some(false)`) and then stand (`Some(true)`) until the walk goes on.
+    pub(super) catching: [Option<bool>; LEG_COUNT],
+    /// Per leg: frames in a row its supporting foot has been seen sunk below the others.
+    pub(super) sunk_frames: [u32; LEG_COUNT],
+    /// Per leg: the highest its supporting foot has stood in this stance against the other
+    /// supporting feet, while they stayed the same feet.
+    pub(super) stance_height: [Option<StanceHeight>; LEG_COUNT],
+    /// Per leg being caught: the foothold it steps down at, if not where it is (m).
+    pub(super) catch_dx: [Option<f32>; LEG_COUNT],
+}
+
+impl Support {
+    pub(super) fn new() -> Self {
+        Support {
+            perched_before: [false; LEG_COUNT],
+            touch_down_height: [[(0.0, 0); 2]; LEG_COUNT],
+            gait_touch_down_heights: Vec::new(),
+            touch_down_heights_of: leg_bits([true; LEG_COUNT]),
+            catching: [None; LEG_COUNT],
+            sunk_frames: [0; LEG_COUNT],
+            stance_height: [None; LEG_COUNT],
+            catch_dx: [None; LEG_COUNT],
+        }
+    }
+
+    /// The walk changes to the gait on the legs `new` (as bits): the usual touch-down heights
+    /// learnt on the gait it leaves are kept for it, and those learnt before on the new one are
+    /// taken up again.
+    pub(super) fn change_gait(&mut self, new: u8) {
+        let old = std::mem::replace(&mut self.touch_down_heights_of, new);
+        self.gait_touch_down_heights.retain(|(b, _)| *b != old);
+        self.gait_touch_down_heights.push((old, self.touch_down_height));
+        self.touch_down_height = self
+            .gait_touch_down_heights
+            .iter()
+            .find(|(b, _)| *b == new)
+            .map_or([[(0.0, 0); 2]; LEG_COUNT], |(_, h)| *h);
+    }
+}
+
 impl Walker {
     /// True if leg `i` is in stance in the walk: alive, not being re-placed, not held up.
     pub(super) fn in_stance(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
         legs[i].alive
             && self.replacing[i].is_none()
-            && self.held_up != Some(i)
+            && self.cliff.held_up != Some(i)
             && self.prev_phase[i] == StepPhase::Stance
     }
 
@@ -99,15 +163,15 @@ impl Walker {
             return false;
         };
         let backing_off = (self.state == WalkState::BackingOff) as usize;
-        let (usual, learnt) = self.touch_down_height[i][backing_off];
+        let (usual, learnt) = self.support.touch_down_height[i][backing_off];
         let below = usual - height;
         tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "touch-down");
         // After a perch the next foothold is taken as it is: if it looks no better, the
         // difference may be the leg's, not the ground's (and it is learnt). If it slips, the slip
         // check catches it.
-        let retry = std::mem::take(&mut self.perched_before[i]);
+        let retry = std::mem::take(&mut self.support.perched_before[i]);
         if !retry && learnt >= TOUCH_DOWNS_LEARNT && below > self.params.perch_depth_m {
-            self.perched_before[i] = true;
+            self.support.perched_before[i] = true;
             return true;
         }
         // Once learnt, a touch-down higher than usual counts as at most half the perch depth
@@ -121,7 +185,7 @@ impl Walker {
             f32::INFINITY
         };
         let error = (height - usual).min(limit);
-        self.touch_down_height[i][backing_off] = (usual + weight * error, learnt + 1);
+        self.support.touch_down_height[i][backing_off] = (usual + weight * error, learnt + 1);
         false
     }
 
@@ -156,7 +220,7 @@ impl Walker {
         let forget = self.params.support_slip_m * dt as f32 / self.params.slip_window_s;
         // Another set of feet gives another reference: the sensors' errors of each foot shift
         // it by some millimetres, so the foot starts again against the new one.
-        let baseline = match self.stance_height[i] {
+        let baseline = match self.support.stance_height[i] {
             Some(h) if h.reference == reference => StanceHeight {
                 highest: (h.highest - forget).max(relative),
                 ..h
@@ -166,11 +230,11 @@ impl Walker {
                 highest: relative,
             },
         };
-        self.stance_height[i] = Some(baseline);
+        self.support.stance_height[i] = Some(baseline);
         // A foot that stood higher than it usually lands (it came down on a body tilted towards
         // it, and lifted its corner as it was pressed down) sinks back to its usual height as it
         // takes its share of the load: not a slip. It slips below its usual height.
-        let (usual, learnt) = self.touch_down_height[i][0];
+        let (usual, learnt) = self.support.touch_down_height[i][0];
         let from = if learnt >= TOUCH_DOWNS_LEARNT {
             baseline.highest.min(usual)
         } else {
@@ -184,7 +248,7 @@ impl Walker {
     /// a time: while a slipped foot is being caught and re-placed, the body tips with it, and the
     /// feet that still stand must not be lifted for what that does to their heights.
     pub(super) fn check_slips(&mut self, now_s: f64, dt: f64, legs: &[LegObservation; LEG_COUNT]) {
-        let recovering = self.catching.iter().any(Option::is_some)
+        let recovering = self.support.catching.iter().any(Option::is_some)
             || (0..LEG_COUNT).any(|i| self.replacing[i].is_some_and(|r| r.slipped));
         if recovering
             || !matches!(
@@ -197,14 +261,14 @@ impl Walker {
         let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| self.in_stance(i, legs));
         for i in 0..LEG_COUNT {
             if !supporting[i] {
-                self.stance_height[i] = None;
+                self.support.stance_height[i] = None;
             }
             let sunk = supporting[i] && self.sank_below_support(i, dt, &supporting, legs);
-            self.sunk_frames[i] = if sunk { self.sunk_frames[i] + 1 } else { 0 };
+            self.support.sunk_frames[i] = if sunk { self.support.sunk_frames[i] + 1 } else { 0 };
         }
         for i in (0..LEG_COUNT).filter(|&i| supporting[i]) {
-            if self.sunk_frames[i] >= self.params.slip_frames.max(1) {
-                self.sunk_frames[i] = 0;
+            if self.support.sunk_frames[i] >= self.params.slip_frames.max(1) {
+                self.support.sunk_frames[i] = 0;
                 tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "supporting foot slipped off an edge");
                 self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
                 self.remember_hole(i, legs);
@@ -212,14 +276,17 @@ impl Walker {
                 // straight down to catch it, unless that is near a known hole (the edge the
                 // foot slipped off, for the other front foot): then down at its safe spot.
                 for j in (0..LEG_COUNT).filter(|&j| j != i && !supporting[j] && legs[j].alive) {
-                    if self.replacing[j].is_none() && self.held_up != Some(j) && self.catching[j].is_none() {
-                        self.catching[j] = Some(false);
+                    if self.replacing[j].is_none()
+                        && self.cliff.held_up != Some(j)
+                        && self.support.catching[j].is_none()
+                    {
+                        self.support.catching[j] = Some(false);
                         self.landing_late[j] = false;
                         let here = self.odometry.pose().to_ground([legs[j].foot[0], legs[j].foot[1]]);
                         let clear = self
                             .known_holes
                             .is_clear(here, self.stepper(j), self.params.known_hole_keep_out_m);
-                        self.catch_dx[j] = (!clear).then(|| self.safe_foothold(j));
+                        self.support.catch_dx[j] = (!clear).then(|| self.safe_foothold(j));
                     }
                 }
                 self.on_hole(i, now_s, Finding::Slip);
@@ -227,7 +294,7 @@ impl Walker {
                     r.slipped = true;
                 }
                 // The slipped foot was among every other foot's reference: they start again.
-                self.stance_height = [None; LEG_COUNT];
+                self.support.stance_height = [None; LEG_COUNT];
             }
         }
     }
@@ -236,17 +303,17 @@ impl Walker {
     /// catch ends once every caught foot is down and no foot is being re-placed. True while a
     /// foot is being re-placed or caught (the clock then waits).
     pub(super) fn settle_catches(&mut self, legs: &[LegObservation; LEG_COUNT]) -> bool {
-        for (catching, leg) in self.catching.iter_mut().zip(legs) {
+        for (catching, leg) in self.support.catching.iter_mut().zip(legs) {
             if *catching == Some(false) && leg.contact() {
                 *catching = Some(true);
             }
         }
-        let caught_feet_down = self.catching.iter().all(|c| *c != Some(false));
+        let caught_feet_down = self.support.catching.iter().all(|c| *c != Some(false));
         if caught_feet_down && self.replacing.iter().all(Option::is_none) {
-            self.catching = [None; LEG_COUNT];
-            self.catch_dx = [None; LEG_COUNT];
+            self.support.catching = [None; LEG_COUNT];
+            self.support.catch_dx = [None; LEG_COUNT];
         }
-        self.replacing.iter().any(Option::is_some) || self.catching.iter().any(Option::is_some)
+        self.replacing.iter().any(Option::is_some) || self.support.catching.iter().any(Option::is_some)
     }
 }
 
@@ -369,7 +436,7 @@ mod tests {
             w.step_cycles,
             w.state(),
             w.replacing,
-            w.catching
+            w.support.catching
         );
     }
 
