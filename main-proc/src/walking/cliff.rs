@@ -34,7 +34,7 @@ impl Walker {
     /// A cliff ahead: hold the front leg up and back off; once stopped, a foot that finds no
     /// ground where it can reach stays up.
     pub(super) fn stop_at_cliff(&mut self, i: usize, now_s: f64) {
-        self.replacing[i] = None;
+        self.footholds.replacing[i] = None;
         self.landing_late = [false; LEG_COUNT];
         match self.state {
             WalkState::BackingOff | WalkState::StoppedAtCliff if self.cliff.held_up.is_some_and(|h| h != i) => {
@@ -96,7 +96,7 @@ impl Walker {
         }
         let down = |i: usize| Some(i) == self.cliff.held_up || !legs[i].alive || legs[i].ground_contact;
         match self.cliff.shift {
-            None if self.replacing.iter().all(Option::is_none) && (0..LEG_COUNT).all(down) => {
+            None if self.footholds.replacing.iter().all(Option::is_none) && (0..LEG_COUNT).all(down) => {
                 self.cliff.shift = Some(WeightShift {
                     started_s: now_s,
                     from_progress: self.last_progress,
@@ -114,7 +114,7 @@ impl Walker {
                     self.replace_at(h, now_s, None, farthest_back);
                 }
             }
-            Some(s) if s.done && self.replacing.iter().all(Option::is_none) => {
+            Some(s) if s.done && self.footholds.replacing.iter().all(Option::is_none) => {
                 tracing::warn!(sim_s = now_s, "every foot down: stepping back from the cliff");
                 self.cliff.shift = None;
                 // The gait restarts from a touch-down, where one tripod has just landed and the
@@ -136,7 +136,7 @@ impl Walker {
         }
         if self.cliff.shift.is_none() && self.cliff.retreat_until.is_none() {
             for i in 0..LEG_COUNT {
-                let stepping_down = self.replacing[i].is_none()
+                let stepping_down = self.footholds.replacing[i].is_none()
                     && self.cliff.held_up != Some(i)
                     && self.prev_phase[i] == StepPhase::StepDown
                     && !legs[i].contact();
@@ -184,7 +184,7 @@ mod tests {
             }
             if w.state() == WalkState::BackingOff
                 && phase(&cmds[r1]) == StepPhase::StepDown
-                && w.replacing[r1].is_none()
+                && w.footholds.replacing[r1].is_none()
                 && cmds[r1].stride > 0.0
             {
                 // R1 comes down over the edge (wherever it comes down before it is re-placed, and

@@ -74,7 +74,7 @@ impl Walker {
         match change.stage {
             Stage::ToSafeMoment { stop_at } => {
                 let busy = self.state == WalkState::BackingOff
-                    || self.replacing.iter().any(Option::is_some)
+                    || self.footholds.replacing.iter().any(Option::is_some)
                     || self.support.catching.iter().any(Option::is_some);
                 let still = matches!(self.state, WalkState::Standing | WalkState::StoppedAtCliff) || self.standing_safe;
                 let at_stop = still || self.clock >= stop_at - 1e-9;
@@ -296,7 +296,7 @@ impl Walker {
                         // Down, but its planted place is not yet known well enough to judge it.
                         self.landing_late[i] = true;
                         self.waiting_since[i] = None;
-                    } else if !retreating && !self.touch_down_accepted[i] && self.perched(i, legs) {
+                    } else if !retreating && !self.footholds.touch_down_accepted[i] && self.perched(i, legs) {
                         // (Walking backwards from a cliff, each foot comes down where it stood a
                         // step before: known ground, and a touch-down at the back of the leg's
                         // reach, whose height the forward walk has not taught.)
@@ -319,7 +319,7 @@ impl Walker {
                 }
                 match blocked {
                     Some(_) if self.state == WalkState::BackingOff => {}
-                    Some(_) if self.replacing.iter().any(Option::is_some) => self.state = WalkState::Paused,
+                    Some(_) if self.footholds.replacing.iter().any(Option::is_some) => self.state = WalkState::Paused,
                     Some(_) => {
                         self.pauses += 1;
                         self.pause_until_s = Some(now_s + self.params.pause_interval_s as f64);

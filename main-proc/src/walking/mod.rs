@@ -30,15 +30,12 @@ use robot_model::config::{BodyGeometry, GaitParams};
 
 use crate::gait::{Gait, Point, neutral_feet};
 use crate::gait_change::GaitChange;
-use crate::known_holes::KnownHoles;
 use crate::odometry::{LegOdometry, Pose};
 
 mod cliff;
 mod clock;
 mod replacement;
 mod support;
-
-use replacement::Replacement;
 
 /// Time the robot stands still at the start, settling on its legs (s).
 const SETTLE_S: f64 = 0.5;
@@ -91,17 +88,9 @@ pub struct Walker {
     start_s: Option<f64>,
     last_s: Option<f64>,
     pause_until_s: Option<f64>,
-    replacing: [Option<Replacement>; LEG_COUNT],
-    /// Where each foot should step back to if the ground ahead is gone: a known-safe foothold,
-    /// as a fore-aft offset from its neutral place in the body frame (m).
-    safe_dx: [f32; LEG_COUNT],
     /// The stance progress last commanded to each leg (a weight shift continues from it).
     last_progress: [f32; LEG_COUNT],
-    /// Per leg: when it last stepped in a hole, and the foothold attempt that followed.
-    last_attempt: [Option<(f64, usize)>; LEG_COUNT],
     prev_phase: [StepPhase; LEG_COUNT],
-    /// Per leg: its foot is down where a re-placement put it, and is not checked again.
-    touch_down_accepted: [bool; LEG_COUNT],
     /// When each leg began waiting at the end of its step-down for ground contact.
     waiting_since: [Option<f64>; LEG_COUNT],
     /// Per leg: its step-down time is over, but it has not yet landed (no ground contact, or not
@@ -114,13 +103,11 @@ pub struct Walker {
     odometry: LegOdometry,
     /// What this tick found about the ground (holes, perches, slips, a cliff), per leg.
     findings: Vec<(Finding, Leg)>,
-    /// Where the feet found holes, on the ground.
-    known_holes: KnownHoles,
-    /// Per leg: the foothold offset of its current step, clear of the known holes (m).
-    foothold_dx: [f32; LEG_COUNT],
     pub pauses: u64,
     pub step_cycles: u64,
     pub hole_replacements: u32,
+    /// Feet re-placed after holes, and the footholds clear of the holes found.
+    footholds: replacement::Footholds,
     /// The cliff: found, backed off from, stepped back from.
     cliff: cliff::Cliff,
     /// The support plane and slips: each foot's usual touch-down heights, the catch.
@@ -146,22 +133,17 @@ impl Walker {
             start_s: None,
             last_s: None,
             pause_until_s: None,
-            replacing: [None; LEG_COUNT],
-            safe_dx: [0.0; LEG_COUNT],
             last_progress: [0.0; LEG_COUNT],
-            last_attempt: [None; LEG_COUNT],
             prev_phase: [StepPhase::Stance; LEG_COUNT],
-            touch_down_accepted: [false; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
             landing_late: [false; LEG_COUNT],
             contact_ticks: [0; LEG_COUNT],
             odometry: LegOdometry::default(),
             findings: Vec::with_capacity(LEG_COUNT),
-            known_holes: KnownHoles::default(),
-            foothold_dx: [0.0; LEG_COUNT],
             pauses: 0,
             step_cycles: 0,
             hole_replacements: 0,
+            footholds: replacement::Footholds::new(),
             cliff: cliff::Cliff::default(),
             support: support::Support::new(),
         }
@@ -223,7 +205,7 @@ impl Walker {
             if self.in_walk(i) {
                 continue;
             }
-            self.replacing[i] = None;
+            self.footholds.replacing[i] = None;
             self.support.catching[i] = None;
             self.landing_late[i] = false;
             self.waiting_since[i] = None;
@@ -258,7 +240,7 @@ impl Walker {
         if let Some(command) = self.change_command(i, now_s) {
             return command;
         }
-        if let Some(r) = &self.replacing[i] {
+        if let Some(r) = &self.footholds.replacing[i] {
             return self.replacement_command(i, r, now_s);
         }
         match self.support.catching[i] {
@@ -302,7 +284,7 @@ impl Walker {
         LegCommand {
             phase: phase as u8,
             progress,
-            foothold_dx: self.foothold_dx[i],
+            foothold_dx: self.footholds.foothold_dx[i],
             stride: self.leg_stride(i),
             ..Default::default()
         }
@@ -330,22 +312,23 @@ impl Walker {
         for (i, cmd) in commands.iter().enumerate() {
             let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
             if phase == StepPhase::Lift {
-                self.touch_down_accepted[i] = false;
+                self.footholds.touch_down_accepted[i] = false;
             }
             let begins_step = phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance;
             let retreating = self.state == WalkState::BackingOff && self.cliff.retreat_until.is_some();
-            if begins_step && (self.state == WalkState::Walking || retreating) && self.replacing[i].is_none() {
-                self.foothold_dx[i] = self.foothold_clear_of_holes(i, &legs[i]);
-                if self.foothold_dx[i] != 0.0 {
-                    tracing::debug!(leg = %Leg::ALL[i], foothold_dx = self.foothold_dx[i], sim_s = now_s, "stepping clear of a known hole");
+            if begins_step && (self.state == WalkState::Walking || retreating) && self.footholds.replacing[i].is_none()
+            {
+                self.footholds.foothold_dx[i] = self.foothold_clear_of_holes(i, &legs[i]);
+                if self.footholds.foothold_dx[i] != 0.0 {
+                    tracing::debug!(leg = %Leg::ALL[i], foothold_dx = self.footholds.foothold_dx[i], sim_s = now_s, "stepping clear of a known hole");
                 }
             }
             if begins_step && self.state == WalkState::Walking {
                 // The foot held here; by the time it is down again the body has moved a stride on.
-                self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
+                self.footholds.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
             }
             if phase == StepPhase::StepDown
-                && let Some(r) = &mut self.replacing[i]
+                && let Some(r) = &mut self.footholds.replacing[i]
             {
                 r.step_down_s.get_or_insert(now_s);
             }

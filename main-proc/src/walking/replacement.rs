@@ -6,7 +6,7 @@
 use ipc_types::msg::LegCommand;
 use ipc_types::{Finding, LEG_COUNT, Leg, WalkState};
 
-use crate::known_holes::Stepper;
+use crate::known_holes::{KnownHoles, Stepper};
 
 use super::{LegObservation, Walker};
 
@@ -22,6 +22,36 @@ pub(super) struct Replacement {
     pub(super) started_s: f64,
     /// It began with a supporting foot that slipped.
     pub(super) slipped: bool,
+}
+
+/// Feet being re-placed, and where each foot may step.
+#[derive(Debug, Clone)]
+pub(super) struct Footholds {
+    pub(super) replacing: [Option<Replacement>; LEG_COUNT],
+    /// Where each foot should step back to if the ground ahead is gone: a known-safe foothold,
+    /// as a fore-aft offset from its neutral place in the body frame (m).
+    pub(super) safe_dx: [f32; LEG_COUNT],
+    /// Per leg: when it last stepped in a hole, and the foothold attempt that followed.
+    pub(super) last_attempt: [Option<(f64, usize)>; LEG_COUNT],
+    /// Per leg: its foot is down where a re-placement put it, and is not checked again.
+    pub(super) touch_down_accepted: [bool; LEG_COUNT],
+    /// Where the feet found holes, on the ground.
+    pub(super) known_holes: KnownHoles,
+    /// Per leg: the foothold offset of its current step, clear of the known holes (m).
+    pub(super) foothold_dx: [f32; LEG_COUNT],
+}
+
+impl Footholds {
+    pub(super) fn new() -> Self {
+        Footholds {
+            replacing: [None; LEG_COUNT],
+            safe_dx: [0.0; LEG_COUNT],
+            last_attempt: [None; LEG_COUNT],
+            touch_down_accepted: [false; LEG_COUNT],
+            known_holes: KnownHoles::default(),
+            foothold_dx: [0.0; LEG_COUNT],
+        }
+    }
 }
 
 impl Walker {
@@ -40,7 +70,7 @@ impl Walker {
     /// from where it stands, the stride, and the body's travel over the swing; if that is near
     /// a known hole, the re-placement offset that keeps it farthest away.
     pub(super) fn foothold_clear_of_holes(&self, i: usize, leg: &LegObservation) -> f32 {
-        if self.known_holes.is_empty() {
+        if self.footholds.known_holes.is_empty() {
             return 0.0;
         }
         let p = &self.params;
@@ -51,20 +81,24 @@ impl Walker {
             let target_dx = (0.5 * stride + dx).clamp(-p.max_foot_dx_m, p.max_foot_dx_m);
             pose.to_ground([leg.foot[0] + target_dx - leg.foot_dx + travel, leg.foot[1]])
         };
-        self.known_holes
-            .foothold_offset(self.stepper(i), p.known_hole_keep_out_m, &p.replace_offsets_m, landing)
+        self.footholds.known_holes.foothold_offset(
+            self.stepper(i),
+            p.known_hole_keep_out_m,
+            &p.replace_offsets_m,
+            landing,
+        )
     }
 
     /// Leg `i`'s safe spot as a foothold offset: ground it has stood on.
     pub(super) fn safe_foothold(&self, i: usize) -> f32 {
-        (self.safe_dx[i] - 0.5 * self.params.stride_m).max(-self.params.max_foot_dx_m)
+        (self.footholds.safe_dx[i] - 0.5 * self.params.stride_m).max(-self.params.max_foot_dx_m)
     }
 
     /// Keeps the place of leg `i`'s foot, which found the ground gone, among the known holes.
     pub(super) fn remember_hole(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) {
         let foot = legs[i].foot;
         let place = self.odometry.pose().to_ground([foot[0], foot[1]]);
-        self.known_holes.remember(place, Leg::ALL[i].is_front());
+        self.footholds.known_holes.remember(place, Leg::ALL[i].is_front());
     }
 
     /// Leg `i` as the known holes judge its footholds.
@@ -91,7 +125,7 @@ impl Walker {
     /// Re-places leg `i`'s foot at `foothold_dx` (offset from its forward foothold).
     pub(super) fn replace_at(&mut self, i: usize, now_s: f64, attempt: Option<usize>, foothold_dx: f32) {
         self.landing_late[i] = false;
-        self.replacing[i] = Some(Replacement {
+        self.footholds.replacing[i] = Some(Replacement {
             attempt,
             foothold_dx,
             started_s: now_s,
@@ -106,10 +140,10 @@ impl Walker {
         self.findings.push((finding, leg));
         // A foot that finds a hole again soon after being re-placed goes on to the next foothold.
         let window = self.params.cliff_window_cycles as f64 * self.gait.cycle_s as f64;
-        let recent = self.last_attempt[i]
+        let recent = self.footholds.last_attempt[i]
             .filter(|(t, _)| now_s - t <= window)
             .map(|(_, a)| a);
-        let next = match self.replacing[i] {
+        let next = match self.footholds.replacing[i] {
             // Backing off from a cliff, a foot goes only backwards: to ground it has stood on.
             _ if self.state == WalkState::BackingOff => None,
             Some(Replacement { attempt: Some(a), .. }) => Some(a + 1),
@@ -117,7 +151,7 @@ impl Walker {
             None => Some(recent.map_or(0, |a| a + 1)),
         };
         if let Some(a) = next {
-            self.last_attempt[i] = Some((now_s, a));
+            self.footholds.last_attempt[i] = Some((now_s, a));
         }
         if leg.is_front() && self.cliff.retreat_until.is_none() {
             // Repeated holes at the front, on either side, mean the ground ahead is gone.
@@ -149,7 +183,7 @@ impl Walker {
     /// foothold if the foot stepped in a hole again or found nothing by its step-down timeout.
     pub(super) fn check_replacements(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
         for i in 0..LEG_COUNT {
-            let Some(step_down_s) = self.replacing[i].and_then(|r| r.step_down_s) else {
+            let Some(step_down_s) = self.footholds.replacing[i].and_then(|r| r.step_down_s) else {
                 continue;
             };
             let caught = now_s - step_down_s > self.params.step_down_timeout_s as f64;
@@ -157,8 +191,8 @@ impl Walker {
                 tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "re-placed foot is perched on an edge");
                 self.on_hole(i, now_s, Finding::Perch);
             } else if legs[i].contact() {
-                self.replacing[i] = None;
-                self.touch_down_accepted[i] = true;
+                self.footholds.replacing[i] = None;
+                self.footholds.touch_down_accepted[i] = true;
             } else if legs[i].step_in_hole || caught {
                 self.on_hole(i, now_s, Finding::Hole);
             }
@@ -233,7 +267,7 @@ mod tests {
             obs[l2].ground_contact = !in_hole;
             obs[l2].step_in_hole = in_hole;
             obs[l2].foot = if in_hole { usual } else { neutral };
-            if found_hole && w.replacing[l2].is_none() && phase(&c) == StepPhase::Swing {
+            if found_hole && w.footholds.replacing[l2].is_none() && phase(&c) == StepPhase::Swing {
                 next_step_dx.push(c.foothold_dx);
             }
             t += DT;

@@ -123,7 +123,7 @@ impl Walker {
     /// True if leg `i` is in stance in the walk: alive, not being re-placed, not held up.
     pub(super) fn in_stance(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
         legs[i].alive
-            && self.replacing[i].is_none()
+            && self.footholds.replacing[i].is_none()
             && self.cliff.held_up != Some(i)
             && self.prev_phase[i] == StepPhase::Stance
     }
@@ -249,7 +249,7 @@ impl Walker {
     /// feet that still stand must not be lifted for what that does to their heights.
     pub(super) fn check_slips(&mut self, now_s: f64, dt: f64, legs: &[LegObservation; LEG_COUNT]) {
         let recovering = self.support.catching.iter().any(Option::is_some)
-            || (0..LEG_COUNT).any(|i| self.replacing[i].is_some_and(|r| r.slipped));
+            || (0..LEG_COUNT).any(|i| self.footholds.replacing[i].is_some_and(|r| r.slipped));
         if recovering
             || !matches!(
                 self.state,
@@ -270,27 +270,29 @@ impl Walker {
             if self.support.sunk_frames[i] >= self.params.slip_frames.max(1) {
                 self.support.sunk_frames[i] = 0;
                 tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "supporting foot slipped off an edge");
-                self.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
+                self.footholds.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
                 self.remember_hole(i, legs);
                 // The body is about to tip over the lost foot: every foot in the air comes
                 // straight down to catch it, unless that is near a known hole (the edge the
                 // foot slipped off, for the other front foot): then down at its safe spot.
                 for j in (0..LEG_COUNT).filter(|&j| j != i && !supporting[j] && legs[j].alive) {
-                    if self.replacing[j].is_none()
+                    if self.footholds.replacing[j].is_none()
                         && self.cliff.held_up != Some(j)
                         && self.support.catching[j].is_none()
                     {
                         self.support.catching[j] = Some(false);
                         self.landing_late[j] = false;
                         let here = self.odometry.pose().to_ground([legs[j].foot[0], legs[j].foot[1]]);
-                        let clear = self
-                            .known_holes
-                            .is_clear(here, self.stepper(j), self.params.known_hole_keep_out_m);
+                        let clear = self.footholds.known_holes.is_clear(
+                            here,
+                            self.stepper(j),
+                            self.params.known_hole_keep_out_m,
+                        );
                         self.support.catch_dx[j] = (!clear).then(|| self.safe_foothold(j));
                     }
                 }
                 self.on_hole(i, now_s, Finding::Slip);
-                if let Some(r) = &mut self.replacing[i] {
+                if let Some(r) = &mut self.footholds.replacing[i] {
                     r.slipped = true;
                 }
                 // The slipped foot was among every other foot's reference: they start again.
@@ -309,11 +311,11 @@ impl Walker {
             }
         }
         let caught_feet_down = self.support.catching.iter().all(|c| *c != Some(false));
-        if caught_feet_down && self.replacing.iter().all(Option::is_none) {
+        if caught_feet_down && self.footholds.replacing.iter().all(Option::is_none) {
             self.support.catching = [None; LEG_COUNT];
             self.support.catch_dx = [None; LEG_COUNT];
         }
-        self.replacing.iter().any(Option::is_some) || self.support.catching.iter().any(Option::is_some)
+        self.footholds.replacing.iter().any(Option::is_some) || self.support.catching.iter().any(Option::is_some)
     }
 }
 
@@ -435,7 +437,7 @@ mod tests {
             "and then the walk goes on: {} cycles, {:?}, replacing {:?}, catching {:?}",
             w.step_cycles,
             w.state(),
-            w.replacing,
+            w.footholds.replacing,
             w.support.catching
         );
     }
