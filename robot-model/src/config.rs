@@ -1055,6 +1055,11 @@ pub struct NetworkParams {
     /// unloaded leg is within a few hundredths; a joint without its actuator hangs where gravity
     /// takes it. This is how a held-up leg whose actuator works again is found following.
     pub follow_hold_rad: f32,
+    /// ... once its command has been still this long (s), and no joint is judged for this long
+    /// after a gap in the frames (the leg-proc was stopped, or started in the middle of a run,
+    /// and its leg was limp meanwhile): time for the servo to bring a joint to a command that
+    /// jumped (a leg lifted out of the way, a knee folded) or back from where it hung.
+    pub follow_settle_s: f32,
     /// In stance, a joint more than this off its command (rad) does not hold its load: its
     /// potentiometer fails as one that does not follow. Fault-free walks of the default world
     /// (seeds 1-6, 60 s) stay within 0.13 (hip), 0.23 (shoulder) and 0.37 rad (knee, on a foot
@@ -1125,6 +1130,7 @@ impl Default for NetworkParams {
             follow_lag_rad: 0.3,
             follow_time_constant_s: 0.05,
             follow_hold_rad: 0.2,
+            follow_settle_s: 0.5,
             follow_stance_rad: 0.5,
             rate_tolerance_rad_s: 1.2,
             rate_command_tolerance_rad_s: 2.0,
@@ -1188,6 +1194,7 @@ impl NetworkParams {
             ("network.phase_spikes_min", n.phase_spikes_min),
             ("network.position_track_rad", n.position_track_rad),
             ("network.follow_hold_rad", n.follow_hold_rad),
+            ("network.follow_settle_s", n.follow_settle_s),
             ("network.follow_lag_rad", n.follow_lag_rad),
             ("network.follow_time_constant_s", n.follow_time_constant_s),
             ("network.follow_stance_rad", n.follow_stance_rad),

@@ -169,6 +169,12 @@ pub struct LowLevelNetwork {
     rate_failed: [bool; JOINTS_PER_LEG],
     /// Simulation time of the frame being taken in (s).
     now_s: f64,
+    /// Per joint: since when its command has been still (s); a joint held still is judged
+    /// only `network.follow_settle_s` after, once its servo has brought it there.
+    command_still_since: [f64; JOINTS_PER_LEG],
+    /// No joint is judged by its sensor model before this (s): the leg-proc did not run for a
+    /// while (stopped, or started in the middle of a run), and its leg was limp meanwhile.
+    follow_from_s: f64,
     /// No joint moves faster than its motor's no-load speed (rad/s).
     max_joint_rate_rad_s: f32,
 }
@@ -211,6 +217,8 @@ impl LowLevelNetwork {
             samples_failed: [false; JOINTS_PER_LEG],
             rate_failed: [false; JOINTS_PER_LEG],
             now_s: 0.0,
+            command_still_since: [0.0; JOINTS_PER_LEG],
+            follow_from_s: 0.0,
         }
     }
 
@@ -316,6 +324,12 @@ impl LowLevelNetwork {
     /// One frame; what the injury agents declared on it is in [`Self::events`].
     pub fn update(&mut self, input: &NetworkInput) {
         self.events.clear();
+        // A gap in the frames: this leg-proc did not run (stopped, or started late), and its leg
+        // had no drive meanwhile. Its joints are judged again once the servo has them back.
+        if input.now_s - self.now_s > 3.0 * self.frame_dt as f64 {
+            self.follow = [None; JOINTS_PER_LEG];
+            self.follow_from_s = input.now_s + self.params.follow_settle_s as f64;
+        }
         self.now_s = input.now_s;
         if self.phase != Some(input.phase) {
             if input.phase == StepPhase::Lift {
@@ -506,7 +520,13 @@ impl LowLevelNetwork {
             let moving = (commanded * span).abs() > 0.01 * self.params.follow_min_path_rad;
             let in_air = matches!(input.phase, StepPhase::Lift | StepPhase::Swing);
             let (angle, command) = (pc.to_value(last), w.commanded[n - 1]);
-            let judged = if in_air && moving {
+            if moving {
+                self.command_still_since[j] = input.now_s;
+            }
+            let held_s = input.now_s - self.command_still_since[j];
+            let judged = if input.now_s < self.follow_from_s {
+                None
+            } else if in_air && moving {
                 // A working joint follows its command as a servo does: at most at its motor's
                 // no-load speed, and lagging like a first-order system
                 // (`network.follow_time_constant_s`), so a command that jumps is not held
@@ -530,7 +550,7 @@ impl LowLevelNetwork {
                 let verdict = joint_follows(f.moved, lag - f.closest, &self.params);
                 f.failed |= verdict == Some(false);
                 verdict.filter(|ok| !(*ok && f.failed))
-            } else if in_air && !moving && self.frames_in_phase > self.params.phase_settle_frames {
+            } else if in_air && held_s >= self.params.follow_settle_s as f64 {
                 // Held still in the air (a leg held up out of the way): where it is commanded.
                 Some((angle - command).abs() <= self.params.follow_hold_rad)
             } else if input.phase == StepPhase::Stance && self.frames_in_phase > self.params.phase_settle_frames {
