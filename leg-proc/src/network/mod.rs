@@ -37,7 +37,7 @@ use leg_state::{LegState, LoadState};
 use monitor::{Check, PhaseRecorder, SensorMonitor};
 use pain::{Injury, InjuryAgent};
 use recalibration::{RateRecalibration, ZeroLoadRecalibration};
-use sensor_model::{MAX_WINDOW, joint_follows, phase_outcome, phase_plausible};
+use sensor_model::{MAX_WINDOW, joint_follows, joint_gives_way, joint_held, phase_outcome, phase_plausible};
 
 /// The ground-contact consensus's voters: the position sensor (its pain is the shoulder
 /// potentiometer's), the vertical force strain gauge and the ankle.
@@ -128,6 +128,41 @@ struct Follow {
     moved: f32,
     /// The joint was found not following in this lift and swing.
     failed: bool,
+}
+
+impl Follow {
+    /// At the lift's first window: the joint `angle` under `command`.
+    fn new(command: f32, angle: f32) -> Self {
+        Follow {
+            ideal: command,
+            closest: (command - angle).abs(),
+            moved: 0.0,
+            failed: false,
+        }
+    }
+
+    /// A window of the lift and swing ([`joint_follows`]). A working joint follows its command
+    /// as a servo does: at most `max_step` a window (its motor's no-load speed), and lagging like
+    /// a first-order system (`smoothing` of the way a window), so a command that jumps is not
+    /// held against it. A joint found not following in this lift and swing is not found
+    /// following in it again (a limp joint meets a command that comes back down to it).
+    fn window(
+        &mut self,
+        command: f32,
+        angle: f32,
+        max_step: f32,
+        smoothing: f32,
+        params: &NetworkParams,
+    ) -> Option<bool> {
+        let step = ((command - self.ideal) * smoothing).clamp(-max_step, max_step);
+        self.ideal += step;
+        self.moved += step.abs();
+        let lag = (self.ideal - angle).abs();
+        self.closest = self.closest.min(lag);
+        let verdict = joint_follows(self.moved, lag - self.closest, params);
+        self.failed |= verdict == Some(false);
+        verdict.filter(|ok| !(*ok && self.failed))
+    }
 }
 
 /// The low-level network of one leg.
@@ -481,6 +516,41 @@ impl LowLevelNetwork {
         }
     }
 
+    /// The sensor model of driven joint `j` over a window of `window_s` (paper §7.5.1): it
+    /// follows its command through the lift and swing, is where it is held still in the air, and
+    /// (failing only) does not give way in stance. `angle`: where its potentiometer sees it;
+    /// `command`: where it is commanded; `moving`: the command moved over the window.
+    fn judge_following(
+        &mut self,
+        j: usize,
+        input: &NetworkInput,
+        moving: bool,
+        angle: f32,
+        command: f32,
+        window_s: f32,
+    ) -> Option<bool> {
+        if moving {
+            self.command_still_since[j] = input.now_s;
+        }
+        let in_air = matches!(input.phase, StepPhase::Lift | StepPhase::Swing);
+        let p = &self.params;
+        if input.now_s < self.follow_from_s {
+            None
+        } else if in_air && moving {
+            let max_step = self.max_joint_rate_rad_s * window_s;
+            let smoothing = 1.0 - (-window_s / p.follow_time_constant_s).exp();
+            self.follow[j]
+                .get_or_insert_with(|| Follow::new(command, angle))
+                .window(command, angle, max_step, smoothing, p)
+        } else if in_air && input.now_s - self.command_still_since[j] >= p.follow_settle_s as f64 {
+            Some(joint_held(angle - command, p))
+        } else if input.phase == StepPhase::Stance && self.frames_in_phase > p.phase_settle_frames {
+            joint_gives_way(angle - command, p).then_some(false)
+        } else {
+            None
+        }
+    }
+
     /// Each joint's rate election over a window, and the velocity sensors' recalibration.
     fn rate_consensus(&mut self, input: &NetworkInput) {
         let n = (self.params.window_frames as usize).clamp(4, MAX_WINDOW);
@@ -515,51 +585,9 @@ impl LowLevelNetwork {
             let residual = vel_counts - vc.offset - pot_rate * vc.gain;
             let vel_rate = vc.to_value(vel_counts - self.rate_recalibration[j].offset(input.now_s, &self.params));
             let commanded = (w.commanded[n - 1] - w.commanded[0]) / ((n - 1) as f32 * self.frame_dt);
-            // The joint follows its command: through the lift and swing, held still in the air,
-            // and (failing only) in stance.
             let moving = (commanded * span).abs() > 0.01 * self.params.follow_min_path_rad;
-            let in_air = matches!(input.phase, StepPhase::Lift | StepPhase::Swing);
             let (angle, command) = (pc.to_value(last), w.commanded[n - 1]);
-            if moving {
-                self.command_still_since[j] = input.now_s;
-            }
-            let held_s = input.now_s - self.command_still_since[j];
-            let judged = if input.now_s < self.follow_from_s {
-                None
-            } else if in_air && moving {
-                // A working joint follows its command as a servo does: at most at its motor's
-                // no-load speed, and lagging like a first-order system
-                // (`network.follow_time_constant_s`), so a command that jumps is not held
-                // against it.
-                let window_s = n as f32 * self.frame_dt;
-                let max_step = self.max_joint_rate_rad_s * window_s;
-                let smoothing = 1.0 - (-window_s / self.params.follow_time_constant_s).exp();
-                let f = self.follow[j].get_or_insert(Follow {
-                    ideal: command,
-                    closest: (command - angle).abs(),
-                    moved: 0.0,
-                    failed: false,
-                });
-                let step = ((command - f.ideal) * smoothing).clamp(-max_step, max_step);
-                f.ideal += step;
-                f.moved += step.abs();
-                let lag = (f.ideal - angle).abs();
-                f.closest = f.closest.min(lag);
-                // A joint found not following in this lift and swing is not found following in
-                // it again (a limp joint meets a command that comes back down to it).
-                let verdict = joint_follows(f.moved, lag - f.closest, &self.params);
-                f.failed |= verdict == Some(false);
-                verdict.filter(|ok| !(*ok && f.failed))
-            } else if in_air && held_s >= self.params.follow_settle_s as f64 {
-                // Held still in the air (a leg held up out of the way): where it is commanded.
-                Some((angle - command).abs() <= self.params.follow_hold_rad)
-            } else if input.phase == StepPhase::Stance && self.frames_in_phase > self.params.phase_settle_frames {
-                // In stance, a joint far off its command does not hold its load. (Only a failure
-                // counts: a lost actuator may hold for a while under a light load.)
-                ((angle - command).abs() > self.params.follow_stance_rad).then_some(false)
-            } else {
-                None
-            };
+            let judged = self.judge_following(j, input, moving, angle, command, n as f32 * self.frame_dt);
             if let Some(ok) = judged {
                 self.not_following[j] = !ok;
                 self.check(pot, CheckKind::Following, Check::of(ok));

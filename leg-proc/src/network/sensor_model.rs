@@ -141,6 +141,18 @@ pub fn joint_follows(moved: f32, lag_growth: f32, params: &NetworkParams) -> Opt
     (moved >= params.follow_min_path_rad).then_some(true)
 }
 
+/// A driven joint held still in the air (a leg held up out of the way) is where it is held:
+/// `off`, how far from its command its potentiometer sees it (rad).
+pub fn joint_held(off: f32, params: &NetworkParams) -> bool {
+    off.abs() <= params.follow_hold_rad
+}
+
+/// In stance, a driven joint `off` its command (rad) by more than `follow_stance_rad` gives way
+/// under its load: its actuator is lost (or its potentiometer lies).
+pub fn joint_gives_way(off: f32, params: &NetworkParams) -> bool {
+    off.abs() > params.follow_stance_rad
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -161,6 +173,11 @@ mod tests {
             joint_follows(0.05, 0.5, &p),
             Some(false),
             "but a joint left behind fails at once"
+        );
+        assert!(joint_held(-0.05, &p) && !joint_held(0.4, &p), "held up, or hanging");
+        assert!(
+            !joint_gives_way(0.3, &p) && joint_gives_way(-1.0, &p),
+            "loaded, or folded"
         );
     }
 
