@@ -453,10 +453,6 @@ impl Body {
         Ok(())
     }
 
-    fn all_answered(&self) -> bool {
-        self.answered(Awaited::Everyone)
-    }
-
     /// True if every live process of `who` has answered the frame out.
     fn answered(&self, who: Awaited) -> bool {
         let seq = self.seq;
@@ -605,17 +601,9 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
     // Start-up: hold the physics until every process has answered the first frame.
     let startup = Instant::now();
     body.publish(ports)?;
-    while !bus.stop_requested() && !body.all_answered() {
-        if startup.elapsed() > STARTUP_TIMEOUT {
-            body.silence_laggards(Awaited::Everyone, "no answer at start-up");
-            break;
-        }
-        body.resend(ports)?;
-        let resend_at = Instant::now() + RESEND_PERIOD;
-        while Instant::now() < resend_at && !body.all_answered() {
-            waker.wait(resend_at.saturating_duration_since(Instant::now()));
-            body.drain(ports)?;
-        }
+    let all_in = body.await_answers(ports, waker, bus, Awaited::Everyone, startup + STARTUP_TIMEOUT)?;
+    if !all_in && !bus.stop_requested() {
+        body.silence_laggards(Awaited::Everyone, "no answer at start-up");
     }
     info!(
         after_ms = startup.elapsed().as_millis() as u64,
