@@ -1036,9 +1036,8 @@ pub struct NetworkParams {
     pub position_track_rad: f32,
     /// Sensor model of a driven joint (paper §7.5.1): through a lift and swing, where nothing
     /// holds the leg, its joints follow their commands. Every window compares how far behind its
-    /// command the potentiometer sees the joint with
-    /// the closest it has been since the lift began: a joint more than `follow_lag_rad` further
-    /// behind has lost its actuator, or its potentiometer lies, and the potentiometer fails;
+    /// command the potentiometer sees the joint with the closest it has been since the lift
+    /// began: a joint more than `follow_lag_rad` further behind has lost its actuator, or its potentiometer lies, and the potentiometer fails;
     /// once the command has moved `follow_min_path_rad`, one within it passes. Until the joint
     /// is found following again, nothing else its potentiometer passes counts (its agreement
     /// with its velocity sensor is the derivative of its own signal). Working servos fall
@@ -1050,8 +1049,8 @@ pub struct NetworkParams {
     /// speed, and with this time constant (s), so that a command that jumps (a leg lifted out
     /// of the way while backing off from a cliff) is not held against the joint.
     pub follow_time_constant_s: f32,
-    /// A joint held still in the air, past the start of its phase (a leg held up out of the way) is
-    /// within this of its command (rad), as its potentiometer sees it: a servo holding an
+    /// A joint held still in the air (a leg held up out of the way) is within this of its
+    /// command (rad), as its potentiometer sees it: a servo holding an
     /// unloaded leg is within a few hundredths; a joint without its actuator hangs where gravity
     /// takes it. This is how a held-up leg whose actuator works again is found following.
     pub follow_hold_rad: f32,
