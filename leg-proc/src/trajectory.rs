@@ -16,6 +16,10 @@ use robot_model::kinematics::Vec3;
 
 /// Swing progress by which a foot starts its horizontal travel even if it is not yet clear.
 const CLIMB_OUT_BY: f32 = 0.4;
+/// A swing that begins with the foot planted (no lift before it: the walk caught the body with
+/// this foot and goes on with its step) moves the foot forward only once it is this part of the
+/// lift height above the ground: taken at once, the foot would drag along the ground.
+const CLEAR_OF_GROUND: f32 = 0.5;
 /// Swing progress from which the foot comes down toward the ground.
 const SWING_LOWERS_FROM: f32 = 0.7;
 
@@ -49,6 +53,8 @@ pub struct FootTrajectory {
     /// Swing: the progress at which the sensed foot was first above the stance height (the
     /// horizontal travel starts there).
     cleared_at: Option<f32>,
+    /// Swing: it began with the foot planted, not lifted ([`CLEAR_OF_GROUND`]).
+    swing_from_ground: bool,
     /// The body's place over the feet last commanded (`LegCommand::foot_shift_m`): a change
     /// moves a planted foot by as much.
     foot_shift: [f32; 2],
@@ -73,6 +79,7 @@ impl FootTrajectory {
             stance_last_progress: 0.0,
             contact_z: None,
             cleared_at: None,
+            swing_from_ground: false,
             foot_shift: [0.0, 0.0],
             gait_epoch: 0,
             held: false,
@@ -175,6 +182,7 @@ impl FootTrajectory {
                 self.phase_start[1] = foot[1];
                 self.target = self.phase_start;
             }
+            self.swing_from_ground = phase == StepPhase::Swing && self.phase == StepPhase::Stance;
             self.phase = phase;
             self.phase_start_s = now_s;
             self.stance_start_progress = cmd.progress;
@@ -194,7 +202,12 @@ impl FootTrajectory {
             StepPhase::Swing => {
                 // A foot that cannot get clear (the body tilted into the hole with it) swings
                 // anyway once the rise of the swing is over.
-                if self.cleared_at.is_none() && (foot[2] >= p.stance_z_m || cmd.progress >= CLIMB_OUT_BY) {
+                let cleared = if self.swing_from_ground {
+                    foot[2] >= p.stance_z_m + CLEAR_OF_GROUND * p.lift_height_m
+                } else {
+                    foot[2] >= p.stance_z_m || cmd.progress >= CLIMB_OUT_BY
+                };
+                if self.cleared_at.is_none() && cleared {
                     self.cleared_at = Some(cmd.progress.min(0.9));
                 }
                 let s = match self.cleared_at {
@@ -374,6 +387,31 @@ mod tests {
         assert!(
             (end[0] - (neutral[0] + 0.025)).abs() < 1e-6,
             "then it swings all the way: {end:?}"
+        );
+    }
+
+    #[test]
+    fn a_swing_that_begins_with_the_foot_planted_lifts_it_clear_before_moving_it_forward() {
+        let params = GaitParams::default();
+        let neutral = [0.13, 0.18, params.stance_z_m];
+        let mut t = FootTrajectory::new(params.clone(), neutral);
+        let planted = params.stance_z_m - params.stance_preload_m;
+        t.update(&cmd(StepPhase::Stance, 0.0), 0.0, true, z(planted));
+        let start_x = t.target()[0];
+        // The step goes on mid-swing (the walk caught the body with this foot).
+        let at_once = t.update(&cmd(StepPhase::Swing, 0.5), 0.1, true, z(planted));
+        assert_eq!(
+            at_once[0], start_x,
+            "no horizontal travel while the foot is on the ground"
+        );
+        assert!(at_once[2] > params.stance_z_m, "it rises: {at_once:?}");
+        let low = t.update(&cmd(StepPhase::Swing, 0.55), 0.12, false, z(params.stance_z_m + 0.005));
+        assert_eq!(low[0], start_x, "nor a few millimetres above it");
+        t.update(&cmd(StepPhase::Swing, 0.6), 0.14, false, z(params.stance_z_m + 0.02));
+        let end = t.update(&cmd(StepPhase::Swing, 1.0), 0.3, false, z(params.stance_z_m + 0.03));
+        assert!(
+            (end[0] - (neutral[0] + 0.025)).abs() < 1e-6,
+            "clear of the ground, it swings all the way: {end:?}"
         );
     }
 

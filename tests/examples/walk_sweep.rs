@@ -1,7 +1,8 @@
 //! Walks a world in closed loop (no IPC: the same controllers as the processes) once per seed,
 //! two seeds at a time, and prints a line per run and the totals: how far, whether it fell, how
 //! the walk ended, pauses, findings (and how many truth disagrees with), heading (true, by the
-//! walker's odometry, and by the same odometry on the true joints).
+//! walker's odometry, and by the same odometry on the true joints), and every sensor a leg's
+//! network declared broken and every lesion (no fault is injected: each is a false alarm).
 //!
 //! `cargo run --release -p system-tests --example walk_sweep -- [--world FILE] [--seconds S]
 //! [--seeds A-B] [--noise COUNTS] [--config FILE]`
@@ -9,8 +10,9 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
+use ipc_types::{CHANNELS_PER_LEG, Channel, LEG_COUNT};
 use robot_model::{StackConfig, World};
-use system_tests::{Outcome, walk};
+use system_tests::{Outcome, walk_with};
 
 fn main() {
     tracing_subscriber::fmt()
@@ -33,7 +35,8 @@ fn main() {
         })
         .unwrap_or((1, 8));
     let next = Arc::new(AtomicU64::new(a));
-    let results: Arc<Mutex<Vec<(u64, Outcome)>>> = Arc::default();
+    // Per run: its seed, how it went, and whether a sensor was declared broken.
+    let results: Arc<Mutex<Vec<(u64, Outcome, bool)>>> = Arc::default();
     let threads: Vec<_> = (0..2)
         .map(|_| {
             let (next, results, world, config) = (next.clone(), results.clone(), world.clone(), config.clone());
@@ -43,7 +46,17 @@ fn main() {
                     if seed > b {
                         break;
                     }
-                    let o = walk(&world, &config, seconds, seed);
+                    // Each sensor as it is declared broken: (time, leg, channel).
+                    let mut broken = [0u16; LEG_COUNT];
+                    let mut verdicts = Vec::new();
+                    let o = walk_with(&world, &config, seconds, seed, &[], &mut |f| {
+                        let i = f.leg.index();
+                        let newly = f.out.broken_channels & !broken[i];
+                        for c in (0..CHANNELS_PER_LEG).filter(|c| newly >> c & 1 == 1) {
+                            verdicts.push(format!("{} {} at {:.1} s", f.leg, Channel::ALL[c], f.sim_s));
+                        }
+                        broken[i] = f.out.broken_channels;
+                    });
                     let false_findings = o.false_findings().count();
                     println!(
                         "seed {seed:3}: x {:5.2} y {:5.2} yaw {:6.1}° (odometry {:6.1}°, from true joints {:6.1}°) {:>16} fell {:5} cycles {:3} pauses {:3} holes {:2} findings {:2} false {:2} early-contact {}/{} in-hole {:.2} s roll {:.1} pitch {:.1} fell-at {:?}",
@@ -66,6 +79,12 @@ fn main() {
                         o.truth.max_abs_pitch_deg,
                         o.truth.fell_at_s,
                     );
+                    if !verdicts.is_empty() {
+                        println!("    sensors declared broken: {}", verdicts.join(", "));
+                    }
+                    for (t, leg, event) in &o.lesion_events {
+                        println!("    {leg} {} at {t:.2} s", event.name());
+                    }
                     let verbose = std::env::var_os("VERBOSE").is_some();
                     for f in &o.findings {
                         if verbose || f.false_alarm {
@@ -73,7 +92,7 @@ fn main() {
                             println!("    {what} {} {} at {:.2} s, foot {:?}", f.finding, f.leg, f.sim_s, f.foot_world);
                         }
                     }
-                    results.lock().unwrap().push((seed, o));
+                    results.lock().unwrap().push((seed, o, !verdicts.is_empty()));
                 }
             })
         })
@@ -83,16 +102,18 @@ fn main() {
     }
     let r = results.lock().unwrap();
     let n = r.len();
-    let fell = r.iter().filter(|(_, o)| o.truth.fell).count();
+    let fell = r.iter().filter(|(_, o, _)| o.truth.fell).count();
     let cliff = r
         .iter()
-        .filter(|(_, o)| o.walker.state() == ipc_types::WalkState::StoppedAtCliff)
+        .filter(|(_, o, _)| o.walker.state() == ipc_types::WalkState::StoppedAtCliff)
         .count();
-    let false_total: usize = r.iter().map(|(_, o)| o.false_findings().count()).sum();
-    let pauses: u64 = r.iter().map(|(_, o)| o.walker.pauses).sum();
-    let cycles: u64 = r.iter().map(|(_, o)| o.walker.step_cycles).sum();
+    let false_total: usize = r.iter().map(|(_, o, _)| o.false_findings().count()).sum();
+    let pauses: u64 = r.iter().map(|(_, o, _)| o.walker.pauses).sum();
+    let cycles: u64 = r.iter().map(|(_, o, _)| o.walker.step_cycles).sum();
+    let with_verdicts = r.iter().filter(|(_, _, v)| *v).count();
+    let lesioned = r.iter().filter(|(_, o, _)| !o.lesion_events.is_empty()).count();
     println!(
-        "{n} runs: {fell} fell, {cliff} stopped at the cliff, {false_total} false findings ({:.2} a run), {pauses} pauses in {cycles} step cycles",
+        "{n} runs: {fell} fell, {cliff} stopped at the cliff, {false_total} false findings ({:.2} a run), {pauses} pauses in {cycles} step cycles, {with_verdicts} with a sensor declared broken, {lesioned} with a leg lesioned",
         false_total as f64 / n as f64
     );
 }

@@ -135,7 +135,9 @@ fn latency(l: Option<(f64, f64)>) -> String {
 /// No false alarm: fault-free walking with the default sensor model on every leg, holes and the
 /// cliff included, over 300 step cycles and several seeds. No sensor is declared broken, no
 /// touch-down is decided with the foot in the air, and the step-in-hole sensor never calls open
-/// ground a hole.
+/// ground a hole. The default world's seed 10 guards a false lesion: a foot that could not lift
+/// (a neighbour slipped and the body leaned on it) was caught, and the swing it went on with
+/// from the ground was judged as the end of the lift that had failed.
 #[test]
 fn no_sensor_is_declared_broken_in_fault_free_walking() {
     let runs = vec![
@@ -143,6 +145,7 @@ fn no_sensor_is_declared_broken_in_fault_free_walking() {
         (flat(), 160.0, 12),
         (default_world(), 60.0, 1),
         (default_world(), 60.0, 2),
+        (default_world(), 60.0, 10),
     ];
     let results = in_parallel(runs, |(world, seconds, seed)| {
         let (o, s) = walk_scored(&world, &StackConfig::default(), seconds, seed, &[], 10.0);

@@ -367,7 +367,11 @@ impl LowLevelNetwork {
         }
         self.now_s = input.now_s;
         if self.phase != Some(input.phase) {
-            if input.phase == StepPhase::Lift {
+            // A lift and swing starts afresh: at a lift, or at a swing that goes on from the
+            // ground (the walk caught the body with this foot mid-step, then let it go on), whose
+            // command starts where the interrupted swing's left off.
+            let swing_from_ground = input.phase == StepPhase::Swing && self.phase != Some(StepPhase::Lift);
+            if input.phase == StepPhase::Lift || swing_from_ground {
                 self.follow = [None; JOINTS_PER_LEG];
             }
             self.phase = Some(input.phase);
@@ -682,5 +686,107 @@ impl LowLevelNetwork {
             self.last_angle[j] = input.joint_angle[j];
             self.offsets[i] = r.offset(input.now_s, p);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Feeds the network one leg's frames: the phase, the shoulder's command and where the joint
+    /// really is (the other joints held still), with its potentiometer and velocity sensor read
+    /// as a working sensor reads them.
+    struct Leg {
+        network: LowLevelNetwork,
+        config: StackConfig,
+        now_s: f64,
+        angle: f32,
+    }
+
+    impl Leg {
+        fn new() -> Self {
+            let config = StackConfig::default();
+            Leg {
+                network: LowLevelNetwork::new(&config),
+                config,
+                now_s: 0.0,
+                angle: 0.3,
+            }
+        }
+
+        fn frames(
+            &mut self,
+            phase: StepPhase,
+            seconds: f64,
+            command: impl Fn(f64) -> f32,
+            angle: impl Fn(f64, f32) -> f32,
+        ) {
+            let dt = self.config.rates.frame_dt();
+            let start = self.now_s;
+            while self.now_s < start + seconds {
+                let t = self.now_s - start;
+                let new_angle = angle(t, self.angle);
+                let rate = (new_angle - self.angle) / dt as f32;
+                self.angle = new_angle;
+                let mut angles = [0.0, 0.3, 1.5];
+                angles[Joint::Shoulder.index()] = self.angle;
+                let mut commanded = angles;
+                commanded[Joint::Shoulder.index()] = command(t);
+                let mut counts = [0u8; CHANNELS_PER_LEG];
+                for joint in Joint::ALL {
+                    let j = joint.index();
+                    let joint_rate = if *joint == Joint::Shoulder { rate } else { 0.0 };
+                    for (channel, value) in [
+                        (Channel::position_of(*joint), angles[j]),
+                        (Channel::velocity_of(*joint), joint_rate),
+                    ] {
+                        let c = ChannelCalibration::nominal(&self.config.sensors, channel).to_counts(value);
+                        counts[channel.index()] = c.round().clamp(0.0, 255.0) as u8;
+                    }
+                }
+                self.network.update(&NetworkInput {
+                    counts: &counts,
+                    now_s: self.now_s,
+                    phase,
+                    progress: (t / seconds) as f32,
+                    in_hole: false,
+                    filters: &ContactFilters::default(),
+                    joint_angle: angles,
+                    commanded_angle: commanded,
+                });
+                self.now_s += dt;
+            }
+        }
+    }
+
+    /// A foot that could not lift (the body leaned on it as a neighbour slipped) is caught where
+    /// it stands; its step then goes on from the ground with a swing, whose joints follow their
+    /// commands: that swing is judged afresh, not as the end of the lift that failed.
+    #[test]
+    fn a_swing_that_goes_on_from_the_ground_is_judged_afresh() {
+        let mut leg = Leg::new();
+        let (down, up) = (0.3, 1.2);
+        leg.frames(StepPhase::Stance, 1.0, |_| down, |_, a| a);
+        // The lift: commanded up, held down.
+        leg.frames(
+            StepPhase::Lift,
+            0.2,
+            |t| down + (up - down) * (t / 0.2).min(1.0) as f32,
+            |_, a| a,
+        );
+        assert!(
+            leg.network.not_following(Joint::Shoulder),
+            "held down, it does not follow"
+        );
+        // Caught: standing, its command back where it stands.
+        leg.frames(StepPhase::Stance, 0.3, |_| down, |_, a| a);
+        // The swing goes on from the ground: commanded up at once and then forward, the joint
+        // follows as a working servo does.
+        let swing = |t: f64| up - 0.4 * (t / 0.3) as f32;
+        leg.frames(StepPhase::Swing, 0.3, swing, |t, a| a + (swing(t) - a) * 0.2);
+        assert!(
+            !leg.network.not_following(Joint::Shoulder),
+            "the swing from the ground followed its command"
+        );
     }
 }
