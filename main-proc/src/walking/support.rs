@@ -204,7 +204,9 @@ impl Walker {
     ) -> bool {
         let mut feet = [[0.0f32; 3]; LEG_COUNT];
         let (mut others, mut level_sum, mut reference) = (0, 0.0, 0u8);
-        for j in (0..LEG_COUNT).filter(|&j| j != i && supporting[j]) {
+        // The others' plane is the ground the feet with contact stand on (one still landing, its
+        // contact not decided, is not yet on it).
+        for j in (0..LEG_COUNT).filter(|&j| j != i && supporting[j] && legs[j].ground_contact) {
             feet[others] = legs[j].foot;
             level_sum += legs[j].foot_z_level;
             others += 1;
@@ -218,13 +220,22 @@ impl Walker {
             _ => return false,
         };
         let forget = self.params.support_slip_m * dt as f32 / self.params.slip_window_s;
+        // How high the foot stands is learnt only while it has ground contact: a foot commanded
+        // into stance whose contact decision comes a few frames late (or chatters as it lands)
+        // is still coming down, and its height above the others then is no ground it stood on.
+        let contact = legs[i].ground_contact;
         // Another set of feet gives another reference: the sensors' errors of each foot shift
         // it by some millimetres, so the foot starts again against the new one.
         let baseline = match self.support.stance_height[i] {
             Some(h) if h.reference == reference => StanceHeight {
-                highest: (h.highest - forget).max(relative),
+                highest: if contact {
+                    (h.highest - forget).max(relative)
+                } else {
+                    h.highest - forget
+                },
                 ..h
             },
+            _ if !contact => return false,
             _ => StanceHeight {
                 reference,
                 highest: relative,
@@ -439,6 +450,54 @@ mod tests {
             w.state(),
             w.footholds.replacing,
             w.support.catching
+        );
+    }
+
+    #[test]
+    fn a_foot_whose_contact_decision_chatters_as_it_lands_has_not_slipped_when_it_comes_down() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let r1 = Leg::R1.index();
+        let ground = standing_on_flat_ground()[r1];
+        let above = 2.0 * GaitParams::default().support_slip_m;
+        // Once after 2 s: R1's contact is decided while its foot is still `above` the ground; as
+        // the stance that follows begins, the decision drops out for 10 frames while the foot
+        // comes down the rest of the way, and then it stands on the ground (as seen on five legs
+        // in closed loop, flat ground).
+        let (mut early, mut coming_down) = (false, None::<u32>);
+        let mut slips = 0;
+        let mut t = 0.0;
+        while t < 3.5 {
+            let cmds = w.tick(t, &obs);
+            slips += w.findings().iter().filter(|f| f.0 == Finding::Slip).count();
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            let height = match (phase(&cmds[r1]), coming_down) {
+                (StepPhase::StepDown, None) if t > 2.0 => {
+                    early = true;
+                    above
+                }
+                (StepPhase::Stance, None) if early => {
+                    coming_down = Some(0);
+                    obs[r1].ground_contact = false;
+                    above
+                }
+                (_, Some(k)) if k < 10 => {
+                    coming_down = Some(k + 1);
+                    obs[r1].ground_contact = false;
+                    above * (1.0 - k as f32 / 10.0)
+                }
+                _ => 0.0,
+            };
+            obs[r1].foot[2] = ground.foot[2] + height;
+            obs[r1].foot_z_level = ground.foot_z_level + height;
+            t += DT;
+        }
+        assert_eq!(coming_down, Some(10), "the scenario happened");
+        assert_eq!(
+            slips, 0,
+            "coming down to the ground is not slipping, for it or the others"
         );
     }
 
