@@ -46,7 +46,7 @@ fn main() {
                     if seed > b {
                         break;
                     }
-                    // Each sensor as it is declared broken: (time, leg, channel).
+                    // Each sensor as it is declared broken (its leg, channel and time, as text).
                     let mut broken = [0u16; LEG_COUNT];
                     let mut verdicts = Vec::new();
                     let o = walk_with(&world, &config, seconds, seed, &[], &mut |f| {
