@@ -532,8 +532,10 @@ pub struct ServoGains {
     /// speed, lifting the body, and the position sensor alone never finds the ground (paper
     /// §7.3.3: "the leg must come to a complete stop"). Softer makes the position sensor alone
     /// slower: with it alone, 200 touch-downs cost 102 to 185 pauses at 1200 N/m (seeds 1-4),
-    /// none at 1600 to 2500 N/m (seeds 1-4, and 2000 N/m on seeds 5-8); but at 2000 N/m a foot
-    /// probing with the force gauge lost and the ankle failing is once taken for a perch.
+    /// 24 to 125 at 1300 (seeds 1-7), 6 to 56 at 1400 (seeds 1-4, and checked on 5-8), none at
+    /// 1600 to 2500 N/m (seeds 1-4, and 2000 N/m on seeds 5-8); but at 2000 N/m a foot probing
+    /// with the force gauge lost and the ankle failing is once taken for a perch. 1400 keeps the
+    /// paper's 120 on every seed, with the pauses still growing as sensors are removed.
     pub probe_stiffness_z_n_m: f32,
 }
 
@@ -545,7 +547,7 @@ impl Default for ServoGains {
             stance_stiffness_n_m: [3000.0, 1500.0, 4000.0],
             stance_damping_n_s_m: [15.0, 15.0, 15.0],
             stance_filter_s: 0.03,
-            probe_stiffness_z_n_m: 1200.0,
+            probe_stiffness_z_n_m: 1400.0,
         }
     }
 }

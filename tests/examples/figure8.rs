@@ -2,7 +2,7 @@
 //! others disconnected and declared broken by its network), successes counted against truth and
 //! the pauses L1's decisions cause, beside the paper's.
 //!
-//! `cargo run --release -p system-tests --example figure8 -- [--touch-downs N] [--seed S]`
+//! `cargo run --release -p system-tests --example figure8 -- [--touch-downs N] [--seed S] [--config FILE]`
 
 use robot_model::StackConfig;
 use system_tests::{Fig8Sensors, fig8_row};
@@ -14,7 +14,13 @@ fn main() {
         .map(|s| s.parse().expect("--touch-downs"))
         .unwrap_or(200);
     let seed: u64 = get("--seed").map(|s| s.parse().expect("--seed")).unwrap_or(1);
-    let config = StackConfig::default();
+    let config = match get("--config") {
+        Some(path) => StackConfig::load(std::path::Path::new(&path)).unwrap_or_else(|e| {
+            eprintln!("figure8: {e}");
+            std::process::exit(2)
+        }),
+        None => StackConfig::default(),
+    };
     let rows: Vec<_> = std::thread::scope(|s| {
         let handles: Vec<_> = Fig8Sensors::ROWS
             .chunks(2)
@@ -25,15 +31,18 @@ fn main() {
             .collect();
         handles.into_iter().flat_map(|h| h.join().unwrap()).collect()
     });
-    println!("| L1's working sensors | touch-downs | successes | pauses | paper: successes | paper: pauses |");
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| L1's working sensors | touch-downs | successes | pauses | false findings | paper: successes | paper: pauses |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     for r in rows {
         println!(
-            "| {} | {} | {} | {} | 200/200 | {} |",
+            "| {} | {} | {} | {} | {} | 200/200 | {} |",
             r.sensors.name(),
             r.touch_downs,
             r.successes,
             r.pauses,
+            r.false_findings,
             r.sensors.paper_pauses()
         );
     }

@@ -261,16 +261,16 @@ fn local_failures_are_detected_masked_and_reintegrated_on_every_kind_of_leg() {
             "{leg} {name}: early touch-downs"
         );
         // The step-in-hole sensor is right throughout. Two of the three ground-contact sensors
-        // lost at once leave the position sensor to decide, whose landings are slower: the walk
-        // may take one of them for a perched foot (at most once).
+        // lost (at once, or one after the other) leave the position sensor to decide, whose
+        // landings are slower: the walk may take one of them for a perched foot (at most once).
         let holes = s.false_hole_frames.iter().sum::<u32>();
-        let together = faults.len() > 1 && faults.iter().all(|f| f.3 == 0.0);
+        let position_alone = faults.len() > 1;
         eprintln!(
             "{leg} {name}: {holes} frames of a false hole, {} false findings",
             o.false_findings().count()
         );
         assert_eq!(holes, 0, "{leg} {name}: false holes");
-        let allowed = if together { 1 } else { 0 };
+        let allowed = if position_alone { 1 } else { 0 };
         assert!(o.false_findings().count() <= allowed, "{leg} {name}: false findings");
         assert!(!o.truth.fell, "{leg} {name}: fell");
     }
@@ -390,10 +390,10 @@ fn offsets_and_drifts_are_recalibrated_without_a_false_alarm() {
 }
 
 /// The paper's Fig 8 on L1, short: for each of the four sensor sets (the rest disconnected and
-/// declared broken), every touch-down right against truth, and with three or four sensors no more
-/// pauses than the paper's (scaled to the touch-downs counted). The README has the full table
-/// (`--example figure8`, 200 touch-downs a row): with the position sensor alone, the pauses
-/// exceed the paper's 120 in 200 on some seeds, and the walk may make a false finding.
+/// declared broken), every touch-down right against truth, and no more pauses than the paper's
+/// (scaled to the touch-downs counted). The README has the full table
+/// (`--example figure8`, 200 touch-downs a row). With the position sensor alone the walk may
+/// make a false finding.
 #[test]
 fn figure_8_every_touch_down_is_right_with_each_sensor_set() {
     use system_tests::{Fig8Sensors, fig8_row};
@@ -423,9 +423,9 @@ fn figure_8_every_touch_down_is_right_with_each_sensor_set() {
         );
         if r.sensors != Fig8Sensors::PositionOnly {
             assert_eq!(r.false_findings, 0, "{}", r.sensors.name());
-            let allowed = (r.sensors.paper_pauses() as f64 * n as f64 / 200.0).ceil() as u64;
-            assert!(r.pauses <= allowed, "{}: {} pauses", r.sensors.name(), r.pauses);
         }
+        let allowed = (r.sensors.paper_pauses() as f64 * n as f64 / 200.0).ceil() as u64;
+        assert!(r.pauses <= allowed, "{}: {} pauses", r.sensors.name(), r.pauses);
     }
     assert!(
         rows[3].pauses >= rows[0].pauses,
