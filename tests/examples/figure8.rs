@@ -14,13 +14,11 @@ fn main() {
         .map(|s| s.parse().expect("--touch-downs"))
         .unwrap_or(200);
     let seed: u64 = get("--seed").map(|s| s.parse().expect("--seed")).unwrap_or(1);
-    let config = match get("--config") {
-        Some(path) => StackConfig::load(std::path::Path::new(&path)).unwrap_or_else(|e| {
+    let config =
+        StackConfig::load_or_default(get("--config").as_deref().map(std::path::Path::new)).unwrap_or_else(|e| {
             eprintln!("figure8: {e}");
             std::process::exit(2)
-        }),
-        None => StackConfig::default(),
-    };
+        });
     let rows: Vec<_> = std::thread::scope(|s| {
         let handles: Vec<_> = Fig8Sensors::ROWS
             .chunks(2)
