@@ -157,6 +157,8 @@ impl StackConfig {
         }
         let not_negative = [
             ("gait.known_hole_keep_out_m", g.known_hole_keep_out_m),
+            // 0: the perch depth alone.
+            ("gait.perch_scatter_factor", g.perch_scatter_factor),
             ("body.foot_friction", b.foot_friction),
             ("motor.gearbox_drag_nm_s", m.gearbox_drag_nm_s),
             ("sensors.noise_counts", s.noise_counts),
@@ -631,6 +633,10 @@ pub struct GaitParams {
     /// A foot put down this far below the plane through the supporting feet stands on a rim (of
     /// a hole or an edge) and is re-placed before it takes the body's weight (m).
     pub perch_depth_m: f32,
+    /// ... or this many times the root mean square of the leg's own touch-downs about its usual
+    /// height, where that is more: noisier sensors scatter the heights, and a fixed depth would
+    /// take every few dozenth touch-down for a perch.
+    pub perch_scatter_factor: f32,
     /// Time constant of main-proc's low-pass on the inclinometer (s): one 8-bit pitch count is
     /// 1.4°, so a single reading is too noisy for the level frame the slip check uses.
     pub inclinometer_filter_s: f32,
@@ -698,6 +704,7 @@ impl Default for GaitParams {
             slip_window_s: 0.25,
             known_hole_keep_out_m: 0.045,
             perch_depth_m: 0.004,
+            perch_scatter_factor: 2.8,
             inclinometer_filter_s: 0.1,
             foot_average_frames: 8,
             slip_frames: 3,

@@ -309,6 +309,27 @@ impl Walker {
                         self.waiting_since[i] = None;
                     }
                 }
+                // Walking the tripod with all six feet down, a tripod lifts only once the feet
+                // that stay down are seen standing as high as they usually do then: one put down
+                // on the rim of a hole slides in as it takes its share of the load, and is
+                // re-placed while every other foot still stands. (On fewer legs the body shifts
+                // over the feet from slot to slot, which moves their heights by as much as the
+                // check looks for, and fewer feet down could not always spare one.)
+                let all_down = (0..LEG_COUNT).all(|i| self.gait.usable[i] && self.supports(i, legs));
+                if blocked.is_none() && all_down && !retreating && self.state != WalkState::BackingOff {
+                    let lifting = |w: &Self, i: usize| {
+                        let u = w.gait.leg_phase(i, w.clock);
+                        w.gait.usable[i] && !w.landing_late[i] && u >= s && u as f64 + dc >= 1.0
+                    };
+                    if (0..LEG_COUNT).any(|i| lifting(self, i))
+                        && let Some(k) =
+                            (0..LEG_COUNT).find(|&k| !lifting(self, k) && self.sinking_before_lift(k, legs))
+                    {
+                        tracing::info!(leg = %Leg::ALL[k], sim_s = now_s, "supporting foot sinks on an edge before the others lift");
+                        blocked = Some(k);
+                        self.on_hole(k, now_s, Finding::Perch);
+                    }
+                }
                 // The next leg to lift waits for every leg that is still landing: the legs in the
                 // air may only leave when the ones that should carry the body do.
                 if blocked.is_none() && self.landing_late.iter().any(|l| *l) {

@@ -313,6 +313,7 @@ impl Walker {
             let phase = StepPhase::from_index(cmd.phase as usize).unwrap_or(StepPhase::Stance);
             if phase == StepPhase::Lift {
                 self.footholds.touch_down_accepted[i] = false;
+                self.support.landed_below[i] = None;
             }
             let begins_step = phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance;
             let retreating = self.state == WalkState::BackingOff && self.cliff.retreat_until.is_some();

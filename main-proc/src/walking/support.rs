@@ -57,15 +57,67 @@ pub(super) struct StanceHeight {
     pub(super) highest: f32,
 }
 
-/// Per leg, walking and backing off: its usual touch-down height above the plane of the
-/// supporting feet (m), and how many touch-downs it has learnt from.
-pub(super) type TouchDownHeights = [[(f32, u32); 2]; LEG_COUNT];
+/// Touch-downs over which a leg's scatter about its usual touch-down height is averaged
+/// (exponentially, from none): the sensors' noise does not change from step to step, so it is
+/// learnt over many, and the first few, whose mean would swing with each, move it only a little.
+const SCATTER_TOUCH_DOWNS: f32 = 16.0;
+
+/// A leg's usual touch-down height above the plane of the supporting feet.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(super) struct TouchDownHeight {
+    /// The usual height (m).
+    pub(super) usual: f32,
+    /// Touch-downs it has learnt from.
+    pub(super) learnt: u32,
+    /// Mean square of the touch-downs' differences from the usual height (m²): how noisy the
+    /// sensed heights of this leg are.
+    pub(super) scatter_m2: f32,
+}
+
+impl TouchDownHeight {
+    /// How far below its usual height this leg's foot must stand to be perched: the perch depth,
+    /// or `factor` times the leg's scatter where its sensors are noisier than that allows for.
+    pub(super) fn perch_depth_m(&self, depth_m: f32, factor: f32) -> f32 {
+        depth_m.max(factor * self.scatter_m2.sqrt())
+    }
+
+    /// Learns a `height` that was not a perch, judged against the perch depth `depth_m`.
+    ///
+    /// Once learnt, a height above the usual counts as at most half the perch depth higher: a
+    /// foot put down while the body tips over a slipped foot, or on a bump, is not the leg's
+    /// usual, and must not make the next ordinary one look perched. (A lower one is either a
+    /// perch or, taken after a perch, the leg's own drift, learnt in full.) The scatter is learnt
+    /// from the heights after the first few (those teach the usual height), each difference
+    /// bounded by the perch depth so that one odd height does not desensitise the check.
+    pub(super) fn learn(&mut self, height: f32, depth_m: f32) {
+        let learnt = self.learnt >= TOUCH_DOWNS_LEARNT;
+        let weight = 1.0 / (self.learnt + 1).min(TOUCH_DOWNS_LEARNT * 2) as f32;
+        let limit = if learnt { 0.5 * depth_m } else { f32::INFINITY };
+        if learnt {
+            let e = (height - self.usual).clamp(-depth_m, depth_m);
+            self.scatter_m2 += (e * e - self.scatter_m2) / SCATTER_TOUCH_DOWNS;
+        }
+        self.usual += weight * (height - self.usual).min(limit);
+        self.learnt += 1;
+    }
+}
+
+/// Where a leg's usual touch-down height is learnt and judged: walking (`TOUCH_DOWN`), and
+/// backing off from a cliff (`BACKING_OFF`).
+pub(super) const TOUCH_DOWN: usize = 0;
+pub(super) const BACKING_OFF: usize = 1;
+
+/// Per leg, in each of those: its usual touch-down height.
+pub(super) type TouchDownHeights = [[TouchDownHeight; 2]; LEG_COUNT];
 
 /// The support plane's memory and the catch after a slip.
 #[derive(Debug, Clone)]
 pub(super) struct Support {
     /// Per leg: the foot was found perched at its last foothold.
     pub(super) perched_before: [bool; LEG_COUNT],
+    /// Per leg: how far below its usual height its foot landed this stance (m), if it was
+    /// judged at its touch-down.
+    pub(super) landed_below: [Option<f32>; LEG_COUNT],
     /// Per leg: its usual touch-down height above the plane of the supporting feet (m), and how
     /// many touch-downs that has learnt from, walking and (apart) backing off from a cliff.
     /// Calibration errors and the legs' places in the gait make it differ by some millimetres
@@ -94,7 +146,8 @@ impl Support {
     pub(super) fn new() -> Self {
         Support {
             perched_before: [false; LEG_COUNT],
-            touch_down_height: [[(0.0, 0); 2]; LEG_COUNT],
+            landed_below: [None; LEG_COUNT],
+            touch_down_height: [[TouchDownHeight::default(); 2]; LEG_COUNT],
             gait_touch_down_heights: Vec::new(),
             touch_down_heights_of: leg_bits([true; LEG_COUNT]),
             catching: [None; LEG_COUNT],
@@ -115,7 +168,7 @@ impl Support {
             .gait_touch_down_heights
             .iter()
             .find(|(b, _)| *b == new)
-            .map_or([[(0.0, 0); 2]; LEG_COUNT], |(_, h)| *h);
+            .map_or([[TouchDownHeight::default(); 2]; LEG_COUNT], |(_, h)| *h);
     }
 }
 
@@ -162,31 +215,49 @@ impl Walker {
         let Some(height) = self.height_above_support(i, legs) else {
             return false;
         };
-        let backing_off = (self.state == WalkState::BackingOff) as usize;
-        let (usual, learnt) = self.support.touch_down_height[i][backing_off];
-        let below = usual - height;
+        let at = if self.state == WalkState::BackingOff {
+            BACKING_OFF
+        } else {
+            TOUCH_DOWN
+        };
+        let known = self.support.touch_down_height[i][at];
+        let depth = known.perch_depth_m(self.params.perch_depth_m, self.params.perch_scatter_factor);
+        let below = known.usual - height;
         tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "touch-down");
         // After a perch the next foothold is taken as it is: if it looks no better, the
         // difference may be the leg's, not the ground's (and it is learnt). If it slips, the slip
         // check catches it.
         let retry = std::mem::take(&mut self.support.perched_before[i]);
-        if !retry && learnt >= TOUCH_DOWNS_LEARNT && below > self.params.perch_depth_m {
+        if !retry && known.learnt >= TOUCH_DOWNS_LEARNT && below > depth {
             self.support.perched_before[i] = true;
             return true;
         }
-        // Once learnt, a touch-down higher than usual counts as at most half the perch depth
-        // higher: a foot put down while the body tips over a slipped foot, or on a bump, is not
-        // the leg's usual, and must not make the next ordinary touch-down look perched. (A lower
-        // one is either a perch or, taken after a perch, the leg's own drift, learnt in full.)
-        let weight = 1.0 / (learnt + 1).min(TOUCH_DOWNS_LEARNT * 2) as f32;
-        let limit = if learnt >= TOUCH_DOWNS_LEARNT {
-            0.5 * self.params.perch_depth_m
-        } else {
-            f32::INFINITY
-        };
-        let error = (height - usual).min(limit);
-        self.support.touch_down_height[i][backing_off] = (usual + weight * error, learnt + 1);
+        self.support.touch_down_height[i][at].learn(height, depth);
+        self.support.landed_below[i] = (known.learnt >= TOUCH_DOWNS_LEARNT).then_some(below);
         false
+    }
+
+    /// True if supporting foot `i`, about to carry the body as the legs it shares the ground
+    /// with lift, stands lower than it usually lands by more than the perch depth, having landed
+    /// lower than usual by more than half of it. A foot put down on the rim of a hole lands a
+    /// little low, within the perch depth, and slides in as it takes its share of the load; once
+    /// the others are up, the body tips with it before the slip check sees it. (A foot whose
+    /// contact was decided a few millimetres above the ground comes down as far in its stance,
+    /// but it landed no lower than usual. A re-placed foot taken as it is, after a perch, is not
+    /// judged again.)
+    pub(super) fn sinking_before_lift(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        if self.footholds.touch_down_accepted[i] || !self.supports(i, legs) {
+            return false;
+        }
+        let Some(height) = self.height_above_support(i, legs) else {
+            return false;
+        };
+        let known = self.support.touch_down_height[i][TOUCH_DOWN];
+        let depth = known.perch_depth_m(self.params.perch_depth_m, self.params.perch_scatter_factor);
+        let below = known.usual - height;
+        tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "before the others lift");
+        let landed_low = self.support.landed_below[i].is_some_and(|b| b > 0.5 * depth);
+        known.learnt >= TOUCH_DOWNS_LEARNT && landed_low && below > depth
     }
 
     /// True if supporting foot `i` has sunk by more than the slip depth below where it stood
@@ -245,9 +316,9 @@ impl Walker {
         // A foot that stood higher than it usually lands (it came down on a body tilted towards
         // it, and lifted its corner as it was pressed down) sinks back to its usual height as it
         // takes its share of the load: not a slip. It slips below its usual height.
-        let (usual, learnt) = self.support.touch_down_height[i][0];
-        let from = if learnt >= TOUCH_DOWNS_LEARNT {
-            baseline.highest.min(usual)
+        let known = self.support.touch_down_height[i][TOUCH_DOWN];
+        let from = if known.learnt >= TOUCH_DOWNS_LEARNT {
+            baseline.highest.min(known.usual)
         } else {
             baseline.highest
         };
@@ -374,6 +445,90 @@ mod tests {
         }
         assert_eq!(w.hole_replacements, 1, "the perched foot is re-placed");
         assert!(t > 4.0, "no false alarm on flat ground");
+    }
+
+    #[test]
+    fn a_foot_that_sinks_on_a_rim_after_it_landed_is_re_placed_before_the_other_legs_lift() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let l1 = Leg::L1.index();
+        let ground = standing_on_flat_ground()[l1].foot[2];
+        let mut t = 0.0;
+        // After 4 s, L1's foot comes down 3 mm low, within the perch depth, so it lands; on the
+        // rim of a hole, it slides 3 mm further down as it takes its share of the load.
+        let (mut stance_frames, mut found) = (0, None);
+        while t < 6.0 {
+            let cmds = w.tick(t, &obs);
+            if let Some(f) = w.findings().first() {
+                found = Some((*f, [Leg::L2, Leg::R1, Leg::R3].map(|l| phase(&cmds[l.index()]))));
+                break;
+            }
+            let stepping = t > 4.0 && matches!(phase(&cmds[l1]), StepPhase::StepDown | StepPhase::Stance);
+            stance_frames = if stepping && phase(&cmds[l1]) == StepPhase::Stance {
+                stance_frames + 1
+            } else {
+                0
+            };
+            let low = match stance_frames {
+                _ if !stepping => 0.0,
+                0..=10 => 0.003,
+                _ => 0.006,
+            };
+            obs[l1].foot[2] = ground - low;
+            t += DT;
+        }
+        let (finding, others) = found.expect("the sinking foot is found");
+        assert!(t > 4.0, "no false alarm on flat ground");
+        assert_eq!(finding, (Finding::Perch, Leg::L1));
+        assert_eq!(others, [StepPhase::Stance; 3], "the other tripod still stands");
+        assert_eq!(w.hole_replacements, 1, "the sinking foot is re-placed");
+    }
+
+    #[test]
+    fn a_leg_whose_touch_downs_scatter_widely_takes_a_deeper_perch_depth() {
+        let quiet = TouchDownHeight {
+            usual: 0.0,
+            learnt: 20,
+            scatter_m2: 0.001f32.powi(2),
+        };
+        assert_eq!(
+            quiet.perch_depth_m(0.004, 2.8),
+            0.004,
+            "the perch depth where the sensors are quiet"
+        );
+        let noisy = TouchDownHeight {
+            scatter_m2: 0.002f32.powi(2),
+            ..quiet
+        };
+        assert!((noisy.perch_depth_m(0.004, 2.8) - 0.0056).abs() < 1e-6);
+        assert_eq!(noisy.perch_depth_m(0.004, 0.0), 0.004, "0 turns the scatter off");
+
+        // A leg whose sensed touch-downs alternate 4.5 mm above and below its usual height would
+        // take every other one for a perch at a fixed depth: it learns its scatter, and walks on.
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let l2 = Leg::L2.index();
+        let ground = standing_on_flat_ground()[l2].foot[2];
+        let (mut t, mut sign, mut was_down) = (0.0, 1.0, false);
+        let mut replaced_by_8_s = 0;
+        while t < 14.0 {
+            let cmds = w.tick(t, &obs);
+            let down = phase(&cmds[l2]) == StepPhase::StepDown;
+            if down && !was_down {
+                sign = -sign;
+            }
+            was_down = down;
+            obs[l2].foot[2] = ground + sign * 0.0045;
+            if t < 8.0 {
+                replaced_by_8_s = w.hole_replacements;
+            }
+            t += DT;
+        }
+        assert_eq!(
+            w.hole_replacements, replaced_by_8_s,
+            "no re-placements once the scatter is learnt"
+        );
+        assert!(w.step_cycles >= 10, "{}", w.step_cycles);
     }
 
     #[test]
