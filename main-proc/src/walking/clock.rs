@@ -250,6 +250,12 @@ impl Walker {
         stride + side * correction * stride.abs()
     }
 
+    /// True if leg `i` ends its stance (lifts) as the clock advances by `dc` step cycles.
+    fn lifts_now(&self, i: usize, dc: f64) -> bool {
+        let u = self.gait.leg_phase(i, self.clock);
+        self.gait.usable[i] && !self.landing_late[i] && u >= self.gait.swing_fraction() && u as f64 + dc >= 1.0
+    }
+
     /// The step-cycle clock, advanced by `dt` unless something holds it: a foot being re-placed
     /// or caught (`replacing`), a gait change waiting at its safe moment, a safe stand, or a pause.
     /// A leg that touches down without contact lands late while the clock runs; the next leg to
@@ -316,27 +322,22 @@ impl Walker {
                 // over the feet from slot to slot, which moves their heights by as much as the
                 // check looks for, and fewer feet down could not always spare one.)
                 let all_down = (0..LEG_COUNT).all(|i| self.gait.usable[i] && self.supports(i, legs));
-                if blocked.is_none() && all_down && !retreating && self.state != WalkState::BackingOff {
-                    let lifting = |w: &Self, i: usize| {
-                        let u = w.gait.leg_phase(i, w.clock);
-                        w.gait.usable[i] && !w.landing_late[i] && u >= s && u as f64 + dc >= 1.0
-                    };
-                    if (0..LEG_COUNT).any(|i| lifting(self, i))
-                        && let Some(k) =
-                            (0..LEG_COUNT).find(|&k| !lifting(self, k) && self.sinking_before_lift(k, legs))
-                    {
-                        tracing::info!(leg = %Leg::ALL[k], sim_s = now_s, "supporting foot sinks on an edge before the others lift");
-                        blocked = Some(k);
-                        self.on_hole(k, now_s, Finding::Perch);
-                    }
+                if blocked.is_none()
+                    && all_down
+                    && !retreating
+                    && self.state != WalkState::BackingOff
+                    && (0..LEG_COUNT).any(|i| self.lifts_now(i, dc))
+                    && let Some(k) =
+                        (0..LEG_COUNT).find(|&k| !self.lifts_now(k, dc) && self.sinking_before_lift(k, legs))
+                {
+                    tracing::info!(leg = %Leg::ALL[k], sim_s = now_s, "supporting foot sinks on an edge before the others lift");
+                    blocked = Some(k);
+                    self.on_hole(k, now_s, Finding::Perch);
                 }
                 // The next leg to lift waits for every leg that is still landing: the legs in the
                 // air may only leave when the ones that should carry the body do.
                 if blocked.is_none() && self.landing_late.iter().any(|l| *l) {
-                    blocked = (0..LEG_COUNT).find(|&i| {
-                        let u = self.gait.leg_phase(i, self.clock);
-                        self.gait.usable[i] && !self.landing_late[i] && u >= s && u as f64 + dc >= 1.0
-                    });
+                    blocked = (0..LEG_COUNT).find(|&i| self.lifts_now(i, dc));
                 }
                 match blocked {
                     Some(_) if self.state == WalkState::BackingOff => {}

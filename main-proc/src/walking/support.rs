@@ -208,6 +208,12 @@ impl Walker {
         height_above_plane(legs[i].foot, &feet[..n])
     }
 
+    /// How far below its usual height a leg's foot must stand to be perched (`known`: that
+    /// leg's usual height and scatter).
+    fn perch_depth_m(&self, known: &TouchDownHeight) -> f32 {
+        known.perch_depth_m(self.params.perch_depth_m, self.params.perch_scatter_factor)
+    }
+
     /// True if foot `i`, just put down, found the ground lower than the plane under the supporting
     /// feet by more than the perch depth: it rests on the rim of a hole or an edge, and would
     /// slide off once it carries the body.
@@ -221,7 +227,7 @@ impl Walker {
             TOUCH_DOWN
         };
         let known = self.support.touch_down_height[i][at];
-        let depth = known.perch_depth_m(self.params.perch_depth_m, self.params.perch_scatter_factor);
+        let depth = self.perch_depth_m(&known);
         let below = known.usual - height;
         tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "touch-down");
         // After a perch the next foothold is taken as it is: if it looks no better, the
@@ -253,7 +259,7 @@ impl Walker {
             return false;
         };
         let known = self.support.touch_down_height[i][TOUCH_DOWN];
-        let depth = known.perch_depth_m(self.params.perch_depth_m, self.params.perch_scatter_factor);
+        let depth = self.perch_depth_m(&known);
         let below = known.usual - height;
         tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "before the others lift");
         let landed_low = self.support.landed_below[i].is_some_and(|b| b > 0.5 * depth);
