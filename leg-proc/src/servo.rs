@@ -18,24 +18,56 @@ use crate::sensing::SensedLeg;
 /// with its target). A planted foot moves only as the body does, slowly; one frame of an 8-bit
 /// potentiometer's noise is a millimetre or two at the foot, and the stance spring would turn it
 /// into a newton-sized push each frame, enough to make a lightly loaded foot slip and a standing
-/// robot creep. Only the horizontal place is filtered: the vertical spring carries the body.
+/// robot creep. Once the target has stood still for a while (the robot stands: stopped at a
+/// cliff, in a safe stand) the vertical place is filtered too: the vertical spring is the
+/// stiffest, and its noise shakes each foot's load from frame to frame, which over a minute of
+/// standing lets the feet slide under the horizontal forces the legs hold against each other.
+/// While the target moves (the stance sweep), and in the short holds of a walk (a pause, a foot
+/// being re-placed, a catch: where the load moves between the feet), the vertical spring acts on
+/// the sensed place, as quick as those load changes need it.
 #[derive(Debug, Clone, Default)]
 pub struct PlantedFootFilter {
     estimate: Option<Vec3>,
+    /// How long the target has stood still (s).
+    still_s: f32,
+}
+
+/// When the planted-foot filter takes the vertical place too.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Standing {
+    /// A target slower than this stands still (m/s).
+    pub still_m_s: f32,
+    /// ... and once it has for this long, the foot stands (s).
+    pub after_s: f32,
 }
 
 impl PlantedFootFilter {
     /// Forgets the estimate (the foot left the ground).
     pub fn reset(&mut self) {
         self.estimate = None;
+        self.still_s = 0.0;
     }
 
     /// One frame of `dt` seconds: the sensed foot, and the target's velocity (body frame, m/s).
-    pub fn update(&mut self, sensed: Vec3, target_velocity: Vec3, dt: f32, time_constant_s: f32) -> Vec3 {
+    pub fn update(
+        &mut self,
+        sensed: Vec3,
+        target_velocity: Vec3,
+        dt: f32,
+        time_constant_s: f32,
+        standing: Standing,
+    ) -> Vec3 {
         let a = (dt / time_constant_s.max(dt)).clamp(0.0, 1.0);
+        let speed = target_velocity.iter().map(|v| v * v).sum::<f32>().sqrt();
+        self.still_s = if speed < standing.still_m_s {
+            self.still_s + dt
+        } else {
+            0.0
+        };
+        let stands = self.still_s >= standing.after_s;
         let estimate = match self.estimate {
             Some(e) => std::array::from_fn(|k| {
-                if k == 2 {
+                if k == 2 && !stands {
                     sensed[2]
                 } else {
                     let predicted = e[k] + target_velocity[k] * dt;
@@ -145,6 +177,11 @@ mod tests {
     use ipc_types::Leg;
     use robot_model::StackConfig;
 
+    const STANDING: Standing = Standing {
+        still_m_s: 0.001,
+        after_s: 2.0,
+    };
+
     fn servo() -> JointServo {
         let c = StackConfig::default();
         JointServo::new(c.servo, &c.motor)
@@ -169,13 +206,30 @@ mod tests {
             x += v[0] * dt;
             // Two millimetres of alternating noise on the sensed foot.
             let noise = if k % 2 == 0 { 0.002 } else { -0.002 };
-            let e = f.update([x + noise, 0.18, -0.09 + noise], v, dt, 0.03);
-            assert_eq!(e[2], -0.09 + noise, "the vertical place is not filtered");
+            let e = f.update([x + noise, 0.18, -0.09 + noise], v, dt, 0.03, STANDING);
+            assert_eq!(e[2], -0.09 + noise, "walking, the vertical place is not filtered");
             if k > 20 {
                 worst = worst.max((e[0] - x).abs());
             }
         }
         assert!(worst < 0.0006, "no lag and a fraction of the noise: {worst}");
+    }
+
+    #[test]
+    fn a_foot_that_stands_is_filtered_vertically_too_after_a_while() {
+        let mut f = PlantedFootFilter::default();
+        let mut worst = 0.0f32;
+        for k in 0..800 {
+            let noise = if k % 2 == 0 { 0.002 } else { -0.002 };
+            let e = f.update([0.2 + noise, 0.18, -0.09 + noise], [0.0; 3], 0.005, 0.03, STANDING);
+            if k < 200 {
+                assert_eq!(e[2], -0.09 + noise, "a short hold is not standing");
+            }
+            if k > 500 {
+                worst = worst.max((e[0] - 0.2).abs()).max((e[2] + 0.09).abs());
+            }
+        }
+        assert!(worst < 0.0006, "a fraction of the noise on every axis: {worst}");
     }
 
     #[test]

@@ -157,6 +157,9 @@ impl StackConfig {
         }
         let not_negative = [
             ("gait.known_hole_keep_out_m", g.known_hole_keep_out_m),
+            // 0: the vertical place is never filtered.
+            ("servo.stance_still_m_s", self.servo.stance_still_m_s),
+            ("servo.stance_still_after_s", self.servo.stance_still_after_s),
             // 0: the perch depth alone.
             ("gait.perch_scatter_factor", g.perch_scatter_factor),
             ("body.foot_friction", b.foot_friction),
@@ -523,10 +526,20 @@ pub struct ServoGains {
     /// same about every joint), so opposite stance legs would squeeze the body between them.
     pub stance_stiffness_n_m: [f32; 3],
     pub stance_damping_n_s_m: [f32; 3],
-    /// Time constant of the filter on the planted foot's horizontal place that the stance spring
-    /// acts on (s): 30 ms keeps a third of one frame's potentiometer noise, and the filter's
-    /// prediction (the target's motion) keeps it from lagging the sweep.
+    /// Time constant of the filter on the planted foot's place that the stance spring acts on
+    /// (s): 30 ms keeps a third of one frame's potentiometer noise, and the filter's prediction
+    /// (the target's motion) keeps it from lagging the sweep.
     pub stance_filter_s: f32,
+    /// A supporting foot whose target has moved slower than `stance_still_m_s` (m/s) for
+    /// `stance_still_after_s` (s) stands (the robot stands), and the filter then takes the
+    /// foot's vertical place too: with two counts of noise, a robot standing at the cliff crept
+    /// 19 cm and turned 23° in 48 s on the noise of its vertical springs, and fell. Walking, the
+    /// stance sweep moves the target at 4 to 5 cm/s; the walk's short holds (a pause, a foot
+    /// being re-placed, a catch) last under a second, and the vertical spring must follow the
+    /// load shifts of those at once (filtered from the first frame of a hold, 2 counts of noise
+    /// made 5 falls in 32 runs where there were 8, but 1 count 2 where there were none).
+    pub stance_still_m_s: f32,
+    pub stance_still_after_s: f32,
     /// With a ground-contact sensor broken, a stepping-down foot is servoed in Cartesian space
     /// like a supporting one, but this soft vertically (N/m): the full 2.5 cm of probe depth
     /// pushes 30 N, and a planted foot is held by the ground while the thigh lags its command,
@@ -549,6 +562,8 @@ impl Default for ServoGains {
             stance_stiffness_n_m: [3000.0, 1500.0, 4000.0],
             stance_damping_n_s_m: [15.0, 15.0, 15.0],
             stance_filter_s: 0.03,
+            stance_still_m_s: 0.001,
+            stance_still_after_s: 2.0,
             probe_stiffness_z_n_m: 1400.0,
         }
     }
