@@ -9,7 +9,7 @@ use robot_model::kinematics::{LegKinematics, Vec3};
 
 use crate::network::{InjuryEvent, LowLevelNetwork, NetworkInput};
 use crate::sensing::{Decoder, SensedLeg};
-use crate::servo::{JointServo, PlantedFootFilter, Standing};
+use crate::servo::{JointServo, PlantedFootFilter};
 use crate::trajectory::FootTrajectory;
 use crate::virtual_sensors::{ContactDecision, GroundContactSensor, LegContext, step_in_hole};
 
@@ -61,8 +61,6 @@ pub struct LegController {
     position_follow_frames: u32,
     planted_foot: PlantedFootFilter,
     frame_dt: f32,
-    stance_filter_s: f32,
-    standing: Standing,
     /// The last frame's joint targets and foot target, and its time.
     last_target: Option<([f32; 3], Vec3, f64)>,
     /// main-proc is silent: the leg holds instead of following the (old) gait command.
@@ -85,13 +83,8 @@ impl LegController {
             last_hole: false,
             descending_frames: 0,
             position_follow_frames: config.contact.position_follow_frames,
-            planted_foot: PlantedFootFilter::default(),
+            planted_foot: PlantedFootFilter::new(&config.servo),
             frame_dt: config.rates.frame_dt() as f32,
-            stance_filter_s: config.servo.stance_filter_s,
-            standing: Standing {
-                still_m_s: config.servo.stance_still_m_s,
-                after_s: config.servo.stance_still_after_s,
-            },
             last_target: None,
             main_silent: false,
             lesioned_knee_fold_rad: config.gait.lesioned_knee_fold_rad,
@@ -182,13 +175,9 @@ impl LegController {
         // lifting the body on a planted foot.
         let probing = phase == StepPhase::StepDown && working.count() < 3 && working.position;
         let duty = if phase == StepPhase::Stance {
-            let foot = self.planted_foot.update(
-                sensed.foot,
-                foot_target_velocity,
-                self.frame_dt,
-                self.stance_filter_s,
-                self.standing,
-            );
+            let foot = self
+                .planted_foot
+                .update(sensed.foot, foot_target_velocity, self.frame_dt);
             self.servo
                 .stance_duty(&self.kinematics, foot_target, foot_target_velocity, foot, &sensed)
         } else if probing {

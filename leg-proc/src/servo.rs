@@ -25,23 +25,30 @@ use crate::sensing::SensedLeg;
 /// While the target moves (the stance sweep), and in the short holds of a walk (a pause, a foot
 /// being re-placed, a catch: where the load moves between the feet), the vertical spring acts on
 /// the sensed place, as quick as those load changes need it.
-#[derive(Debug, Clone, Default)]
+/// (`servo.stance_filter_s`, `servo.stance_still_m_s`, `servo.stance_still_after_s`.)
+#[derive(Debug, Clone)]
 pub struct PlantedFootFilter {
+    time_constant_s: f32,
+    /// A target slower than this stands still (m/s) ...
+    still_m_s: f32,
+    /// ... and once it has for this long, the foot stands (s).
+    still_after_s: f32,
     estimate: Option<Vec3>,
     /// How long the target has stood still (s).
     still_s: f32,
 }
 
-/// When the planted-foot filter takes the vertical place too.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Standing {
-    /// A target slower than this stands still (m/s).
-    pub still_m_s: f32,
-    /// ... and once it has for this long, the foot stands (s).
-    pub after_s: f32,
-}
-
 impl PlantedFootFilter {
+    pub fn new(gains: &ServoGains) -> Self {
+        PlantedFootFilter {
+            time_constant_s: gains.stance_filter_s,
+            still_m_s: gains.stance_still_m_s,
+            still_after_s: gains.stance_still_after_s,
+            estimate: None,
+            still_s: 0.0,
+        }
+    }
+
     /// Forgets the estimate (the foot left the ground).
     pub fn reset(&mut self) {
         self.estimate = None;
@@ -49,22 +56,11 @@ impl PlantedFootFilter {
     }
 
     /// One frame of `dt` seconds: the sensed foot, and the target's velocity (body frame, m/s).
-    pub fn update(
-        &mut self,
-        sensed: Vec3,
-        target_velocity: Vec3,
-        dt: f32,
-        time_constant_s: f32,
-        standing: Standing,
-    ) -> Vec3 {
-        let a = (dt / time_constant_s.max(dt)).clamp(0.0, 1.0);
+    pub fn update(&mut self, sensed: Vec3, target_velocity: Vec3, dt: f32) -> Vec3 {
+        let a = (dt / self.time_constant_s.max(dt)).clamp(0.0, 1.0);
         let speed = target_velocity.iter().map(|v| v * v).sum::<f32>().sqrt();
-        self.still_s = if speed < standing.still_m_s {
-            self.still_s + dt
-        } else {
-            0.0
-        };
-        let stands = self.still_s >= standing.after_s;
+        self.still_s = if speed < self.still_m_s { self.still_s + dt } else { 0.0 };
+        let stands = self.still_s >= self.still_after_s;
         let estimate = match self.estimate {
             Some(e) => std::array::from_fn(|k| {
                 if k == 2 && !stands {
@@ -177,10 +173,15 @@ mod tests {
     use ipc_types::Leg;
     use robot_model::StackConfig;
 
-    const STANDING: Standing = Standing {
-        still_m_s: 0.001,
-        after_s: 2.0,
-    };
+    /// The filter at 30 ms, standing after 2 s below 1 mm/s.
+    fn planted_foot_filter() -> PlantedFootFilter {
+        PlantedFootFilter::new(&ServoGains {
+            stance_filter_s: 0.03,
+            stance_still_m_s: 0.001,
+            stance_still_after_s: 2.0,
+            ..ServoGains::default()
+        })
+    }
 
     fn servo() -> JointServo {
         let c = StackConfig::default();
@@ -198,7 +199,7 @@ mod tests {
 
     #[test]
     fn the_planted_foot_filter_follows_a_foot_that_moves_with_its_target_and_drops_noise() {
-        let mut f = PlantedFootFilter::default();
+        let mut f = planted_foot_filter();
         let (dt, v) = (0.005, [-0.08, 0.0, 0.0]);
         let mut x = 0.2f32;
         let mut worst = 0.0f32;
@@ -206,7 +207,7 @@ mod tests {
             x += v[0] * dt;
             // Two millimetres of alternating noise on the sensed foot.
             let noise = if k % 2 == 0 { 0.002 } else { -0.002 };
-            let e = f.update([x + noise, 0.18, -0.09 + noise], v, dt, 0.03, STANDING);
+            let e = f.update([x + noise, 0.18, -0.09 + noise], v, dt);
             assert_eq!(e[2], -0.09 + noise, "walking, the vertical place is not filtered");
             if k > 20 {
                 worst = worst.max((e[0] - x).abs());
@@ -217,11 +218,11 @@ mod tests {
 
     #[test]
     fn a_foot_that_stands_is_filtered_vertically_too_after_a_while() {
-        let mut f = PlantedFootFilter::default();
+        let mut f = planted_foot_filter();
         let mut worst = 0.0f32;
         for k in 0..800 {
             let noise = if k % 2 == 0 { 0.002 } else { -0.002 };
-            let e = f.update([0.2 + noise, 0.18, -0.09 + noise], [0.0; 3], 0.005, 0.03, STANDING);
+            let e = f.update([0.2 + noise, 0.18, -0.09 + noise], [0.0; 3], 0.005);
             if k < 200 {
                 assert_eq!(e[2], -0.09 + noise, "a short hold is not standing");
             }

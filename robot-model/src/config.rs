@@ -539,6 +539,7 @@ pub struct ServoGains {
     /// load shifts of those at once (filtered from the first frame of a hold, 2 counts of noise
     /// made 5 falls in 32 runs where there were 8, but 1 count 2 where there were none).
     pub stance_still_m_s: f32,
+    /// See `stance_still_m_s` (s).
     pub stance_still_after_s: f32,
     /// With a ground-contact sensor broken, a stepping-down foot is servoed in Cartesian space
     /// like a supporting one, but this soft vertically (N/m): the full 2.5 cm of probe depth
