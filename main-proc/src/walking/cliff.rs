@@ -1,6 +1,8 @@
 //! The cliff (paper §8.2): the front foot that found it is held up, the other five sweep the
 //! body back over their planted feet, the held foot is put down as far back as it reaches, the
-//! robot walks backwards a few step cycles, and the walk stops.
+//! robot walks backwards a few step cycles, and the walk stops. On five legs, a front foot that
+//! finds a hole with no middle leg beside it backs the body off the same way, and then the walk
+//! goes on.
 
 use ipc_types::msg::LegCommand;
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
@@ -28,6 +30,9 @@ pub(super) struct Cliff {
     pub(super) shift: Option<WeightShift>,
     /// Walking backwards from a cliff until the step-cycle clock reaches this value.
     pub(super) retreat_until: Option<f64>,
+    /// Backing off from one front foot's hole, not a cliff: once the held foot is down, the walk
+    /// goes on ([`Walker::step_back_from_hole`]).
+    pub(super) walk_on: bool,
 }
 
 impl Walker {
@@ -36,6 +41,10 @@ impl Walker {
     pub(super) fn stop_at_cliff(&mut self, i: usize, now_s: f64) {
         self.footholds.replacing[i] = None;
         self.landing_late = [false; LEG_COUNT];
+        if std::mem::take(&mut self.cliff.walk_on) {
+            tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "the other front foot finds no ground either: a cliff");
+            self.findings.push((Finding::Cliff, Leg::ALL[i]));
+        }
         match self.state {
             WalkState::BackingOff | WalkState::StoppedAtCliff if self.cliff.held_up.is_some_and(|h| h != i) => {
                 // The other front foot too: it goes as far back as it reaches.
@@ -52,6 +61,30 @@ impl Walker {
                 self.cliff.held_up = Some(i);
             }
         }
+    }
+
+    /// Front leg `i` found a hole with the middle leg of its side out of the walk: nothing
+    /// beside it carries that front corner, and its own safe spot, at the back of its reach, may
+    /// still be on the rim of what it found. So the body backs off as from a cliff (the foot held
+    /// up, the weight shifted back, the foot put down as far back as it reaches), and then the
+    /// walk goes on; the other front foot finding no ground meanwhile makes it a cliff.
+    pub(super) fn step_back_from_hole(&mut self, i: usize, now_s: f64) {
+        tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "front foot in a hole with no middle leg beside it: backing off before the walk goes on");
+        self.footholds.replacing[i] = None;
+        self.landing_late = [false; LEG_COUNT];
+        self.state = WalkState::BackingOff;
+        self.cliff.held_up = Some(i);
+        self.cliff.walk_on = true;
+    }
+
+    /// Leg `i` is a front leg whose side has lost its middle leg ([`Walker::step_back_from_hole`]).
+    pub(super) fn front_corner_alone(&self, i: usize) -> bool {
+        let middle = match Leg::ALL[i] {
+            Leg::L1 => Leg::L2,
+            Leg::R1 => Leg::R2,
+            _ => return false,
+        };
+        !self.in_walk(middle.index())
     }
 
     /// The command of a leg while the robot backs off from a cliff.
@@ -113,6 +146,16 @@ impl Walker {
                     let farthest_back = -self.params.max_foot_dx_m - 0.5 * self.params.stride_m;
                     self.replace_at(h, now_s, None, farthest_back);
                 }
+            }
+            Some(s) if s.done && self.cliff.walk_on && self.footholds.replacing.iter().all(Option::is_none) => {
+                tracing::info!(sim_s = now_s, "every foot down behind the hole: the walk goes on");
+                self.cliff.shift = None;
+                self.cliff.walk_on = false;
+                self.state = WalkState::Walking;
+                self.clock = self.next_touch_down(self.clock);
+                // A front foot finding no ground again soon after is a cliff: the window counts
+                // from here, not from the hole that started the step back.
+                self.cliff.front_hole_s = Some(now_s);
             }
             Some(s) if s.done && self.footholds.replacing.iter().all(Option::is_none) => {
                 tracing::warn!(sim_s = now_s, "every foot down: stepping back from the cliff");
@@ -197,6 +240,84 @@ mod tests {
         }
         assert!(cliff_with_r1_in_the_air, "the scenario happened");
         assert_eq!(w.state(), WalkState::StoppedAtCliff, "the back-off went on to the end");
+    }
+
+    /// A walker on five legs (L2 lost), walked on flat ground until its five-legged gait walks;
+    /// then L1's next step-down finds no ground, and `r1_finds_the_edge_too` says whether R1's
+    /// first step-down after that does too. Returns the walker, the findings, and whether L1
+    /// was held up while every other foot swept the body back.
+    fn five_legs_l1_finds_a_hole(r1_finds_the_edge_too: bool) -> (Walker, Vec<(Finding, Leg)>, bool) {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut in_use = [true; LEG_COUNT];
+        in_use[Leg::L2.index()] = false;
+        let mut obs = standing_on_flat_ground();
+        let (l1, r1) = (Leg::L1.index(), Leg::R1.index());
+        let mut findings = Vec::new();
+        let mut l1_hole: Option<f64> = None;
+        let mut held_while_shifting = false;
+        let mut t = 0.0;
+        while t < 30.0 {
+            if t > 1.0 {
+                w.set_legs_in_use(in_use);
+            }
+            let cmds = w.tick(t, &obs);
+            findings.extend_from_slice(w.findings());
+            let five_legged = !w.gait().usable[Leg::L2.index()] && w.state() == WalkState::Walking;
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+                obs[i].step_in_hole = false;
+            }
+            obs[Leg::L2.index()].alive = false;
+            let stepping_down = |i: usize| phase(&cmds[i]) == StepPhase::StepDown;
+            if l1_hole.is_none() && five_legged && t > 8.0 && stepping_down(l1) {
+                l1_hole = Some(t);
+            }
+            // L1's step-down finds no ground (until the walker sees it); then, if so asked, R1's
+            // next step-down forward finds none either.
+            let l1_found = findings.iter().any(|f| f.1 == Leg::L1);
+            if l1_hole.is_some() && !l1_found && stepping_down(l1) {
+                obs[l1].ground_contact = false;
+                obs[l1].step_in_hole = true;
+            }
+            let backing_off = w.state() == WalkState::BackingOff;
+            if r1_finds_the_edge_too && l1_found && stepping_down(r1) && cmds[r1].foothold_dx >= 0.0 {
+                obs[r1].ground_contact = false;
+                obs[r1].step_in_hole = true;
+            }
+            let others_sweep_back = (0..LEG_COUNT)
+                .filter(|&i| i != l1 && w.gait().usable[i])
+                .all(|i| phase(&cmds[i]) == StepPhase::Stance && cmds[i].stride < 0.0);
+            held_while_shifting |= backing_off && phase(&cmds[l1]) == StepPhase::Lift && others_sweep_back;
+            t += DT;
+        }
+        assert!(l1_hole.is_some(), "the five-legged gait walked and L1 stepped down");
+        (w, findings, held_while_shifting)
+    }
+
+    #[test]
+    fn on_five_legs_a_front_foot_in_a_hole_with_no_middle_leg_beside_it_backs_the_body_off_and_walks_on() {
+        let (w, findings, held_while_shifting) = five_legs_l1_finds_a_hole(false);
+        assert!(findings.contains(&(Finding::Hole, Leg::L1)), "{findings:?}");
+        assert!(
+            held_while_shifting,
+            "L1 held up while the other feet swept the body back"
+        );
+        assert!(
+            !findings.iter().any(|f| f.0 == Finding::Cliff),
+            "one front hole is no cliff: {findings:?}"
+        );
+        assert_eq!(w.state(), WalkState::Walking, "the walk went on");
+    }
+
+    #[test]
+    fn on_five_legs_the_other_front_foot_finding_no_ground_while_backing_off_from_a_hole_is_a_cliff() {
+        let (w, findings, held_while_shifting) = five_legs_l1_finds_a_hole(true);
+        assert!(
+            held_while_shifting,
+            "L1 held up while the other feet swept the body back"
+        );
+        assert!(findings.iter().any(|f| f.0 == Finding::Cliff), "{findings:?}");
+        assert_eq!(w.state(), WalkState::StoppedAtCliff);
     }
 
     #[test]

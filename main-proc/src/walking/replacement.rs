@@ -168,6 +168,7 @@ impl Walker {
             other => other,
         };
         match next {
+            Some(0) if self.front_corner_alone(i) => self.step_back_from_hole(i, now_s),
             Some(a) if a < offsets => {
                 self.hole_replacements += 1;
                 tracing::info!(leg = %leg, attempt = a, sim_s = now_s, "stepped in a hole: re-placing the foot");
