@@ -160,14 +160,40 @@ impl Walker {
             Some(s) if s.done && self.footholds.replacing.iter().all(Option::is_none) => {
                 tracing::warn!(sim_s = now_s, "every foot down: stepping back from the cliff");
                 self.cliff.shift = None;
-                // The gait restarts from a touch-down, where one tripod has just landed and the
-                // other is about to lift.
-                self.clock = self.next_touch_down(self.clock);
+                // The gait restarts from a touch-down: on six legs where one tripod has just
+                // landed and the other is about to lift; on fewer, run backwards.
+                let touch_down = self.next_touch_down(self.clock);
+                if (0..LEG_COUNT).all(|i| self.in_walk(i)) {
+                    self.clock = touch_down;
+                } else {
+                    self.reverse_gait(touch_down);
+                }
                 self.cliff.retreat_until =
                     Some(self.next_touch_down(self.clock + self.params.cliff_retreat_cycles as f64));
             }
             _ => {}
         }
+    }
+
+    /// The gait at step-cycle clock `at` (a touch-down), turned round for walking backwards: the
+    /// legs take their turns in the opposite order, and each stands as far through its backward
+    /// stance as it had left of its forward one. So the feet that landed last, the farthest
+    /// forward (the more so after the weight shift), lift first, and no foot at its usual place
+    /// is swept forward past its reach while it stands (the leg-proc holds a stance target within
+    /// its reach, and a foot held there while the body moves on is a joint that does not follow
+    /// its command: on five legs, a second leg lost at the cliff). Only on fewer than six legs:
+    /// on six, feet re-placed at the back of their reach near the edge then swing forward first,
+    /// onto the rim. A new gait epoch: each leg's stance goes on from where its foot stands.
+    fn reverse_gait(&mut self, at: f64) {
+        let s = self.gait.swing_fraction() as f64;
+        for (offset, usable) in self.gait.phase_offset.iter_mut().zip(self.gait.usable) {
+            if usable {
+                *offset = (-*offset).rem_euclid(1.0);
+            }
+        }
+        // Leg i stood at u = at - offset; now at clock - (-offset) = 1 + s - u (mod 1).
+        self.clock = at + (1.0 + s - 2.0 * at).rem_euclid(1.0);
+        self.gait_epoch = self.gait_epoch.wrapping_add(1);
     }
 
     /// Backing off from a cliff: before the weight shift every foot is put down, and one stepping
@@ -318,6 +344,49 @@ mod tests {
         );
         assert!(findings.iter().any(|f| f.0 == Finding::Cliff), "{findings:?}");
         assert_eq!(w.state(), WalkState::StoppedAtCliff);
+    }
+
+    #[test]
+    fn walking_backwards_on_five_legs_runs_the_gait_in_reverse_and_the_feet_that_landed_last_lift_first() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+        let mut usable = [true; LEG_COUNT];
+        usable[Leg::R2.index()] = false;
+        w.gait = Gait::for_legs(usable, &params, &w.neutral).expect("a five-legged gait");
+        let (s, beta) = (w.gait.swing_fraction(), w.gait.duty_factor);
+        let epoch = w.gait_epoch;
+        let at = w.next_touch_down(3.4);
+        let legs: Vec<usize> = (0..LEG_COUNT).filter(|&i| usable[i]).collect();
+        let before: Vec<f32> = legs.iter().map(|&i| w.gait.leg_phase(i, at)).collect();
+        w.reverse_gait(at);
+        assert!(w.clock >= at, "the clock does not run back");
+        assert_ne!(w.gait_epoch, epoch, "each stance goes on from where its foot stands");
+        let mut landed_last = 0;
+        for (&i, &u) in legs.iter().zip(&before) {
+            let reversed = w.gait.leg_phase(i, w.clock);
+            if (u - s).abs() < 1e-4 {
+                // Just landed, at the front of its reach: it lifts now.
+                landed_last += 1;
+                assert!(
+                    (reversed - reversed.round()).abs() < 1e-4,
+                    "{}: {reversed}",
+                    Leg::ALL[i]
+                );
+            } else {
+                // In stance at progress p, it stands at 1 - p of its backward stance.
+                assert!(u > s, "{}: no leg is in the air at a touch-down", Leg::ALL[i]);
+                let (p, q) = ((u - s) / beta, (reversed - s) / beta);
+                assert!((p + q - 1.0).abs() < 1e-4, "{}: {p} then {q}", Leg::ALL[i]);
+            }
+        }
+        assert!(landed_last >= 1);
+        // The legs take their turns in the opposite order: each leg's place in the cycle is
+        // negated.
+        let forward = Gait::for_legs(usable, &params, &w.neutral).unwrap();
+        for &i in &legs {
+            let sum = (forward.phase_offset[i] + w.gait.phase_offset[i]).rem_euclid(1.0);
+            assert!((sum - sum.round()).abs() < 1e-5, "{}: {sum}", Leg::ALL[i]);
+        }
     }
 
     #[test]
