@@ -57,10 +57,17 @@ impl Walker {
             _ => {
                 tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "cliff ahead: backing off from the edge");
                 self.findings.push((Finding::Cliff, Leg::ALL[i]));
-                self.state = WalkState::BackingOff;
-                self.cliff.held_up = Some(i);
+                self.hold_up_and_back_off(i);
             }
         }
+    }
+
+    /// Front foot `i`, which found no ground, is held up and the robot backs off from the edge.
+    fn hold_up_and_back_off(&mut self, i: usize) {
+        self.footholds.replacing[i] = None;
+        self.landing_late = [false; LEG_COUNT];
+        self.state = WalkState::BackingOff;
+        self.cliff.held_up = Some(i);
     }
 
     /// Front leg `i` found a hole with the middle leg of its side out of the walk: nothing
@@ -70,10 +77,7 @@ impl Walker {
     /// walk goes on; the other front foot finding no ground meanwhile makes it a cliff.
     pub(super) fn step_back_from_hole(&mut self, i: usize, now_s: f64) {
         tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "front foot in a hole with no middle leg beside it: backing off before the walk goes on");
-        self.footholds.replacing[i] = None;
-        self.landing_late = [false; LEG_COUNT];
-        self.state = WalkState::BackingOff;
-        self.cliff.held_up = Some(i);
+        self.hold_up_and_back_off(i);
         self.cliff.walk_on = true;
     }
 
@@ -353,6 +357,7 @@ mod tests {
         let mut usable = [true; LEG_COUNT];
         usable[Leg::R2.index()] = false;
         w.gait = Gait::for_legs(usable, &params, &w.neutral).expect("a five-legged gait");
+        let forward = w.gait;
         let (s, beta) = (w.gait.swing_fraction(), w.gait.duty_factor);
         let epoch = w.gait_epoch;
         let at = w.next_touch_down(3.4);
@@ -382,7 +387,6 @@ mod tests {
         assert!(landed_last >= 1);
         // The legs take their turns in the opposite order: each leg's place in the cycle is
         // negated.
-        let forward = Gait::for_legs(usable, &params, &w.neutral).unwrap();
         for &i in &legs {
             let sum = (forward.phase_offset[i] + w.gait.phase_offset[i]).rem_euclid(1.0);
             assert!((sum - sum.round()).abs() < 1e-5, "{}: {sum}", Leg::ALL[i]);
