@@ -11,7 +11,13 @@ use crate::network::{InjuryEvent, LowLevelNetwork, NetworkInput};
 use crate::sensing::{Decoder, SensedLeg};
 use crate::servo::{JointServo, PlantedFootFilter};
 use crate::trajectory::FootTrajectory;
-use crate::virtual_sensors::{ContactDecision, GroundContactSensor, LegContext, step_in_hole};
+use crate::virtual_sensors::{ContactDecision, ContactSensorsWorking, GroundContactSensor, LegContext, step_in_hole};
+
+/// Reconfiguration: with a ground-contact sensor broken (and the position sensor left to see
+/// the ground stop the leg), the step-down probes compliantly.
+fn probes_compliantly(working: ContactSensorsWorking) -> bool {
+    working.count() < 3 && working.position
+}
 
 /// The result of one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,6 +122,8 @@ impl LegController {
     ) -> (LegOutput, &[InjuryEvent]) {
         let sensed = self.decoder.decode(counts);
         let before = self.trajectory.target()[2];
+        self.trajectory
+            .set_compliant_step_down(probes_compliantly(self.network.contact_sensors_working()));
         let foot_target = if self.main_silent {
             self.trajectory.hold(cmd, now_s, self.last_contact)
         } else {
@@ -173,7 +181,7 @@ impl LegController {
         // Reconfiguration: with a ground-contact sensor broken, the step-down probes compliantly,
         // so that the ground stops the leg (and the position sensor sees it) instead of the leg
         // lifting the body on a planted foot.
-        let probing = phase == StepPhase::StepDown && working.count() < 3 && working.position;
+        let probing = phase == StepPhase::StepDown && probes_compliantly(working);
         let duty = if phase == StepPhase::Stance {
             let foot = self
                 .planted_foot

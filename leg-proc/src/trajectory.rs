@@ -63,6 +63,9 @@ pub struct FootTrajectory {
     /// Held while main-proc is silent ([`FootTrajectory::hold`]); the next command starts its
     /// phase afresh from where the foot is.
     held: bool,
+    /// The step-down probes compliantly (a ground-contact sensor is broken): the servo lets the
+    /// foot lag its command, so the ground is where the foot is sensed, not where it was sent.
+    compliant_step_down: bool,
 }
 
 impl FootTrajectory {
@@ -83,7 +86,13 @@ impl FootTrajectory {
             foot_shift: [0.0, 0.0],
             gait_epoch: 0,
             held: false,
+            compliant_step_down: false,
         }
+    }
+
+    /// Whether the step-down is servoed compliantly (see `LegController`'s reconfiguration).
+    pub fn set_compliant_step_down(&mut self, compliant: bool) {
+        self.compliant_step_down = compliant;
     }
 
     pub fn phase(&self) -> StepPhase {
@@ -228,7 +237,16 @@ impl FootTrajectory {
             StepPhase::StepDown => {
                 let x = self.foothold_x(cmd);
                 if ground_contact && self.contact_z.is_none() {
-                    self.contact_z = Some(self.target[2]);
+                    // A compliant probe's command runs on below the foot the ground has stopped
+                    // (by 25 mm at the probe depth): pressing the preload below the command would
+                    // drive the planted foot that far into the ground once the stance servo
+                    // stiffens, lifting the body's corner off the other feet.
+                    let z = if self.compliant_step_down {
+                        self.target[2].max(foot[2])
+                    } else {
+                        self.target[2]
+                    };
+                    self.contact_z = Some(z);
                 }
                 let z = match self.contact_z {
                     Some(z) => z - p.stance_preload_m,
@@ -477,6 +495,28 @@ mod tests {
             (held[0] - landed[0]).abs() < 1e-6 && (held[1] - landed[1]).abs() < 1e-6,
             "{held:?}"
         );
+    }
+
+    #[test]
+    fn a_compliant_step_down_presses_the_preload_below_where_the_foot_stopped_not_below_its_command() {
+        let params = GaitParams::default();
+        let neutral = [0.13, 0.18, params.stance_z_m + 0.03];
+        let mut t = FootTrajectory::new(params.clone(), neutral);
+        t.set_compliant_step_down(true);
+        t.update(&cmd(StepPhase::StepDown, 0.0), 0.0, false, z(0.0));
+        // The command has run down to the probe depth; the ground stopped the foot at the
+        // stance height.
+        let ground = params.stance_z_m;
+        let sent = t.update(&cmd(StepPhase::StepDown, 1.0), 1.0, false, z(ground));
+        assert!(sent[2] < ground - 0.02, "{sent:?}");
+        let held = t.update(&cmd(StepPhase::StepDown, 1.0), 1.01, true, z(ground));
+        assert!((held[2] - (ground - params.stance_preload_m)).abs() < 1e-6, "{held:?}");
+        // A stiff step-down's foot is where it was sent: the command is the contact height.
+        let mut stiff = FootTrajectory::new(params.clone(), neutral);
+        stiff.update(&cmd(StepPhase::StepDown, 0.0), 0.0, false, z(0.0));
+        let sent = stiff.update(&cmd(StepPhase::StepDown, 1.0), 1.0, false, z(ground));
+        let held = stiff.update(&cmd(StepPhase::StepDown, 1.0), 1.01, true, z(ground));
+        assert!((held[2] - (sent[2] - params.stance_preload_m)).abs() < 1e-6, "{held:?}");
     }
 
     #[test]

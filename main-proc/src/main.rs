@@ -190,6 +190,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
                 ground_contact: s.ground_contact != 0,
                 step_in_hole: s.step_in_hole != 0,
                 foot: s.foot_position,
+                contact_sensors: s.contact_sensors_used,
             });
             observer.observe(i, report)
         });

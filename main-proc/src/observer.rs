@@ -119,6 +119,8 @@ pub struct LegReport {
     pub step_in_hole: bool,
     /// Sensed foot centre in the body frame (m).
     pub foot: Vec3,
+    /// How many ground-contact sensors the contact decision used.
+    pub contact_sensors: u8,
 }
 
 impl Observer {
@@ -155,6 +157,7 @@ impl Observer {
             foot_dx: foot[0] - self.neutral_x[i],
             foot_z_level: level_height(foot, roll, pitch),
             foot,
+            contact_sensors: r.contact_sensors,
         }
     }
 }
@@ -172,6 +175,7 @@ mod tests {
                 ground_contact: contact,
                 step_in_hole: false,
                 foot: [0.2, 0.18, z],
+                contact_sensors: 3,
             })
         };
         assert_eq!(o.observe(0, report(-0.05, false)).foot[2], -0.05);

@@ -427,7 +427,12 @@ impl Default for MotorParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensorParams {
-    /// Physical value at count 0 and at count 255, per channel in frame order.
+    /// Physical value at count 0 and at count 255, per channel in frame order. The load sensors'
+    /// amplifiers are biased so that zero load reads about 30 % up the scale (82.7 counts for the
+    /// vertical force, 75 for the ankle), as a strain-gauge amplifier is: a DC offset of a fifth
+    /// of the range either way keeps the unloaded reading off the 0 rail, where it could not be
+    /// recalibrated nor told from a broken wire. Their tops (25 N, 6 mm) saturate under a
+    /// hard-pressed foot, which decides nothing the lower counts do not.
     pub range: [[f32; 2]; 10],
     /// Gaussian noise added before quantisation (counts, standard deviation). An 8-bit A/D on a
     /// robot's wiring, next to its motors, reads at least one count (the README's noise sweep
@@ -466,16 +471,16 @@ impl Default for SensorParams {
     fn default() -> Self {
         SensorParams {
             range: [
-                [-1.2, 1.2],  // hip-pos (rad)
-                [-1.2, 1.5],  // shoulder-pos (rad)
-                [0.2, 2.8],   // knee-pos (rad)
-                [-8.0, 8.0],  // hip-vel (rad/s)
-                [-8.0, 8.0],  // shoulder-vel (rad/s)
-                [-8.0, 8.0],  // knee-vel (rad/s)
-                [-1.5, 1.5],  // hip-force: load torque about the hip (N·m)
-                [-5.0, 25.0], // shoulder-force: vertical load on the leg (N)
-                [-1.5, 1.5],  // knee-force: load torque about the knee (N·m)
-                [0.0, 0.006], // ankle: foot spring deflection (m)
+                [-1.2, 1.2],      // hip-pos (rad)
+                [-1.2, 1.5],      // shoulder-pos (rad)
+                [0.2, 2.8],       // knee-pos (rad)
+                [-8.0, 8.0],      // hip-vel (rad/s)
+                [-8.0, 8.0],      // shoulder-vel (rad/s)
+                [-8.0, 8.0],      // knee-vel (rad/s)
+                [-1.5, 1.5],      // hip-force: load torque about the hip (N·m)
+                [-12.0, 25.0],    // shoulder-force: vertical load on the leg (N)
+                [-1.5, 1.5],      // knee-force: load torque about the knee (N·m)
+                [-0.0025, 0.006], // ankle: foot spring deflection (m)
             ],
             noise_counts: 1.0,
             glitch_probability: 1.0e-4,
@@ -993,10 +998,12 @@ pub struct NetworkParams {
     pub window_frames: u32,
     /// The plausible band of each channel's counts, in frame order: a working sensor on a
     /// walking leg stays inside it, a broken wire (`sensors.disconnected_counts`) does not. Set
-    /// from fault-free walks: the potentiometers and velocities stay within 8..247, the vertical
-    /// force reads 37 or more (zero load is 42.5). The ankle reads 0 unloaded and 255 pressed
-    /// hard, so its band is the whole range: a broken ankle wire is for the consensus to find.
-    /// The hip and knee strain gauges are used by no virtual sensor and are not monitored.
+    /// from fault-free walks: the potentiometers and velocities stay within 8..247. The load
+    /// sensors read zero load well above the 0 rail (the vertical force at 82.7, the ankle at 75:
+    /// `sensors.range`), and fault-free walks (default world, seeds 1-8) read no lower than 6 and
+    /// 17 counts below that, but for a glitch; so with their offsets shifted by −20 % of the
+    /// range (51 counts) they still read 14 or more, and a wire pulled to 0 lies below 10. The
+    /// hip and knee strain gauges are used by no virtual sensor and are not monitored.
     pub band_low_counts: [u8; 10],
     pub band_high_counts: [u8; 10],
     /// A window fails when this many of its samples lie outside the band (a glitch is one).
@@ -1130,7 +1137,7 @@ impl Default for NetworkParams {
             broken_above: 9,
             working_at: 3,
             window_frames: 10,
-            band_low_counts: [3, 3, 3, 3, 3, 3, 0, 20, 0, 0],
+            band_low_counts: [3, 3, 3, 3, 3, 3, 0, 10, 0, 10],
             band_high_counts: [252, 252, 252, 252, 252, 252, 255, 255, 255, 255],
             band_violations: 2,
             spike_counts: 24.0,

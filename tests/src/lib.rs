@@ -198,6 +198,7 @@ pub fn walk_with(
                     ground_contact: out.ground_contact,
                     step_in_hole: out.step_in_hole,
                     foot: out.sensed.foot,
+                    contact_sensors: out.contact.sensors_used,
                 }),
             );
         }

@@ -176,10 +176,6 @@ fn no_sensor_is_declared_broken_in_fault_free_walking() {
     assert!(cycles >= 300, "{cycles} step cycles");
 }
 
-/// How many step cycles the second of two load sensors lost together may take to be declared
-/// broken (README: the target of one step cycle is missed by a few per cent there).
-const SECOND_OF_TWO_CYCLES: f64 = 1.1;
-
 /// One local failure (or two) on one leg: every failed sensor declared broken within a step
 /// cycle of its injection, no healthy sensor declared broken, the ground contact right
 /// throughout (masking), and each declared working again within a step cycle of its clear
@@ -242,14 +238,7 @@ fn local_failures_are_detected_masked_and_reintegrated_on_every_kind_of_leg() {
                 latency(repaired)
             );
             let (d, _) = detected.unwrap_or_else(|| panic!("{leg} {name}: {channel} never declared broken"));
-            // The second of two load sensors lost together is judged by the position sensor
-            // alone, whose step-downs are slower: it may take a little over a cycle.
-            let limit = if faults.len() > 1 && channel == Ankle {
-                SECOND_OF_TWO_CYCLES
-            } else {
-                1.0
-            };
-            assert!(d <= limit, "{leg} {name}: {channel} broken {d:.2} step cycles after");
+            assert!(d <= 1.0, "{leg} {name}: {channel} broken {d:.2} step cycles after");
             let (r, _) = repaired.unwrap_or_else(|| panic!("{leg} {name}: {channel} never working again"));
             assert!(r <= 1.0, "{leg} {name}: {channel} working {r:.2} step cycles after");
         }
@@ -334,10 +323,13 @@ fn offsets_and_drifts_are_recalibrated_without_a_false_alarm() {
     let range = 255.0f32;
     let runs = vec![
         (Leg::L1, ShoulderForce, Offset, 0.2 * range),
+        (Leg::R3, ShoulderForce, Offset, -0.2 * range),
         (Leg::R2, Ankle, Offset, 0.2 * range),
+        (Leg::L2, Ankle, Offset, -0.2 * range),
         (Leg::L3, ShoulderVel, Offset, 0.2 * range),
         (Leg::R1, KneeVel, Offset, -0.2 * range),
         (Leg::L2, ShoulderForce, Drift, 0.01 * range),
+        (Leg::R1, Ankle, Drift, -0.01 * range),
         (Leg::R3, HipVel, Drift, -0.01 * range),
     ];
     let results = in_parallel(runs, |(leg, channel, mode, value)| {
@@ -374,14 +366,25 @@ fn offsets_and_drifts_are_recalibrated_without_a_false_alarm() {
         let last = errors.last().copied().unwrap_or(f32::NAN);
         let worst = errors.iter().fold(0.0f32, |a, e| a.max(e.abs()));
         eprintln!(
-            "{leg} {channel} {mode} {value}: offset error mean {mean:.2}, at the end {last:.2}, worst {worst:.2} counts; {} frames with a sensor broken",
-            s.verdicts.len()
+            "{leg} {channel} {mode} {value}: offset error mean {mean:.2}, at the end {last:.2}, worst {worst:.2} counts; {} frames with a sensor broken, {} touch-downs early, {} false findings",
+            s.verdicts.len(),
+            o.early_touch_downs,
+            o.false_findings().count()
         );
         assert!(
             s.verdicts.is_empty(),
             "{leg} {channel} {mode} {value}: a sensor was declared broken"
         );
         assert!(mean <= 2.0 && last.abs() <= 2.0, "{leg} {channel} {mode} {value}");
+        assert_eq!(
+            o.early_touch_downs, 0,
+            "{leg} {channel} {mode} {value}: early touch-downs"
+        );
+        assert_eq!(
+            o.false_findings().count(),
+            0,
+            "{leg} {channel} {mode} {value}: false findings"
+        );
         assert!(
             !o.truth.fell && o.walker.step_cycles > 15,
             "{leg} {channel} {mode} {value}"

@@ -249,7 +249,7 @@ mod tests {
         let zeros: Vec<_> = (0..60).filter_map(|_| rail.sample(0, true, &p)).collect();
         assert!(
             zeros.is_empty(),
-            "an unloaded ankle reads 0: neither a pass nor a failure"
+            "a window wholly on a rail: neither a pass nor a failure (a dead wire reads it too)"
         );
     }
 

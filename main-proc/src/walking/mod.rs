@@ -55,6 +55,9 @@ pub struct LegObservation {
     /// Sensed foot position in the body frame (m): for a foot with ground contact, the mean of
     /// its sensed places since it landed (see `crate::observer`).
     pub foot: [f32; 3],
+    /// How many ground-contact sensors its leg-proc decides contact with (0: not reported). The
+    /// fewer there are, the later contact is decided, and the lower the foot stands then.
+    pub contact_sensors: u8,
 }
 
 impl LegObservation {
@@ -220,6 +223,7 @@ impl Walker {
         for (ticks, leg) in self.contact_ticks.iter_mut().zip(legs) {
             *ticks = if leg.contact() { *ticks + 1 } else { 0 };
         }
+        self.support.follow_contact_sensors(legs);
         self.check_replacements(now_s, legs);
         self.check_slips(now_s, dt, legs);
         self.check_cliff(now_s, legs);

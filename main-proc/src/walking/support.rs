@@ -130,6 +130,8 @@ pub(super) struct Support {
     pub(super) gait_touch_down_heights: Vec<(u8, TouchDownHeights)>,
     /// The gait `touch_down_height` belongs to (its usable legs as bits).
     pub(super) touch_down_heights_of: u8,
+    /// Per leg: how many ground-contact sensors its touch-down heights were learnt with.
+    pub(super) contact_sensors: [u8; LEG_COUNT],
     /// The catch after a supporting foot slipped: the feet that were in the air step straight
     /// down (`Some(false)`) and then stand (`Some(true)`) until the walk goes on.
     pub(super) catching: [Option<bool>; LEG_COUNT],
@@ -150,6 +152,7 @@ impl Support {
             touch_down_height: [[TouchDownHeight::default(); 2]; LEG_COUNT],
             gait_touch_down_heights: Vec::new(),
             touch_down_heights_of: leg_bits([true; LEG_COUNT]),
+            contact_sensors: [0; LEG_COUNT],
             catching: [None; LEG_COUNT],
             sunk_frames: [0; LEG_COUNT],
             stance_height: [None; LEG_COUNT],
@@ -169,6 +172,27 @@ impl Support {
             .iter()
             .find(|(b, _)| *b == new)
             .map_or([[TouchDownHeight::default(); 2]; LEG_COUNT], |(_, h)| *h);
+    }
+
+    /// Takes note of how many ground-contact sensors each leg decides contact with. A leg whose
+    /// set changed (a sensor declared broken, or working again: the leg-proc's reconfiguration)
+    /// has its usual touch-down heights learnt anew, in every gait: with fewer sensors contact
+    /// is decided later, its foot pressed further down, and with more earlier, so the heights
+    /// learnt before would make ordinary landings look perched.
+    pub(super) fn follow_contact_sensors(&mut self, legs: &[LegObservation; LEG_COUNT]) {
+        for (i, leg) in legs.iter().enumerate() {
+            if !leg.alive || leg.contact_sensors == 0 || leg.contact_sensors == self.contact_sensors[i] {
+                continue;
+            }
+            if self.contact_sensors[i] != 0 {
+                self.touch_down_height[i] = [TouchDownHeight::default(); 2];
+                for (_, heights) in &mut self.gait_touch_down_heights {
+                    heights[i] = [TouchDownHeight::default(); 2];
+                }
+                self.landed_below[i] = None;
+            }
+            self.contact_sensors[i] = leg.contact_sensors;
+        }
     }
 }
 
@@ -451,6 +475,30 @@ mod tests {
         }
         assert_eq!(w.hole_replacements, 1, "the perched foot is re-placed");
         assert!(t > 4.0, "no false alarm on flat ground");
+    }
+
+    #[test]
+    fn a_leg_whose_contact_sensors_change_learns_its_touch_down_height_anew() {
+        // As above, L1's foot comes down 6 mm lower after 4 s, but because its leg-proc lost a
+        // contact sensor then and decides contact later, with the foot pressed further down: a
+        // change of its sensors, not a rim. Its landings are learnt anew, and none is a perch.
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground().map(|o| LegObservation {
+            contact_sensors: 3,
+            ..o
+        });
+        let l1 = Leg::L1.index();
+        let mut t = 0.0;
+        while t < 8.0 {
+            let cmds = w.tick(t, &obs);
+            let reconfigured = t > 4.0;
+            obs[l1].contact_sensors = if reconfigured { 2 } else { 3 };
+            let low = reconfigured && phase(&cmds[l1]) == StepPhase::StepDown;
+            obs[l1].foot[2] = standing_on_flat_ground()[l1].foot[2] - if low { 0.006 } else { 0.0 };
+            t += DT;
+        }
+        assert_eq!(w.hole_replacements, 0, "no perch");
+        assert!(w.step_cycles > 6, "the walk went on");
     }
 
     #[test]
