@@ -125,7 +125,7 @@ impl LegController {
         self.trajectory
             .set_compliant_step_down(probes_compliantly(self.network.contact_sensors_working()));
         let foot_target = if self.main_silent {
-            self.trajectory.hold(cmd, now_s, self.last_contact)
+            self.trajectory.hold(cmd, now_s, self.last_contact, sensed.foot)
         } else {
             self.trajectory.update(cmd, now_s, self.last_contact, sensed.foot)
         };

@@ -95,6 +95,19 @@ impl FootTrajectory {
         self.compliant_step_down = compliant;
     }
 
+    /// The foot height at which a step-down with the sensed foot at `foot` found the ground. A
+    /// compliant probe's command runs on below the foot the ground has stopped (by 25 mm at the
+    /// probe depth): pressing the preload below the command would drive the planted foot that
+    /// far into the ground once the stance servo stiffens, lifting the body's corner off the
+    /// other feet. A stiff one's foot is where it was sent, and the command is the less noisy.
+    fn touched_at(&self, foot: Vec3) -> f32 {
+        if self.compliant_step_down {
+            self.target[2].max(foot[2])
+        } else {
+            self.target[2]
+        }
+    }
+
     pub fn phase(&self) -> StepPhase {
         self.phase
     }
@@ -123,7 +136,8 @@ impl FootTrajectory {
     /// command): a foot in the air comes straight down where it is until it finds the ground
     /// (`ground_contact`) or the probe depth, and then stands; a planted foot stays where it is.
     /// A lesioned leg stays up. The robot stands on all its feet until the gait comes back.
-    pub fn hold(&mut self, last: &LegCommand, now_s: f64, ground_contact: bool) -> Vec3 {
+    /// `foot` is the sensed foot (body frame).
+    pub fn hold(&mut self, last: &LegCommand, now_s: f64, ground_contact: bool, foot: Vec3) -> Vec3 {
         if last.lesioned != 0 {
             return self.target;
         }
@@ -141,7 +155,7 @@ impl FootTrajectory {
             if ground_contact {
                 // Planted: it stands, pressing the stance preload below where it touched.
                 self.phase = StepPhase::Stance;
-                self.target[2] = self.contact_z.unwrap_or(self.target[2]) - p.stance_preload_m;
+                self.target[2] = self.contact_z.unwrap_or_else(|| self.touched_at(foot)) - p.stance_preload_m;
                 self.phase_start = self.target;
                 self.phase_start_s = now_s;
             } else {
@@ -237,16 +251,7 @@ impl FootTrajectory {
             StepPhase::StepDown => {
                 let x = self.foothold_x(cmd);
                 if ground_contact && self.contact_z.is_none() {
-                    // A compliant probe's command runs on below the foot the ground has stopped
-                    // (by 25 mm at the probe depth): pressing the preload below the command would
-                    // drive the planted foot that far into the ground once the stance servo
-                    // stiffens, lifting the body's corner off the other feet.
-                    let z = if self.compliant_step_down {
-                        self.target[2].max(foot[2])
-                    } else {
-                        self.target[2]
-                    };
-                    self.contact_z = Some(z);
+                    self.contact_z = Some(self.touched_at(foot));
                 }
                 let z = match self.contact_z {
                     Some(z) => z - p.stance_preload_m,
@@ -327,29 +332,33 @@ mod tests {
         let last = cmd(StepPhase::Swing, 0.5);
         let mid = t.update(&last, 0.2, false, [0.0, 0.0, params.stance_z_m + 0.01]);
         // main-proc falls silent: down where it is, not on to the foothold.
-        let first = t.hold(&last, 0.25, false);
-        let lower = t.hold(&last, 0.30, false);
+        let first = t.hold(&last, 0.25, false, z(0.0));
+        let lower = t.hold(&last, 0.30, false, z(0.0));
         assert_eq!(t.phase(), StepPhase::StepDown);
         assert_eq!([lower[0], lower[1]], [mid[0], mid[1]]);
         assert!(lower[2] < first[2] && first[2] <= mid[2], "{mid:?} {first:?} {lower:?}");
         let touch = t.target()[2];
-        let stood = t.hold(&last, 0.32, true);
+        let stood = t.hold(&last, 0.32, true, z(0.0));
         assert_eq!(t.phase(), StepPhase::Stance);
         assert!((stood[2] - (touch - params.stance_preload_m)).abs() < 1e-6);
-        assert_eq!(t.hold(&last, 2.0, false), stood, "it stands, whatever the contact says");
+        assert_eq!(
+            t.hold(&last, 2.0, false, z(0.0)),
+            stood,
+            "it stands, whatever the contact says"
+        );
         // The gait comes back: its stance starts from where the foot stands.
         let resumed = t.update(&cmd(StepPhase::Stance, 0.8), 2.005, true, stood);
         assert!((resumed[0] - stood[0]).abs() < 1e-6, "{stood:?} {resumed:?}");
         // A planted foot is held; a lesioned leg stays up.
-        let planted = t.hold(&cmd(StepPhase::Stance, 0.9), 2.1, true);
-        assert_eq!(t.hold(&cmd(StepPhase::Stance, 0.9), 2.5, false), planted);
+        let planted = t.hold(&cmd(StepPhase::Stance, 0.9), 2.1, true, z(0.0));
+        assert_eq!(t.hold(&cmd(StepPhase::Stance, 0.9), 2.5, false, z(0.0)), planted);
         let mut up = FootTrajectory::new(params.clone(), neutral);
         let lesioned = LegCommand {
             lesioned: 1,
             ..cmd(StepPhase::Swing, 0.5)
         };
         let held_up = up.update(&lesioned, 0.1, false, z(0.0));
-        assert_eq!(up.hold(&lesioned, 1.0, false), held_up);
+        assert_eq!(up.hold(&lesioned, 1.0, false, z(0.0)), held_up);
     }
 
     #[test]
