@@ -14,7 +14,8 @@ use crate::trajectory::FootTrajectory;
 use crate::virtual_sensors::{ContactDecision, ContactSensorsWorking, GroundContactSensor, LegContext, step_in_hole};
 
 /// Reconfiguration: with a ground-contact sensor broken (and the position sensor left to see
-/// the ground stop the leg), the step-down probes compliantly.
+/// the ground stop the leg), the step-down probes compliantly, so that the ground stops the leg
+/// (and the position sensor sees it) instead of the leg lifting the body on a planted foot.
 fn probes_compliantly(working: ContactSensorsWorking) -> bool {
     working.count() < 3 && working.position
 }
@@ -178,9 +179,6 @@ impl LegController {
         };
         self.last_target = Some((target, foot_target, now_s));
         let phase = self.trajectory.phase();
-        // Reconfiguration: with a ground-contact sensor broken, the step-down probes compliantly,
-        // so that the ground stops the leg (and the position sensor sees it) instead of the leg
-        // lifting the body on a planted foot.
         let probing = phase == StepPhase::StepDown && probes_compliantly(working);
         let duty = if phase == StepPhase::Stance {
             let foot = self

@@ -63,8 +63,9 @@ pub struct FootTrajectory {
     /// Held while main-proc is silent ([`FootTrajectory::hold`]); the next command starts its
     /// phase afresh from where the foot is.
     held: bool,
-    /// The step-down probes compliantly (a ground-contact sensor is broken): the servo lets the
-    /// foot lag its command, so the ground is where the foot is sensed, not where it was sent.
+    /// The step-down probes, or has probed, compliantly (a ground-contact sensor is broken): the
+    /// servo lets the foot lag its command, so the ground is where the foot is sensed, not where
+    /// it was sent.
     compliant_step_down: bool,
 }
 
@@ -90,9 +91,12 @@ impl FootTrajectory {
         }
     }
 
-    /// Whether the step-down is servoed compliantly (see `LegController`'s reconfiguration).
+    /// Whether the step-down is servoed compliantly now (see `LegController`'s
+    /// reconfiguration). Once it was in a step-down, it counts as compliant to its end: a
+    /// sensor declared working again does not bring the foot up to its command.
     pub fn set_compliant_step_down(&mut self, compliant: bool) {
-        self.compliant_step_down = compliant;
+        let latched = self.phase == StepPhase::StepDown && self.compliant_step_down;
+        self.compliant_step_down = compliant || latched;
     }
 
     /// The foot height at which a step-down with the sensed foot at `foot` found the ground. A
@@ -518,8 +522,23 @@ mod tests {
         let ground = params.stance_z_m;
         let sent = t.update(&cmd(StepPhase::StepDown, 1.0), 1.0, false, z(ground));
         assert!(sent[2] < ground - 0.02, "{sent:?}");
+        // (A sensor declared working again in the step-down's last frame changes nothing.)
+        t.set_compliant_step_down(false);
         let held = t.update(&cmd(StepPhase::StepDown, 1.0), 1.01, true, z(ground));
         assert!((held[2] - (ground - params.stance_preload_m)).abs() < 1e-6, "{held:?}");
+        // So does a foot that comes down while main-proc is silent.
+        let mut silent = FootTrajectory::new(params.clone(), neutral);
+        silent.set_compliant_step_down(true);
+        let last = cmd(StepPhase::Swing, 0.5);
+        silent.update(&last, 0.0, false, z(0.0));
+        silent.hold(&last, 0.1, false, z(ground));
+        let sent = silent.hold(&last, 1.0, false, z(ground));
+        assert!(sent[2] < ground - 0.02, "{sent:?}");
+        let stood = silent.hold(&last, 1.01, true, z(ground));
+        assert!(
+            (stood[2] - (ground - params.stance_preload_m)).abs() < 1e-6,
+            "{stood:?}"
+        );
         // A stiff step-down's foot is where it was sent: the command is the contact height.
         let mut stiff = FootTrajectory::new(params.clone(), neutral);
         stiff.update(&cmd(StepPhase::StepDown, 0.0), 0.0, false, z(0.0));

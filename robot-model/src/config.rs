@@ -1000,8 +1000,9 @@ pub struct NetworkParams {
     /// walking leg stays inside it, a broken wire (`sensors.disconnected_counts`) does not. Set
     /// from fault-free walks: the potentiometers and velocities stay within 8..247. The load
     /// sensors read zero load well above the 0 rail (the vertical force at 82.7, the ankle at 75:
-    /// `sensors.range`), and fault-free walks (default world, seeds 1-8) read no lower than 6 and
-    /// 17 counts below that, but for a glitch; so with their offsets shifted by −20 % of the
+    /// `sensors.range`), and fault-free walks (default world, seeds 1-8) read no lower than 17 and
+    /// 6 counts below that (a foot pulled up as it lets go; the ankle's spring only presses),
+    /// but for a glitch; so with their offsets shifted by −20 % of the
     /// range (51 counts) they still read 14 or more, and a wire pulled to 0 lies below 10. The
     /// hip and knee strain gauges are used by no virtual sensor and are not monitored.
     pub band_low_counts: [u8; 10],
@@ -1019,8 +1020,10 @@ pub struct NetworkParams {
     /// vertical force and the ankle use it), and a window fails with more than
     /// `loaded_spikes_allowed` of them. In fault-free stances (5755 windows) the vertical force
     /// had two 48-count spikes in a window 8 times and never three; the ankle, whose spring
-    /// chatters from rail to rail, had three 80-count spikes 3 times. `noise 0.5` gives several
-    /// in most windows.
+    /// chatters from zero load to the top rail, had three 80-count spikes 3 times. `noise 0.5`
+    /// gives several in most windows. (Measured on the earlier scales, whose zero load read 42.5
+    /// and 0 counts: on today's, the same chatter spans 0.81 and 0.71 times as many counts, so
+    /// the thresholds keep a wider margin; `noise 0.5` is still found in 0.12 step cycles.)
     pub loaded_spike_counts: [f32; 10],
     pub loaded_spikes_allowed: u32,
     /// Sensor model, every phase of a load sensor: at most this many spikes a frame over the

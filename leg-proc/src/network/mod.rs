@@ -732,7 +732,11 @@ mod tests {
                 angles[Joint::Shoulder.index()] = self.angle;
                 let mut commanded = angles;
                 commanded[Joint::Shoulder.index()] = command(t);
-                let mut counts = [0u8; CHANNELS_PER_LEG];
+                // Every channel at zero (an unloaded foot), then the joints' readings.
+                let mut counts: [u8; CHANNELS_PER_LEG] = std::array::from_fn(|c| {
+                    let c = ChannelCalibration::nominal(&self.config.sensors, Channel::ALL[c]).to_counts(0.0);
+                    c.round().clamp(0.0, 255.0) as u8
+                });
                 for joint in Joint::ALL {
                     let j = joint.index();
                     let joint_rate = if *joint == Joint::Shoulder { rate } else { 0.0 };

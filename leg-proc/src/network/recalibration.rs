@@ -223,24 +223,29 @@ mod tests {
         r.update(0, false, true, t0 + 0.2, p);
     }
 
+    /// The vertical force's counts at zero load, by the default nominal calibration.
+    const ZERO_LOAD: f32 = 82.7;
+
     #[test]
     fn a_load_sensors_offset_is_its_median_in_the_air() {
         let p = NetworkParams::default();
-        let mut r = ZeroLoadRecalibration::new(42.5);
-        assert_eq!(r.offset(0.0, &p), 0.0);
-        swing(&mut r, 93.5, 0.0, &p);
-        assert!((r.offset(0.2, &p) - 51.0).abs() <= 1.0, "{}", r.offset(0.2, &p));
+        for offset in [51.0, -51.0] {
+            let mut r = ZeroLoadRecalibration::new(ZERO_LOAD);
+            assert_eq!(r.offset(0.0, &p), 0.0);
+            swing(&mut r, ZERO_LOAD + offset, 0.0, &p);
+            assert!((r.offset(0.2, &p) - offset).abs() <= 1.0, "{}", r.offset(0.2, &p));
+        }
     }
 
     #[test]
     fn a_drifting_load_sensor_is_followed_between_swings() {
         let p = NetworkParams::default();
-        let mut r = ZeroLoadRecalibration::new(42.5);
+        let mut r = ZeroLoadRecalibration::new(ZERO_LOAD);
         let rate = 2.55f32;
         let mut worst = 0.0f32;
         for cycle in 0..20 {
             let t0 = cycle as f64 * 1.1;
-            swing(&mut r, 42.5 + rate * (t0 as f32 + 0.1), t0, &p);
+            swing(&mut r, ZERO_LOAD + rate * (t0 as f32 + 0.1), t0, &p);
             if cycle >= 5 {
                 for k in 0..10 {
                     let t = t0 + 0.2 + k as f64 * 0.09;
@@ -254,7 +259,7 @@ mod tests {
     #[test]
     fn a_reading_far_off_zero_is_not_taken_for_an_offset() {
         let p = NetworkParams::default();
-        let mut r = ZeroLoadRecalibration::new(42.5);
+        let mut r = ZeroLoadRecalibration::new(ZERO_LOAD);
         swing(&mut r, 250.0, 0.0, &p);
         assert_eq!(r.offset(0.2, &p), 0.0);
     }

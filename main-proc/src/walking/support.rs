@@ -175,7 +175,7 @@ impl Support {
     }
 
     /// Takes note of how many ground-contact sensors each leg decides contact with. A leg whose
-    /// set changed (a sensor declared broken, or working again: the leg-proc's reconfiguration)
+    /// number changed (a sensor declared broken, or working again: the leg-proc's reconfiguration)
     /// has its usual touch-down heights learnt anew, in every gait: with fewer sensors contact
     /// is decided later, its foot pressed further down, and with more earlier, so the heights
     /// learnt before would make ordinary landings look perched.
