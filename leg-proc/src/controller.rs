@@ -124,7 +124,7 @@ impl LegController {
         let sensed = self.decoder.decode(counts);
         let before = self.trajectory.target()[2];
         self.trajectory
-            .set_compliant_step_down(probes_compliantly(self.network.contact_sensors_working()));
+            .set_compliant_step_down(probes_compliantly(self.network.contact_sensors_usable()));
         let foot_target = if self.main_silent {
             self.trajectory.hold(cmd, now_s, self.last_contact, sensed.foot)
         } else {
@@ -164,7 +164,7 @@ impl LegController {
         });
         self.decoder.offset_correction = self.network.offsets();
         self.decoder.potentiometer_trusted = std::array::from_fn(|j| self.network.potentiometer_usable(Joint::ALL[j]));
-        let working = self.network.contact_sensors_working();
+        let working = self.network.contact_sensors_usable();
         let contact = self.ground_contact.decide_held(&filters, ctx.phase, working);
         let hole = step_in_hole(&ctx, &contact, working);
         self.last_contact = contact.contact;

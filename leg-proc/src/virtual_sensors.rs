@@ -120,7 +120,9 @@ impl GroundContactSensor {
         let held_up = ctx.phase == StepPhase::Stance
             || angle - ctx.commanded_shoulder > p.position_stall_rad
             || ctx.command_descending;
-        self.stopped_frames = if speed < p.position_stopped_rad_s {
+        // Counted from the step-down on: a thigh held still at the end of a swing (while the
+        // walk waits for another leg) was not stopped by the ground.
+        self.stopped_frames = if loading_phase && speed < p.position_stopped_rad_s {
             self.stopped_frames + 1
         } else {
             0
@@ -318,6 +320,29 @@ mod tests {
             assert!(!gc.update(&stalled, &ctx(StepPhase::StepDown), only_position).contact);
         }
         assert!(gc.update(&stalled, &ctx(StepPhase::StepDown), only_position).contact);
+    }
+
+    #[test]
+    fn a_thigh_held_still_at_the_end_of_a_swing_is_not_stopped_by_the_ground_as_the_step_down_begins() {
+        let mut gc = GroundContactSensor::new(ContactParams::default());
+        let only_position = ContactSensorsWorking {
+            position: true,
+            force: false,
+            ankle: false,
+        };
+        let still = sensed(-0.1, 0.0, 0.0, 0.0);
+        let frames = ContactParams::default().position_stopped_frames;
+        for _ in 0..2 * frames {
+            assert!(!gc.update(&still, &ctx(StepPhase::Swing), only_position).contact);
+        }
+        let descending = LegContext {
+            command_descending: true,
+            ..ctx(StepPhase::StepDown)
+        };
+        assert!(
+            !gc.update(&still, &descending, only_position).contact,
+            "its first frame of step-down"
+        );
     }
 
     #[test]

@@ -755,7 +755,8 @@ pub struct ContactParams {
     /// the servo is taking it (rad) ...
     pub position_stall_rad: f32,
     /// ... and moves slower than this (rad/s) (relaxed), or has stopped: slower than
-    /// `position_stopped_rad_s` for `position_stopped_frames` frames in a row, or held back by
+    /// `position_stopped_rad_s` for `position_stopped_frames` frames in a row of the step-down
+    /// and stance (a thigh still at the end of its swing is not stopped by the ground), or held back by
     /// more than `position_held_rad` behind a step-down command for as long (strict). In the air
     /// the servo follows a step-down within about 0.05 rad.
     pub position_slow_rad_s: f32,
@@ -1009,6 +1010,11 @@ pub struct NetworkParams {
     pub band_high_counts: [u8; 10],
     /// A window fails when this many of its samples lie outside the band (a glitch is one).
     pub band_violations: u32,
+    /// A load sensor reading outside its band this many frames in a row (a glitch is one
+    /// frame; a broken wire reads its rail from the frame it broke) is left out of the
+    /// ground-contact decision until it reads in band again, before its injury agent has
+    /// declared it broken. At least 1.
+    pub implausible_frames: u32,
     /// A sample farther than this from both its neighbours, on the same side, is a spike
     /// (counts): noise is a count or two, and a fast joint moves a few counts a frame.
     pub spike_counts: f32,
@@ -1143,6 +1149,7 @@ impl Default for NetworkParams {
             band_low_counts: [3, 3, 3, 3, 3, 3, 0, 10, 0, 10],
             band_high_counts: [252, 252, 252, 252, 252, 252, 255, 255, 255, 255],
             band_violations: 2,
+            implausible_frames: 2,
             spike_counts: 24.0,
             spikes_allowed: 1,
             loaded_spike_counts: [64.0, 64.0, 64.0, 64.0, 64.0, 64.0, 64.0, 48.0, 64.0, 64.0],
@@ -1209,6 +1216,7 @@ impl NetworkParams {
         }
         let at_least_one = [
             ("network.band_violations", n.band_violations),
+            ("network.implausible_frames", n.implausible_frames),
             ("network.load_debounce_frames", n.load_debounce_frames),
             ("network.phase_grace_frames", n.phase_grace_frames),
             ("network.phase_min_frames", n.phase_min_frames),

@@ -212,6 +212,8 @@ pub struct LowLevelNetwork {
     follow_from_s: f64,
     /// No joint moves faster than its motor's no-load speed (rad/s).
     max_joint_rate_rad_s: f32,
+    /// Per load sensor: frames in a row its reading has been outside its plausible band.
+    implausible_frames: [u32; 2],
 }
 
 impl LowLevelNetwork {
@@ -243,6 +245,7 @@ impl LowLevelNetwork {
             phase: None,
             frames_in_phase: 0,
             offsets: [0.0; CHANNELS_PER_LEG],
+            implausible_frames: [0; 2],
             events: Vec::new(),
             erratic_in_phase: [false; CHANNELS_PER_LEG],
             erratic_in_window: [false; CHANNELS_PER_LEG],
@@ -301,6 +304,20 @@ impl LowLevelNetwork {
             force: !self.is_broken(Channel::ShoulderForce),
             ankle: !self.is_broken(Channel::Ankle),
         }
+    }
+
+    /// The sensors the ground-contact decision uses now: the working ones, but for a load
+    /// sensor that has read outside its plausible band for `network.implausible_frames` frames
+    /// in a row. A wire that broke in a step-down reads its rail at once, long before its injury
+    /// agent has the evidence to declare it broken: meanwhile its rail would vote "unloaded" in
+    /// the landing, and the leg would press on, stiffly, lifting the body, until the other
+    /// sensors outvote it. (The consensus still hears it: its verdict is the injury agent's.)
+    pub fn contact_sensors_usable(&self) -> ContactSensorsWorking {
+        let mut usable = self.contact_sensors_working();
+        let plausible = |k: usize| self.implausible_frames[k] < self.params.implausible_frames;
+        usable.force &= plausible(0);
+        usable.ankle &= plausible(1);
+        usable
     }
 
     fn check(&mut self, channel: Channel, kind: CheckKind, check: Check) {
@@ -378,6 +395,12 @@ impl LowLevelNetwork {
             self.frames_in_phase = 0;
         }
         self.frames_in_phase += 1;
+        for (k, channel) in LOAD_SENSORS.iter().enumerate() {
+            let i = channel.index();
+            let plausible =
+                (self.params.band_low_counts[i]..=self.params.band_high_counts[i]).contains(&input.counts[i]);
+            self.implausible_frames[k] = if plausible { 0 } else { self.implausible_frames[k] + 1 };
+        }
         self.monitor_samples(input.counts, self.in_air());
         self.contact_consensus(input);
         self.rate_consensus(input);
