@@ -229,6 +229,13 @@ pub fn step_in_hole(ctx: &LegContext, decision: &ContactDecision, working: Conta
 mod tests {
     use super::*;
 
+    /// The position sensor is the only one working.
+    const ONLY_POSITION: ContactSensorsWorking = ContactSensorsWorking {
+        position: true,
+        force: false,
+        ankle: false,
+    };
+
     fn ctx(phase: StepPhase) -> LegContext {
         LegContext {
             phase,
@@ -309,38 +316,28 @@ mod tests {
     #[test]
     fn the_position_sensor_alone_needs_the_leg_to_stop() {
         let mut gc = GroundContactSensor::new(ContactParams::default());
-        let only_position = ContactSensorsWorking {
-            position: true,
-            force: false,
-            ankle: false,
-        };
         let stalled = sensed(-0.1, 0.0, 0.0, 0.0);
         let frames = ContactParams::default().position_stopped_frames;
         for _ in 1..frames {
-            assert!(!gc.update(&stalled, &ctx(StepPhase::StepDown), only_position).contact);
+            assert!(!gc.update(&stalled, &ctx(StepPhase::StepDown), ONLY_POSITION).contact);
         }
-        assert!(gc.update(&stalled, &ctx(StepPhase::StepDown), only_position).contact);
+        assert!(gc.update(&stalled, &ctx(StepPhase::StepDown), ONLY_POSITION).contact);
     }
 
     #[test]
     fn a_thigh_held_still_at_the_end_of_a_swing_is_not_stopped_by_the_ground_as_the_step_down_begins() {
         let mut gc = GroundContactSensor::new(ContactParams::default());
-        let only_position = ContactSensorsWorking {
-            position: true,
-            force: false,
-            ankle: false,
-        };
         let still = sensed(-0.1, 0.0, 0.0, 0.0);
         let frames = ContactParams::default().position_stopped_frames;
         for _ in 0..2 * frames {
-            assert!(!gc.update(&still, &ctx(StepPhase::Swing), only_position).contact);
+            assert!(!gc.update(&still, &ctx(StepPhase::Swing), ONLY_POSITION).contact);
         }
         let descending = LegContext {
             command_descending: true,
             ..ctx(StepPhase::StepDown)
         };
         assert!(
-            !gc.update(&still, &descending, only_position).contact,
+            !gc.update(&still, &descending, ONLY_POSITION).contact,
             "its first frame of step-down"
         );
     }

@@ -249,18 +249,16 @@ fn local_failures_are_detected_masked_and_reintegrated_on_every_kind_of_leg() {
             0,
             "{leg} {name}: early touch-downs"
         );
-        // The step-in-hole sensor is right throughout. Two of the three ground-contact sensors
-        // lost (at once, or one after the other) leave the position sensor to decide, whose
-        // landings are slower: the walk may take one of them for a perched foot (at most once).
+        // The step-in-hole sensor is right throughout, and the walk takes no landing for a
+        // perched foot, also where two of the three ground-contact sensors are lost (at once, or
+        // one after the other) and the position sensor decides alone.
         let holes = s.false_hole_frames.iter().sum::<u32>();
-        let position_alone = faults.len() > 1;
         eprintln!(
             "{leg} {name}: {holes} frames of a false hole, {} false findings",
             o.false_findings().count()
         );
         assert_eq!(holes, 0, "{leg} {name}: false holes");
-        let allowed = if position_alone { 1 } else { 0 };
-        assert!(o.false_findings().count() <= allowed, "{leg} {name}: false findings");
+        assert_eq!(o.false_findings().count(), 0, "{leg} {name}: false findings");
         assert!(!o.truth.fell, "{leg} {name}: fell");
     }
 }
