@@ -2,17 +2,22 @@
 //! two seeds at a time, and prints a line per run and the totals: how far, whether it fell, how
 //! the walk ended, pauses, findings (and how many truth disagrees with), heading (true, by the
 //! walker's odometry, and by the same odometry on the true joints), and every sensor a leg's
-//! network declared broken and every lesion (no fault is injected: each is a false alarm).
+//! network declared broken and every lesion (without `--faults`, each is a false alarm).
+//!
+//! `--faults FILE` plays a timeline (DESIGN §9.2) in every run: its faults, and its leg-procs'
+//! kill, stop, cont and restart events (the closed loop has no main-proc or body-sim process to
+//! signal).
 //!
 //! `cargo run --release -p system-tests --example walk_sweep -- [--world FILE] [--seconds S]
-//! [--seeds A-B] [--noise COUNTS] [--config FILE]`
+//! [--seeds A-B] [--noise COUNTS] [--config FILE] [--faults FILE]`
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use ipc_types::{CHANNELS_PER_LEG, Channel, LEG_COUNT};
+use robot_model::schedule::FaultSchedule;
 use robot_model::{StackConfig, World};
-use system_tests::{Outcome, walk_with};
+use system_tests::{Outcome, leg_of_process_event, walk_schedule};
 
 fn main() {
     tracing_subscriber::fmt()
@@ -27,6 +32,21 @@ fn main() {
     if let Some(n) = get("--noise") {
         config.sensors.noise_counts = n.parse().expect("--noise");
     }
+    let schedule = match get("--faults") {
+        Some(path) => FaultSchedule::load(std::path::Path::new(&path)).unwrap_or_else(|e| {
+            eprintln!("walk_sweep: {e}");
+            std::process::exit(2)
+        }),
+        None => FaultSchedule::default(),
+    };
+    if let Some(e) = schedule
+        .process_events
+        .iter()
+        .find_map(|e| leg_of_process_event(e).err())
+    {
+        eprintln!("walk_sweep: {e}");
+        std::process::exit(2);
+    }
     let seconds: f64 = get("--seconds").map(|s| s.parse().expect("--seconds")).unwrap_or(120.0);
     let (a, b) = get("--seeds")
         .map(|s| {
@@ -39,7 +59,8 @@ fn main() {
     let results: Arc<Mutex<Vec<(u64, Outcome, bool)>>> = Arc::default();
     let threads: Vec<_> = (0..2)
         .map(|_| {
-            let (next, results, world, config) = (next.clone(), results.clone(), world.clone(), config.clone());
+            let (next, results, world, config, schedule) =
+                (next.clone(), results.clone(), world.clone(), config.clone(), schedule.clone());
             std::thread::spawn(move || {
                 loop {
                     let seed = next.fetch_add(1, Ordering::SeqCst);
@@ -49,7 +70,7 @@ fn main() {
                     // Each sensor as it is declared broken (its leg, channel and time, as text).
                     let mut broken = [0u16; LEG_COUNT];
                     let mut verdicts = Vec::new();
-                    let o = walk_with(&world, &config, seconds, seed, &[], &mut |f| {
+                    let o = walk_schedule(&world, &config, seconds, seed, &schedule, &mut |f| {
                         let i = f.leg.index();
                         let newly = f.out.broken_channels & !broken[i];
                         for c in (0..CHANNELS_PER_LEG).filter(|c| newly >> c & 1 == 1) {

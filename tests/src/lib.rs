@@ -16,7 +16,7 @@ use main_proc::lesion::{LesionEvent, Lesions};
 use main_proc::observer::{LegReport, Observer};
 use main_proc::odometry::LegOdometry;
 use main_proc::walking::{LegObservation, Walker};
-use robot_model::schedule::ScheduledFault;
+use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledFault, ScheduledSignal};
 use robot_model::{StackConfig, World};
 
 /// A finding of the walking behaviour, with the true foot position when it was made and the
@@ -112,6 +112,66 @@ pub fn walk_with(
     faults: &[ScheduledFault],
     on_frame: &mut dyn FnMut(&LegFrame),
 ) -> Outcome {
+    let schedule = FaultSchedule {
+        events: faults.to_vec(),
+        process_events: Vec::new(),
+    };
+    walk_schedule(world, config, seconds, seed, &schedule, on_frame)
+}
+
+/// A leg-proc of the closed loop, as the timeline's process events leave it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum LegProc {
+    Running,
+    /// `stop`: it misses its frames until `cont`.
+    Stopped,
+    /// `kill`: gone until `restart`.
+    Killed,
+}
+
+/// Which leg a timeline's process event is for: the closed loop runs the leg-procs only (main-proc
+/// and body-sim are the loop itself).
+pub fn leg_of_process_event(event: &ScheduledSignal) -> Result<Leg, String> {
+    event
+        .process
+        .strip_prefix("leg-")
+        .and_then(|l| l.parse().ok())
+        .ok_or_else(|| {
+            format!(
+                "line {}: the closed loop plays process events of leg-procs only, not of {}",
+                event.line, event.process
+            )
+        })
+}
+
+/// Walks as [`walk_with`] does, playing a whole timeline (DESIGN §9.2): its faults as body-sim
+/// does, and its leg-proc events as the launcher would, at the first frame at or after their
+/// times. A killed or stopped leg-proc runs no more (its joints unpowered, its leg status and
+/// injury messages silent, so main-proc's lesion mechanism finds it); `cont` runs a stopped one on
+/// with the state it had, `restart` starts a fresh one. Panics on an event for main-proc or
+/// body-sim ([`leg_of_process_event`] says so first).
+pub fn walk_schedule(
+    world: &World,
+    config: &StackConfig,
+    seconds: f64,
+    seed: u64,
+    schedule: &FaultSchedule,
+    on_frame: &mut dyn FnMut(&LegFrame),
+) -> Outcome {
+    let faults = &schedule.events;
+    let signals: Vec<(Leg, ProcessAction, f64)> = schedule
+        .process_events
+        .iter()
+        .map(|e| {
+            (
+                leg_of_process_event(e).unwrap_or_else(|m| panic!("{m}")),
+                e.action,
+                e.at_s,
+            )
+        })
+        .collect();
+    let mut next_signal = 0;
+    let mut leg_procs = [LegProc::Running; LEG_COUNT];
     let mut body = Hexapod::new(world, config);
     let mut sensors = SensorPipeline::new(&config.sensors, &config.rates, seed);
     let mut legs: Vec<LegController> = Leg::ALL.iter().map(|l| LegController::new(*l, config)).collect();
@@ -148,11 +208,34 @@ pub fn walk_with(
                 .unwrap_or_else(|e| panic!("fault at {} s: {e}", event.at_s));
             next_fault += 1;
         }
+        while let Some(&(leg, action, at_s)) = signals.get(next_signal)
+            && at_s <= t + 1e-9
+        {
+            let i = leg.index();
+            leg_procs[i] = match (action, leg_procs[i]) {
+                (ProcessAction::Kill, _) => LegProc::Killed,
+                (ProcessAction::Stop, LegProc::Running) => LegProc::Stopped,
+                (ProcessAction::Cont, LegProc::Stopped) => LegProc::Running,
+                (ProcessAction::Restart, _) => {
+                    legs[i] = LegController::new(leg, config);
+                    LegProc::Running
+                }
+                (_, state) => state,
+            };
+            next_signal += 1;
+        }
         // As body-sim reads them.
         let frame = sensors.read_frame(&body, config.sensors.ankle_stiffness_n_m);
         let counts = frame.legs;
         observer.body_frame(frame.roll_counts, frame.pitch_counts, t);
         for (i, leg) in Leg::ALL.iter().enumerate() {
+            if leg_procs[i] != LegProc::Running {
+                // Silent, and its leg limp.
+                drives[i] = std::array::from_fn(|j| actuator_faults.drive(i, j, None));
+                contact[i] = false;
+                obs[i] = observer.observe(i, None);
+                continue;
+            }
             let out = legs[i].step(&counts[i], t, &commands[i]);
             drives[i] = std::array::from_fn(|j| actuator_faults.drive(i, j, Some(out.duty[j])));
             let foot = body.foot_world(*leg);

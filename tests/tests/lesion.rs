@@ -1,5 +1,6 @@
 //! The high-level fault tolerance (DESIGN §7, paper §7.5), closed loop in one process
-//! (`system_tests::walk_with`): a potentiometer fault is injected as body-sim injects it; the
+//! (`system_tests::walk_with`, and `walk_schedule` for a timeline's leg-proc kills and stops):
+//! a potentiometer fault is injected as body-sim injects it; the
 //! leg's network declares it broken, main-proc's lesion mechanism lesions the leg, the gait goes
 //! on without it, retries it, and reintegrates it once the fault is cleared. Scored against truth
 //! in simulation time; each test prints what it measured.
@@ -354,5 +355,76 @@ fn two_non_adjacent_legs_lost_one_after_the_other_leave_the_robot_standing_safel
         );
         assert_eq!(t.at(seconds).3, all, "{name}: six legs at the end");
         assert!(end_speed > 0.02, "{name}: not walking at the end");
+    }
+}
+
+/// A local-processor failure in the closed loop (`system_tests::walk_schedule` playing a
+/// timeline's process events): a leg-proc killed, or stopped, falls silent, and main-proc's lesion
+/// mechanism lesions its leg within 2 step cycles as all its potentiometers broken; the walk goes
+/// on on five legs without a fall. A restarted one (fresh state) or a continued one (the state it
+/// had) is brought back through retry and reintegration, and the walk is on six legs again.
+#[test]
+fn a_killed_or_stopped_leg_proc_in_the_closed_loop_is_lesioned_and_once_back_reintegrated() {
+    use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledSignal};
+    let (fail_s, back_s, seconds) = (6.0, 14.0, 26.0);
+    let runs = [
+        (Leg::L2, ProcessAction::Kill, ProcessAction::Restart, 3u64),
+        (Leg::R1, ProcessAction::Stop, ProcessAction::Cont, 4),
+    ];
+    let results = in_parallel(runs.to_vec(), |(leg, fail, back, seed)| {
+        let signal = |at_s: f64, action: ProcessAction| ScheduledSignal {
+            at_s,
+            action,
+            process: format!("leg-{leg}"),
+            line: 0,
+        };
+        let schedule = FaultSchedule {
+            events: Vec::new(),
+            process_events: vec![signal(fail_s, fail), signal(back_s, back)],
+        };
+        let mut usable_at = Vec::new();
+        let o = system_tests::walk_schedule(&flat(), &StackConfig::default(), seconds, seed, &schedule, &mut |f| {
+            if f.leg == Leg::L1 {
+                usable_at.push((f.sim_s, f.cycle_clock, f.usable));
+            }
+        });
+        (leg, fail, back, o, usable_at)
+    });
+    for (leg, fail, back, o, usable_at) in &results {
+        let name = format!("leg-{leg} {fail:?} then {back:?}");
+        let cycle_at = |s: f64| usable_at.iter().find(|u| u.0 >= s).map_or(f64::NAN, |u| u.1);
+        let event = |kind: LesionEvent, from_s: f64| {
+            o.lesion_events
+                .iter()
+                .find(|(s, l, e)| *s >= from_s && l == leg && *e == kind)
+                .map(|e| e.0)
+        };
+        let lesioned = event(LesionEvent::Lesioned, fail_s).unwrap_or_else(|| panic!("{name}: never lesioned"));
+        let reintegrated =
+            event(LesionEvent::Reintegrated, back_s).unwrap_or_else(|| panic!("{name}: never reintegrated"));
+        let five = usable_at
+            .iter()
+            .any(|u| u.0 > lesioned && u.0 < back_s && !u.2[leg.index()]);
+        let six_at_end = usable_at.last().is_some_and(|u| u.2 == [true; LEG_COUNT]);
+        eprintln!(
+            "{name}: lesioned {:.2} step cycles ({:.3} s) after, reintegrated {:.3} s after it was back; \
+             {:.2} m walked, roll {:.1}°, pitch {:.1}°, {} false findings",
+            cycle_at(lesioned) - cycle_at(fail_s),
+            lesioned - fail_s,
+            reintegrated - back_s,
+            o.truth.distance_m,
+            o.truth.max_abs_roll_deg,
+            o.truth.max_abs_pitch_deg,
+            o.false_findings().count()
+        );
+        assert!(lesioned - fail_s <= 2.0 * 1.07, "{name}: lesioned late");
+        assert!(five, "{name}: never on five legs");
+        assert!(six_at_end, "{name}: not on six legs at the end");
+        assert!(!o.truth.fell, "{name}: fell");
+        assert!(
+            o.lesion_events.iter().all(|(_, l, _)| l == leg),
+            "{name}: another leg lesioned: {:?}",
+            o.lesion_events
+        );
     }
 }
