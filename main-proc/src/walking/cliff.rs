@@ -81,6 +81,16 @@ impl Walker {
         self.cliff.walk_on = true;
     }
 
+    /// True if front leg `i` is the only front leg in the walk (the other is lost).
+    pub(super) fn only_front_leg(&self, i: usize) -> bool {
+        let other = match Leg::ALL[i] {
+            Leg::L1 => Leg::R1,
+            Leg::R1 => Leg::L1,
+            _ => return false,
+        };
+        !self.in_walk(other.index())
+    }
+
     /// Leg `i` is a front leg whose side has lost its middle leg ([`Walker::step_back_from_hole`]).
     pub(super) fn front_corner_alone(&self, i: usize) -> bool {
         let middle = match Leg::ALL[i] {

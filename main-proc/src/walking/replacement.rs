@@ -153,8 +153,10 @@ impl Walker {
         if let Some(a) = next {
             self.footholds.last_attempt[i] = Some((now_s, a));
         }
-        if leg.is_front() && self.cliff.retreat_until.is_none() {
-            // Repeated holes at the front, on either side, mean the ground ahead is gone.
+        if leg.is_front() && self.cliff.retreat_until.is_none() && !self.only_front_leg(i) {
+            // Repeated holes at the front, on either side, mean the ground ahead is gone. (With
+            // one front leg left, its repeats are the two rims of one hole as often: it tries its
+            // footholds, and runs out of them at a cliff.)
             let previous = self.cliff.front_hole_s.replace(now_s);
             if previous.is_some_and(|t| now_s - t <= window) {
                 return self.stop_at_cliff(i, now_s);

@@ -72,6 +72,8 @@ pub(super) struct TouchDownHeight {
     /// Mean square of the touch-downs' differences from the usual height (m²): how noisy the
     /// sensed heights of this leg are.
     pub(super) scatter_m2: f32,
+    /// The first touch-downs' heights (m), whose median is the usual height until it is learnt.
+    pub(super) first: [f32; TOUCH_DOWNS_LEARNT as usize],
 }
 
 impl TouchDownHeight {
@@ -89,7 +91,25 @@ impl TouchDownHeight {
     /// perch or, taken after a perch, the leg's own drift, learnt in full.) The scatter is learnt
     /// from the heights after the first few (those teach the usual height), each difference
     /// bounded by the perch depth so that one odd height does not desensitise the check.
+    ///
+    /// The first few set the usual height by their median: one odd landing among them (a foot
+    /// put down as the body shifts to a new gait, with its contact decided 3 cm up) must not make
+    /// every ordinary one after it look perched.
     pub(super) fn learn(&mut self, height: f32, depth_m: f32) {
+        if let Some(slot) = self.first.get_mut(self.learnt as usize) {
+            *slot = height;
+            self.learnt += 1;
+            let mut first = self.first;
+            let first = &mut first[..self.learnt as usize];
+            first.sort_by(f32::total_cmp);
+            let n = first.len();
+            self.usual = if n % 2 == 1 {
+                first[n / 2]
+            } else {
+                0.5 * (first[n / 2 - 1] + first[n / 2])
+            };
+            return;
+        }
         let learnt = self.learnt >= TOUCH_DOWNS_LEARNT;
         let weight = 1.0 / (self.learnt + 1).min(TOUCH_DOWNS_LEARNT * 2) as f32;
         let limit = if learnt { 0.5 * depth_m } else { f32::INFINITY };
@@ -539,11 +559,23 @@ mod tests {
     }
 
     #[test]
+    fn one_odd_landing_among_the_first_does_not_set_a_legs_usual_touch_down_height() {
+        let mut h = TouchDownHeight::default();
+        for height in [0.0016, 0.0026, 0.031] {
+            h.learn(height, 0.004);
+        }
+        assert!((h.usual - 0.0026).abs() < 1e-6, "{}", h.usual);
+        let depth = h.perch_depth_m(0.004, 2.8);
+        assert!(h.usual - 0.0013 < depth, "an ordinary landing after it is not perched");
+    }
+
+    #[test]
     fn a_leg_whose_touch_downs_scatter_widely_takes_a_deeper_perch_depth() {
         let quiet = TouchDownHeight {
             usual: 0.0,
             learnt: 20,
             scatter_m2: 0.001f32.powi(2),
+            ..Default::default()
         };
         assert_eq!(
             quiet.perch_depth_m(0.004, 2.8),
