@@ -83,22 +83,23 @@ impl Walker {
 
     /// True if front leg `i` is the only front leg in the walk (the other is lost).
     pub(super) fn only_front_leg(&self, i: usize) -> bool {
-        let other = match Leg::ALL[i] {
-            Leg::L1 => Leg::R1,
-            Leg::R1 => Leg::L1,
-            _ => return false,
-        };
-        !self.in_walk(other.index())
+        self.front_neighbour_lost(i, Leg::R1, Leg::L1)
     }
 
     /// Leg `i` is a front leg whose side has lost its middle leg ([`Walker::step_back_from_hole`]).
     pub(super) fn front_corner_alone(&self, i: usize) -> bool {
-        let middle = match Leg::ALL[i] {
-            Leg::L1 => Leg::L2,
-            Leg::R1 => Leg::R2,
+        self.front_neighbour_lost(i, Leg::L2, Leg::R2)
+    }
+
+    /// Leg `i` is a front leg, and its neighbour (`of_l1` for L1, `of_r1` for R1) is out of the
+    /// walk.
+    fn front_neighbour_lost(&self, i: usize, of_l1: Leg, of_r1: Leg) -> bool {
+        let neighbour = match Leg::ALL[i] {
+            Leg::L1 => of_l1,
+            Leg::R1 => of_r1,
             _ => return false,
         };
-        !self.in_walk(middle.index())
+        !self.in_walk(neighbour.index())
     }
 
     /// The command of a leg while the robot backs off from a cliff.
