@@ -306,8 +306,15 @@ impl LowLevelNetwork {
         }
     }
 
-    /// The sensors the ground-contact decision uses now: the working ones, but for a load
-    /// sensor that has read outside its plausible band for `network.implausible_frames` frames
+    /// A reading of `channel` inside its plausible band (`network.band_low_counts` ..
+    /// `band_high_counts`).
+    fn in_band(&self, channel: Channel, counts: u8) -> bool {
+        let i = channel.index();
+        (self.params.band_low_counts[i]..=self.params.band_high_counts[i]).contains(&counts)
+    }
+
+    /// The sensors the ground-contact decision uses now (masking): the working ones, but for a
+    /// load sensor that has read outside its plausible band for `network.implausible_frames` frames
     /// in a row. A wire that broke in a step-down reads its rail at once, long before its injury
     /// agent has the evidence to declare it broken: meanwhile its rail would vote "unloaded" in
     /// the landing, and the leg would press on, stiffly, lifting the body, until the other
@@ -396,9 +403,7 @@ impl LowLevelNetwork {
         }
         self.frames_in_phase += 1;
         for (k, channel) in LOAD_SENSORS.iter().enumerate() {
-            let i = channel.index();
-            let plausible =
-                (self.params.band_low_counts[i]..=self.params.band_high_counts[i]).contains(&input.counts[i]);
+            let plausible = self.in_band(*channel, input.counts[channel.index()]);
             self.implausible_frames[k] = if plausible { 0 } else { self.implausible_frames[k] + 1 };
         }
         self.monitor_samples(input.counts, self.in_air());
@@ -678,7 +683,7 @@ impl LowLevelNetwork {
         for (k, channel) in LOAD_SENSORS.iter().enumerate() {
             let i = channel.index();
             let c = input.counts[i];
-            let usable = !self.agents[i].is_broken() && (p.band_low_counts[i]..=p.band_high_counts[i]).contains(&c);
+            let usable = !self.agents[i].is_broken() && self.in_band(*channel, c);
             self.load_recalibration[k].update(c, in_air, usable, input.now_s, p);
             self.offsets[i] = self.load_recalibration[k].offset(input.now_s, p);
         }
