@@ -829,6 +829,16 @@ fn command_in(ns: &Namespace, args: &[&str]) -> String {
     text
 }
 
+/// The simulation time a fault command reports after `what` (`... injected at 2.510 s simulated`).
+fn simulated_time_in(report: &str, what: &str) -> f64 {
+    report
+        .split(what)
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no time after {what:?} in {report:?}"))
+}
+
 /// A launcher run without a duration: stopped (SIGINT, then SIGKILL) if the test fails before it
 /// waited for it, so that its processes do not outlive the test.
 struct StopOnDrop(Child);
@@ -973,8 +983,10 @@ fn a_disconnected_sensor_is_declared_broken_shown_by_status_and_reintegrated_aft
     let dir = run_dir(&ns);
     let (mut launcher, observer, truth) = observed_stack(&ns, &dir, &[]);
     wait_sim(&truth, 2.0);
-    assert!(command_in(&ns, &["fault", "R2", "ankle", "disconnect"]).contains("injected at"));
-    let injected_s = truth.latest().unwrap().map_or(0.0, |t| t.stamp.sim_seconds());
+    let injected = command_in(&ns, &["fault", "R2", "ankle", "disconnect"]);
+    // The simulation time body-sim carried it out at, as the command reports it (truth read after
+    // the command returned is later: a lockstep run walks on while the command waits).
+    let injected_s = simulated_time_in(&injected, "injected at");
     // Declared broken within a step cycle or two of simulation time.
     let deadline = Instant::now() + Duration::from_secs(60);
     loop {
