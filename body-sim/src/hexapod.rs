@@ -68,6 +68,7 @@ impl Hexapod {
         let params = IntegrationParameters {
             dt: config.rates.physics_dt() as f32,
             num_solver_iterations: g.solver_iterations.max(1),
+            num_internal_pgs_iterations: g.solver_pgs_iterations.max(1),
             friction_model: FrictionModel::Coulomb,
             ..Default::default()
         };

@@ -200,6 +200,11 @@ impl StackConfig {
         if b.solver_iterations == 0 {
             return Err(ConfigError::Invalid("body.solver_iterations must be at least 1".into()));
         }
+        if b.solver_pgs_iterations == 0 {
+            return Err(ConfigError::Invalid(
+                "body.solver_pgs_iterations must be at least 1".into(),
+            ));
+        }
         for (c, [lo, hi]) in ipc_types::Channel::ALL.iter().zip(s.range) {
             if lo >= hi {
                 return Err(ConfigError::Invalid(format!(
@@ -369,6 +374,12 @@ pub struct BodyGeometry {
     pub start_height_m: f32,
     /// Physics solver iterations (substeps) per step.
     pub solver_iterations: usize,
+    /// Projected Gauss-Seidel passes over the constraints in each solver iteration. The solver
+    /// takes the constraints in a fixed order (leg L1's first), and with 2 × 1 passes that order
+    /// turns the walk: about 3.5° to the right in 4 m on flat ground with the noise alone, on
+    /// every seed; 2 × 2 passes (13 % more time) or 4 × 1 (twice the time) leave no turn of
+    /// their own. The walk's thresholds are tuned on the default.
+    pub solver_pgs_iterations: usize,
 }
 
 impl Default for BodyGeometry {
@@ -388,6 +399,7 @@ impl Default for BodyGeometry {
             foot_friction: 0.9,
             start_height_m: 0.105,
             solver_iterations: 2,
+            solver_pgs_iterations: 1,
         }
     }
 }
@@ -1300,6 +1312,7 @@ mod tests {
             ),
             ("[body]\nshin_m = 0.0\n", "body.shin_m"),
             ("[body]\nsolver_iterations = 0\n", "body.solver_iterations"),
+            ("[body]\nsolver_pgs_iterations = 0\n", "body.solver_pgs_iterations"),
             ("[gait]\nreplace_offsets_m = []\n", "gait.replace_offsets_m"),
             ("[timing]\nidle_wake_ms = 0\n", "timing.idle_wake_ms"),
             ("[timing]\nmain_silent_after_s = 0.0\n", "timing.main_silent_after_s"),

@@ -1,8 +1,9 @@
 //! The cliff (paper §8.2): the front foot that found it is held up, the other five sweep the
 //! body back over their planted feet, the held foot is put down as far back as it reaches, the
-//! robot walks backwards a few step cycles, and the walk stops. On five legs, a front foot that
-//! finds a hole with no middle leg beside it backs the body off the same way, and then the walk
-//! goes on.
+//! robot walks backwards a few step cycles, and the walk stops. A front foot with no middle leg
+//! beside it (five legs) is not held up, for nothing else carries its corner: it goes down at once
+//! as far back as it reaches, and the weight shift follows. Such a foot that finds a hole backs
+//! the body off the same way, and then the walk goes on.
 
 use ipc_types::msg::LegCommand;
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
@@ -57,17 +58,30 @@ impl Walker {
             _ => {
                 tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "cliff ahead: backing off from the edge");
                 self.findings.push((Finding::Cliff, Leg::ALL[i]));
-                self.hold_up_and_back_off(i);
+                self.hold_up_and_back_off(i, now_s);
             }
         }
     }
 
     /// Front foot `i`, which found no ground, is held up and the robot backs off from the edge.
-    fn hold_up_and_back_off(&mut self, i: usize) {
-        self.footholds.replacing[i] = None;
+    /// With no middle leg beside it, nothing else carries its corner: held up, it would leave the
+    /// body to tip towards it (over the edge) while the others come down for the weight shift. So
+    /// it goes down at once, as far back as it reaches (ground it stood on), and the weight shift
+    /// follows once it is down.
+    fn hold_up_and_back_off(&mut self, i: usize, now_s: f64) {
         self.landing_late = [false; LEG_COUNT];
         self.state = WalkState::BackingOff;
-        self.cliff.held_up = Some(i);
+        if self.front_corner_alone(i) {
+            self.replace_at(i, now_s, None, self.farthest_back_dx());
+        } else {
+            self.footholds.replacing[i] = None;
+            self.cliff.held_up = Some(i);
+        }
+    }
+
+    /// The foothold as far back as a leg reaches (from its neutral place, m).
+    fn farthest_back_dx(&self) -> f32 {
+        -self.params.max_foot_dx_m - 0.5 * self.params.stride_m
     }
 
     /// Front leg `i` found a hole with the middle leg of its side out of the walk: nothing
@@ -77,7 +91,7 @@ impl Walker {
     /// walk goes on; the other front foot finding no ground meanwhile makes it a cliff.
     pub(super) fn step_back_from_hole(&mut self, i: usize, now_s: f64) {
         tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "front foot in a hole with no middle leg beside it: backing off before the walk goes on");
-        self.hold_up_and_back_off(i);
+        self.hold_up_and_back_off(i, now_s);
         self.cliff.walk_on = true;
     }
 
@@ -158,8 +172,7 @@ impl Walker {
                 );
                 self.cliff.shift = Some(WeightShift { done: true, ..s });
                 if let Some(h) = self.cliff.held_up.take() {
-                    let farthest_back = -self.params.max_foot_dx_m - 0.5 * self.params.stride_m;
-                    self.replace_at(h, now_s, None, farthest_back);
+                    self.replace_at(h, now_s, None, self.farthest_back_dx());
                 }
             }
             Some(s) if s.done && self.cliff.walk_on && self.footholds.replacing.iter().all(Option::is_none) => {
@@ -286,7 +299,8 @@ mod tests {
     /// A walker on five legs (L2 lost), walked on flat ground until its five-legged gait walks;
     /// then L1's next step-down finds no ground, and `r1_finds_the_edge_too` says whether R1's
     /// first step-down after that does too. Returns the walker, the findings, and whether L1
-    /// was held up while every other foot swept the body back.
+    /// was put down behind its usual place and stood there while the feet swept the body back
+    /// (held up, nothing would carry its corner).
     fn five_legs_l1_finds_a_hole(r1_finds_the_edge_too: bool) -> (Walker, Vec<(Finding, Leg)>, bool) {
         let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut in_use = [true; LEG_COUNT];
@@ -295,7 +309,8 @@ mod tests {
         let (l1, r1) = (Leg::L1.index(), Leg::R1.index());
         let mut findings = Vec::new();
         let mut l1_hole: Option<f64> = None;
-        let mut held_while_shifting = false;
+        let mut stepped_back = false;
+        let mut down_while_shifting = false;
         let mut t = 0.0;
         while t < 30.0 {
             if t > 1.0 {
@@ -325,23 +340,24 @@ mod tests {
                 obs[r1].ground_contact = false;
                 obs[r1].step_in_hole = true;
             }
-            let others_sweep_back = (0..LEG_COUNT)
-                .filter(|&i| i != l1 && w.gait().usable[i])
+            let sweep_back = (0..LEG_COUNT)
+                .filter(|&i| w.gait().usable[i])
                 .all(|i| phase(&cmds[i]) == StepPhase::Stance && cmds[i].stride < 0.0);
-            held_while_shifting |= backing_off && phase(&cmds[l1]) == StepPhase::Lift && others_sweep_back;
+            stepped_back |= backing_off && stepping_down(l1) && cmds[l1].foothold_dx < 0.0;
+            down_while_shifting |= backing_off && stepped_back && sweep_back;
             t += DT;
         }
         assert!(l1_hole.is_some(), "the five-legged gait walked and L1 stepped down");
-        (w, findings, held_while_shifting)
+        (w, findings, down_while_shifting)
     }
 
     #[test]
     fn on_five_legs_a_front_foot_in_a_hole_with_no_middle_leg_beside_it_backs_the_body_off_and_walks_on() {
-        let (w, findings, held_while_shifting) = five_legs_l1_finds_a_hole(false);
+        let (w, findings, down_while_shifting) = five_legs_l1_finds_a_hole(false);
         assert!(findings.contains(&(Finding::Hole, Leg::L1)), "{findings:?}");
         assert!(
-            held_while_shifting,
-            "L1 held up while the other feet swept the body back"
+            down_while_shifting,
+            "L1 put down behind its usual place before the feet swept the body back"
         );
         assert!(
             !findings.iter().any(|f| f.0 == Finding::Cliff),
@@ -352,10 +368,10 @@ mod tests {
 
     #[test]
     fn on_five_legs_the_other_front_foot_finding_no_ground_while_backing_off_from_a_hole_is_a_cliff() {
-        let (w, findings, held_while_shifting) = five_legs_l1_finds_a_hole(true);
+        let (w, findings, down_while_shifting) = five_legs_l1_finds_a_hole(true);
         assert!(
-            held_while_shifting,
-            "L1 held up while the other feet swept the body back"
+            down_while_shifting,
+            "L1 put down behind its usual place before the feet swept the body back"
         );
         assert!(findings.iter().any(|f| f.0 == Finding::Cliff), "{findings:?}");
         assert_eq!(w.state(), WalkState::StoppedAtCliff);

@@ -370,6 +370,25 @@ impl Walker {
                     }
                 }
             }
+        } else if replacing && !holding && matches!(self.state, WalkState::Walking | WalkState::Paused) {
+            self.watch_late_landings(now_s, legs);
+        }
+    }
+
+    /// While a re-placement holds the clock, a foot that is still landing goes on probing: if it
+    /// finds no ground (its step-in-hole sensor, or the step-down timeout) that is a hole, found
+    /// now and not once the re-placement is over. (A front foot put down beyond a cliff's edge
+    /// as another foot of its slot is re-placed would otherwise hang at the bottom of its probe
+    /// while the body tips towards it.)
+    fn watch_late_landings(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
+        for i in 0..LEG_COUNT {
+            let own_business = self.footholds.replacing[i].is_some() || self.support.catching[i].is_some();
+            if !self.landing_late[i] || own_business || legs[i].contact() {
+                continue;
+            }
+            if self.found_no_ground(i, now_s, legs) {
+                self.on_hole(i, now_s, Finding::Hole);
+            }
         }
     }
 }
@@ -480,5 +499,49 @@ mod tests {
         let right = w.leg_stride(Leg::R2.index());
         assert!(left > stride && right < stride, "left {left}, right {right}");
         assert!((left + right - 2.0 * stride).abs() < 1e-6, "the mean stride is kept");
+    }
+
+    #[test]
+    fn a_foot_still_landing_finds_its_hole_while_another_foot_of_its_tripod_is_re_placed() {
+        // Walking on flat ground; at one touch-down of L1's tripod, R2 steps in a hole at once
+        // (its re-placement holds the clock) and L1 finds no ground, its step-in-hole sensor
+        // firing a few frames after R2's re-placement began.
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let (l1, r2) = (Leg::L1.index(), Leg::R2.index());
+        let mut obs = all(true);
+        let mut cmds = w.tick(0.0, &obs);
+        let mut t = DT;
+        let mut holes_from: Option<f64> = None;
+        let mut r2_re_placed_from: Option<f64> = None;
+        let mut found_while_r2_re_placed = None;
+        while t < 8.0 && found_while_r2_re_placed.is_none() {
+            let landing = |c: &LegCommand| phase(c) == StepPhase::StepDown;
+            if holes_from.is_none() && t > 3.0 && landing(&cmds[l1]) {
+                holes_from = Some(t);
+            }
+            obs = all(true);
+            if holes_from.is_some() {
+                for i in [l1, r2] {
+                    if landing(&cmds[i]) && w.footholds.replacing[i].is_none() {
+                        obs[i].ground_contact = false;
+                        obs[i].step_in_hole = i == r2 || r2_re_placed_from.is_some_and(|r| t - r > 0.05);
+                    }
+                }
+            }
+            cmds = w.tick(t, &obs);
+            if w.footholds.replacing[r2].is_some() {
+                r2_re_placed_from.get_or_insert(t);
+            }
+            if w.findings().contains(&(Finding::Hole, Leg::L1)) {
+                found_while_r2_re_placed = Some(w.footholds.replacing[r2].is_some());
+            }
+            t += DT;
+        }
+        assert!(holes_from.is_some(), "L1 stepped down");
+        assert_eq!(
+            found_while_r2_re_placed,
+            Some(true),
+            "L1's hole is found while R2 is still being re-placed"
+        );
     }
 }
