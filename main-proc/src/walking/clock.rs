@@ -511,16 +511,14 @@ mod tests {
         let mut obs = all(true);
         let mut cmds = w.tick(0.0, &obs);
         let mut t = DT;
-        let mut holes_from: Option<f64> = None;
+        let landing = |c: &LegCommand| phase(c) == StepPhase::StepDown;
+        let mut l1_stepped_down = false;
         let mut r2_re_placed_from: Option<f64> = None;
         let mut found_while_r2_re_placed = None;
         while t < 8.0 && found_while_r2_re_placed.is_none() {
-            let landing = |c: &LegCommand| phase(c) == StepPhase::StepDown;
-            if holes_from.is_none() && t > 3.0 && landing(&cmds[l1]) {
-                holes_from = Some(t);
-            }
+            l1_stepped_down |= t > 3.0 && landing(&cmds[l1]);
             obs = all(true);
-            if holes_from.is_some() {
+            if l1_stepped_down {
                 for i in [l1, r2] {
                     if landing(&cmds[i]) && w.footholds.replacing[i].is_none() {
                         obs[i].ground_contact = false;
@@ -537,7 +535,7 @@ mod tests {
             }
             t += DT;
         }
-        assert!(holes_from.is_some(), "L1 stepped down");
+        assert!(l1_stepped_down, "L1 stepped down");
         assert_eq!(
             found_while_r2_re_placed,
             Some(true),
