@@ -634,6 +634,13 @@ pub struct GaitParams {
     /// some frames when it is checked for a perch. A leg that lands after its step-down time does
     /// not stop the clock: only the next leg to lift waits for it (a pause).
     pub touch_down_ticks: u32,
+    /// A touch-down that looks perched on the mean of its first frames is looked at again once
+    /// the foot has had contact this many frames in a row, its place then the mean of later
+    /// frames (`foot_average_frames` of them), and re-placed only if it still looks perched: at
+    /// two counts of noise, one mean of four frames misjudges the height by 2 to 3 mm, so a rim
+    /// needs two looks that agree (a second look costs the step cycle nothing, the other tripod
+    /// still standing). At most `touch_down_ticks`: no second look.
+    pub perch_confirm_ticks: u32,
     /// A stepping leg that has neither ground contact nor a hole after this long in step-down is
     /// treated as over a hole (its foot is caught on an edge) (s).
     pub step_down_timeout_s: f32,
@@ -726,6 +733,7 @@ impl Default for GaitParams {
             hole_probe_depth_m: 0.025,
             pause_interval_s: 0.05,
             touch_down_ticks: 4,
+            perch_confirm_ticks: 12,
             step_down_timeout_s: 0.6,
             replace_offsets_m: vec![-0.045, 0.045],
             cliff_window_cycles: 3.0,

@@ -20,27 +20,28 @@ fn the_tripod_walks_forward_on_flat_ground_without_falling() {
     assert!(o.truth.max_abs_roll_deg < 15.0 && o.truth.max_abs_pitch_deg < 15.0);
 }
 
-/// The short version of the README's sweep: the default world at the default sensor model, the
-/// first four seeds (four robots, each with its own calibration and noise), 120 s each. Every run
-/// stops at the cliff without a fall, no foot stays in a hole longer than 0.5 s, and at most one
-/// finding a run on average is false against truth.
-#[test]
-fn the_default_world_at_the_default_noise_holds_on_the_first_seeds() {
+/// The default world with the sensor noise at `noise_counts` (the rest of the model at its
+/// defaults), the first four seeds (four robots, each with its own calibration and noise), 120 s
+/// each: every run stops at the cliff without a fall, no foot stays in a hole longer than 0.5 s,
+/// and at most one finding a run on average is false against truth.
+fn the_default_world_holds_on_the_first_seeds(noise_counts: f32) {
     let world = World::parse(include_str!("../../worlds/default.toml"), "default.toml").unwrap();
+    let mut config = StackConfig::default();
+    config.sensors.noise_counts = noise_counts;
     let seeds = [1u64, 2, 3, 4];
     let runs = seeds.len();
     let outcomes: Vec<_> = std::thread::scope(|s| {
-        let world = &world;
+        let (world, config) = (&world, &config);
         let handles: Vec<_> = seeds
             .into_iter()
-            .map(|seed| s.spawn(move || (seed, walk(world, &StackConfig::default(), 120.0, seed))))
+            .map(|seed| s.spawn(move || (seed, walk(world, config, 120.0, seed))))
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
     let mut false_findings = 0;
     for (seed, o) in &outcomes {
         eprintln!(
-            "seed {seed}: x {:.2} m, {:?}, in a hole at most {:.2} s, {} findings, {} false",
+            "noise {noise_counts} counts, seed {seed}: x {:.2} m, {:?}, in a hole at most {:.2} s, {} findings, {} false",
             o.body_position[0],
             o.walker.state(),
             o.truth.max_foot_in_hole_s,
@@ -53,6 +54,20 @@ fn the_default_world_at_the_default_noise_holds_on_the_first_seeds() {
         false_findings += o.false_findings().count();
     }
     assert!(false_findings <= runs, "{false_findings} false findings in {runs} runs");
+}
+
+/// The short version of the README's sweep at the default sensor model.
+#[test]
+fn the_default_world_at_the_default_noise_holds_on_the_first_seeds() {
+    the_default_world_holds_on_the_first_seeds(StackConfig::default().sensors.noise_counts);
+}
+
+/// ... and at twice its noise: a touch-down that looks perched on its first frames is looked at
+/// again before its foot is re-placed (before the second look, these four runs made 7 false
+/// findings, 4 of them on seed 1).
+#[test]
+fn the_default_world_at_twice_the_default_noise_holds_on_the_first_seeds() {
+    the_default_world_holds_on_the_first_seeds(2.0 * StackConfig::default().sensors.noise_counts);
 }
 
 /// The short version of the flat-ground walk (paper Fig 8, first row: 3 pauses in 200 trials with

@@ -302,6 +302,12 @@ impl Walker {
                         // Down, but its planted place is not yet known well enough to judge it.
                         self.landing_late[i] = true;
                         self.waiting_since[i] = None;
+                    } else if !retreating && !self.footholds.touch_down_accepted[i] && self.awaits_second_look(i, legs)
+                    {
+                        // Looks perched on the mean of its first frames: it goes on landing
+                        // until its place is the mean of later ones.
+                        self.landing_late[i] = true;
+                        self.waiting_since[i] = None;
                     } else if !retreating && !self.footholds.touch_down_accepted[i] && self.perched(i, legs) {
                         // (Walking backwards from a cliff, each foot comes down where it stood a
                         // step before: known ground, and a touch-down at the back of the leg's

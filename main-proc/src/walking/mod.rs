@@ -318,6 +318,7 @@ impl Walker {
             if phase == StepPhase::Lift {
                 self.footholds.touch_down_accepted[i] = false;
                 self.support.landed_below[i] = None;
+                self.support.perch_suspected[i] = false;
             }
             let begins_step = phase == StepPhase::Lift && self.prev_phase[i] == StepPhase::Stance;
             let retreating = self.state == WalkState::BackingOff && self.cliff.retreat_until.is_some();

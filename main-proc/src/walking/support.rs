@@ -135,6 +135,9 @@ pub(super) type TouchDownHeights = [[TouchDownHeight; 2]; LEG_COUNT];
 pub(super) struct Support {
     /// Per leg: the foot was found perched at its last foothold.
     pub(super) perched_before: [bool; LEG_COUNT],
+    /// Per leg: its touch-down looked perched on the mean of its first frames, and waits for a
+    /// second look on later ones.
+    pub(super) perch_suspected: [bool; LEG_COUNT],
     /// Per leg: how far below its usual height its foot landed this stance (m), if it was
     /// judged at its touch-down.
     pub(super) landed_below: [Option<f32>; LEG_COUNT],
@@ -168,6 +171,7 @@ impl Support {
     pub(super) fn new() -> Self {
         Support {
             perched_before: [false; LEG_COUNT],
+            perch_suspected: [false; LEG_COUNT],
             landed_below: [None; LEG_COUNT],
             touch_down_height: [[TouchDownHeight::default(); 2]; LEG_COUNT],
             gait_touch_down_heights: Vec::new(),
@@ -258,30 +262,62 @@ impl Walker {
         known.perch_depth_m(self.params.perch_depth_m, self.params.perch_scatter_factor)
     }
 
-    /// True if foot `i`, just put down, found the ground lower than the plane under the supporting
-    /// feet by more than the perch depth: it rests on the rim of a hole or an edge, and would
-    /// slide off once it carries the body.
-    pub(super) fn perched(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
-        let Some(height) = self.height_above_support(i, legs) else {
-            return false;
-        };
+    /// Foot `i`'s touch-down judged against its leg's usual height: where it was judged, its
+    /// height above the supporting feet, how far that is below the usual, and the perch depth.
+    /// `None` where no plane can be fitted.
+    fn touch_down_judgement(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> Option<(usize, f32, f32, f32)> {
+        let height = self.height_above_support(i, legs)?;
         let at = if self.state == WalkState::BackingOff {
             BACKING_OFF
         } else {
             TOUCH_DOWN
         };
         let known = self.support.touch_down_height[i][at];
-        let depth = self.perch_depth_m(&known);
-        let below = known.usual - height;
+        Some((at, height, known.usual - height, self.perch_depth_m(&known)))
+    }
+
+    /// True if foot `i`'s touch-down looks perched: below its usual height by more than the
+    /// perch depth, once that height is learnt. After a perch the next foothold is taken as it
+    /// is: if it looks no better, the difference may be the leg's, not the ground's (and it is
+    /// learnt). If it slips, the slip check catches it.
+    fn looks_perched(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        let Some((at, _, below, depth)) = self.touch_down_judgement(i, legs) else {
+            return false;
+        };
+        let known = self.support.touch_down_height[i][at];
+        !self.support.perched_before[i] && known.learnt >= TOUCH_DOWNS_LEARNT && below > depth
+    }
+
+    /// True while foot `i`, down for fewer than `perch_confirm_ticks` frames, looked perched on
+    /// the mean of its first frames: it waits for a second look on later frames before
+    /// [`Walker::perched`] decides.
+    pub(super) fn awaits_second_look(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        if self.contact_ticks[i] >= self.params.perch_confirm_ticks {
+            return false;
+        }
+        if !self.support.perch_suspected[i] && self.looks_perched(i, legs) {
+            tracing::debug!(leg = %Leg::ALL[i], "touch-down looks perched: a second look on later frames");
+            self.support.perch_suspected[i] = true;
+        }
+        self.support.perch_suspected[i]
+    }
+
+    /// True if foot `i`, just put down, found the ground lower than the plane under the supporting
+    /// feet by more than the perch depth: it rests on the rim of a hole or an edge, and would
+    /// slide off once it carries the body. A touch-down that is not perched teaches the leg its
+    /// usual height.
+    pub(super) fn perched(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        self.support.perch_suspected[i] = false;
+        let Some((at, height, below, depth)) = self.touch_down_judgement(i, legs) else {
+            return false;
+        };
         tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "touch-down");
-        // After a perch the next foothold is taken as it is: if it looks no better, the
-        // difference may be the leg's, not the ground's (and it is learnt). If it slips, the slip
-        // check catches it.
-        let retry = std::mem::take(&mut self.support.perched_before[i]);
-        if !retry && known.learnt >= TOUCH_DOWNS_LEARNT && below > depth {
+        if self.looks_perched(i, legs) {
             self.support.perched_before[i] = true;
             return true;
         }
+        self.support.perched_before[i] = false;
+        let known = self.support.touch_down_height[i][at];
         self.support.touch_down_height[i][at].learn(height, depth);
         self.support.landed_below[i] = (known.learnt >= TOUCH_DOWNS_LEARNT).then_some(below);
         false
@@ -474,6 +510,60 @@ mod tests {
             [-0.142, -0.152, -0.091],
         ];
         assert_eq!(height_above_plane(low, &one_side), None);
+    }
+
+    /// Walks flat ground for 6 s, each foot finding the ground when its step-down time is over;
+    /// after 4 s, L1's foot reads 6 mm low for its first `low_frames` frames of contact at each
+    /// touch-down (all of them: `u32::MAX`). Returns the re-placements made, and how many times
+    /// L1 went into stance after 4 s.
+    fn walk_with_l1_reading_low(low_frames: u32) -> (u32, u32) {
+        let params = GaitParams::default();
+        let step_down_s = (1.0 - params.tripod_duty_factor) * params.cycle_s * params.step_down_fraction;
+        let step_down_frames = (step_down_s as f64 / DT).ceil() as u32;
+        let mut w = Walker::new(params, &BodyGeometry::default());
+        let flat = standing_on_flat_ground();
+        let mut obs = flat;
+        let l1 = Leg::L1.index();
+        let (mut t, mut stepping_down, mut down_frames, mut landings) = (0.0, [0u32; LEG_COUNT], 0u32, 0);
+        let mut was_stance = true;
+        while t < 6.0 {
+            let cmds = w.tick(t, &obs);
+            for (i, c) in cmds.iter().enumerate() {
+                stepping_down[i] = if phase(c) == StepPhase::StepDown {
+                    stepping_down[i] + 1
+                } else {
+                    0
+                };
+                obs[i].ground_contact = match phase(c) {
+                    StepPhase::Lift | StepPhase::Swing => false,
+                    StepPhase::StepDown => stepping_down[i] > step_down_frames,
+                    _ => true,
+                };
+            }
+            down_frames = if obs[l1].ground_contact { down_frames + 1 } else { 0 };
+            let low = t > 4.0 && phase(&cmds[l1]) != StepPhase::Stance && down_frames <= low_frames;
+            obs[l1].foot[2] = flat[l1].foot[2] - if low { 0.006 } else { 0.0 };
+            let stance = phase(&cmds[l1]) == StepPhase::Stance;
+            if t > 4.0 && stance && !was_stance {
+                landings += 1;
+            }
+            was_stance = stance;
+            t += DT;
+        }
+        (w.hole_replacements, landings)
+    }
+
+    #[test]
+    fn a_touch_down_that_looks_perched_only_on_its_first_frames_is_looked_at_again_and_lands() {
+        let (replacements, landings) = walk_with_l1_reading_low(GaitParams::default().touch_down_ticks);
+        assert_eq!(replacements, 0, "a noisy first look re-places nothing");
+        assert!(landings >= 1, "L1 lands after its second look ({landings} landings)");
+    }
+
+    #[test]
+    fn a_touch_down_that_still_looks_perched_on_the_second_look_is_re_placed() {
+        let (replacements, _) = walk_with_l1_reading_low(u32::MAX);
+        assert!(replacements >= 1, "the perched foot is re-placed");
     }
 
     #[test]
