@@ -708,6 +708,13 @@ pub struct GaitParams {
     /// centre from the nearest edge of the support polygon, at the nominal foot places) is below
     /// this is not walked: the robot stands (m).
     pub min_stability_margin_m: f32,
+    /// With fewer than six usable legs, soon after a front foot found a hole (within
+    /// `cliff_window_cycles`): legs about to lift that would leave the body's centre less than
+    /// this inside the polygon of the sensed feet that stay down mean the ground ahead is gone
+    /// (the foot re-placed behind the hole has narrowed the polygon), and the robot backs off as
+    /// from a cliff, every foot down, instead of lifting them (m). Not for a gait whose own
+    /// margin is below this (a rear leg lost), nor for a front leg left alone.
+    pub min_lift_margin_m: f32,
     /// When the gait changes, the body is moved over its planted feet to the new gait's place in
     /// this long (s).
     pub body_shift_s: f32,
@@ -755,6 +762,7 @@ impl Default for GaitParams {
             fewer_legs_landing_s: 0.1,
             max_body_shift_m: [0.045, 0.03],
             min_stability_margin_m: 0.008,
+            min_lift_margin_m: 0.012,
             body_shift_s: 0.6,
         }
     }

@@ -9,6 +9,7 @@ use ipc_types::msg::LegCommand;
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
 
 use super::{LegObservation, Walker};
+use crate::gait::support_margin;
 
 /// The body moving back over planted feet, away from a cliff.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,8 +24,9 @@ pub(super) struct WeightShift {
 /// What the walk knows of a cliff ahead.
 #[derive(Debug, Clone, Default)]
 pub(super) struct Cliff {
-    /// When a front leg (L1 or R1) last stepped in a hole.
+    /// When a front leg (L1 or R1) last stepped in a hole, and which.
     pub(super) front_hole_s: Option<f64>,
+    pub(super) front_hole_leg: Option<usize>,
     /// Backing off from a cliff: the front leg held up, and the weight shift once every other
     /// foot is down.
     pub(super) held_up: Option<usize>,
@@ -93,6 +95,57 @@ impl Walker {
         tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "front foot in a hole with no middle leg beside it: backing off before the walk goes on");
         self.hold_up_and_back_off(i, now_s);
         self.cliff.walk_on = true;
+    }
+
+    /// On fewer than six legs, soon after a front foot found a hole (within the cliff window):
+    /// true if the legs about to lift would leave the body's centre less than
+    /// `gait.min_lift_margin_m` inside the support polygon of the sensed feet that stay down.
+    /// The gait keeps its margin at the feet's nominal places; a front foot re-placed behind a
+    /// hole stands elsewhere, and the polygon it leaves may be too narrow to carry the body while
+    /// two legs are up.
+    pub(super) fn lift_unsafe_near_front_hole(&self, now_s: f64, dc: f64, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        let window = self.params.cliff_window_cycles as f64 * self.gait.cycle_s as f64;
+        // (A front leg left alone, the other lost, finds holes on one track, and they make no
+        // cliff; one found before the gait changed to it is of the same track.)
+        let near_front_hole = self.cliff.front_hole_s.is_some_and(|t| now_s - t <= window)
+            && self.cliff.front_hole_leg.is_some_and(|k| !self.only_front_leg(k));
+        // (A gait whose own margin is below the lift margin, with a rear leg lost, leaves nothing
+        // to tell a polygon narrowed by a re-placed foot from its own.)
+        let judged =
+            !self.gait.usable.iter().all(|u| *u) && self.gait.stability_margin_m > self.params.min_lift_margin_m;
+        if !judged || !near_front_hole || !(0..LEG_COUNT).any(|i| self.lifts_now(i, dc)) {
+            return false;
+        }
+        let mut feet = [[0.0f32; 2]; LEG_COUNT];
+        let mut n = 0;
+        for (j, leg) in legs.iter().enumerate() {
+            if leg.alive && self.gait.usable[j] && leg.ground_contact && !self.lifts_now(j, dc) {
+                feet[n] = [leg.foot[0], leg.foot[1]];
+                n += 1;
+            }
+        }
+        // (Fewer than three of them with contact, a foot's contact chattering, say nothing of
+        // where the body stands.)
+        let margin = support_margin(&feet[..n]);
+        tracing::debug!(
+            sim_s = now_s,
+            margin_mm = margin * 1e3,
+            "margin of the feet that stay down, near a front hole"
+        );
+        margin.is_finite() && margin < self.params.min_lift_margin_m
+    }
+
+    /// The ground ahead is gone ([`Walker::lift_unsafe_near_front_hole`]): no leg lifts, and the
+    /// robot backs off as from a cliff with every foot down. The cliff is found by the front leg
+    /// whose hole it was. Returns the leg that holds the clock.
+    pub(super) fn back_off_before_unsafe_lift(&mut self, now_s: f64) -> Option<usize> {
+        let k = self.cliff.front_hole_leg?;
+        tracing::warn!(leg = %Leg::ALL[k], sim_s = now_s, "too little margin to lift so near a front hole: backing off from the edge");
+        self.findings.push((Finding::Cliff, Leg::ALL[k]));
+        self.landing_late = [false; LEG_COUNT];
+        self.cliff.held_up = None;
+        self.state = WalkState::BackingOff;
+        Some(k)
     }
 
     /// True if front leg `i` is the only front leg in the walk (the other is lost).
@@ -302,9 +355,7 @@ mod tests {
     /// was put down behind its usual place and stood there while the feet swept the body back
     /// (held up, nothing would carry its corner).
     fn five_legs_l1_finds_a_hole(r1_finds_the_edge_too: bool) -> (Walker, Vec<(Finding, Leg)>, bool) {
-        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
-        let mut in_use = [true; LEG_COUNT];
-        in_use[Leg::L2.index()] = false;
+        let (mut w, in_use, neutral) = walker_losing_l2();
         let mut obs = standing_on_flat_ground();
         let (l1, r1) = (Leg::L1.index(), Leg::R1.index());
         let mut findings = Vec::new();
@@ -323,6 +374,7 @@ mod tests {
                 obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
                 obs[i].step_in_hole = false;
             }
+            feet_where_commanded(&mut obs, &cmds, &neutral);
             obs[Leg::L2.index()].alive = false;
             let stepping_down = |i: usize| phase(&cmds[i]) == StepPhase::StepDown;
             if l1_hole.is_none() && five_legged && t > 8.0 && stepping_down(l1) {
@@ -349,6 +401,137 @@ mod tests {
         }
         assert!(l1_hole.is_some(), "the five-legged gait walked and L1 stepped down");
         (w, findings, down_while_shifting)
+    }
+
+    /// A walker on default parameters, the legs it is to use (all but L2) and the neutral foot
+    /// places.
+    fn walker_losing_l2() -> (Walker, [bool; LEG_COUNT], [crate::gait::Point; LEG_COUNT]) {
+        let params = GaitParams::default();
+        let neutral = crate::gait::neutral_feet(&BodyGeometry::default(), &params);
+        let mut in_use = [true; LEG_COUNT];
+        in_use[Leg::L2.index()] = false;
+        (Walker::new(params, &BodyGeometry::default()), in_use, neutral)
+    }
+
+    /// Puts each sensed foot where its command puts it: its neutral place, the body shift, its
+    /// progress through the stride and its foothold.
+    fn feet_where_commanded(
+        obs: &mut [LegObservation; LEG_COUNT],
+        cmds: &[LegCommand],
+        neutral: &[crate::gait::Point; LEG_COUNT],
+    ) {
+        for (i, c) in cmds.iter().enumerate() {
+            let along = if phase(c) == StepPhase::Stance {
+                0.5 - c.progress
+            } else {
+                0.5
+            };
+            obs[i].foot[0] = neutral[i][0] + c.foot_shift_m[0] + c.stride * along + c.foothold_dx;
+            obs[i].foot[1] = neutral[i][1] + c.foot_shift_m[1];
+        }
+    }
+
+    /// A walker on five legs (L2 lost), each sensed foot where its commands put it (its neutral
+    /// place, the body shift, the stride and the foothold), walked on flat ground; once the
+    /// five-legged gait walks, R1's next step-down finds no ground, and from then on R1's foot
+    /// reads `r1_moved_m` farther forward than it was put. Returns the findings, the walk state
+    /// at the end, and whether a foot was ever held up.
+    fn five_legs_r1_re_placed_after_a_hole(r1_moved_m: f32) -> (Vec<(Finding, Leg)>, WalkState, bool) {
+        let (mut w, in_use, neutral) = walker_losing_l2();
+        let mut obs = standing_on_flat_ground();
+        let r1 = Leg::R1.index();
+        let (mut findings, mut hole_from, mut held_up, mut t) = (Vec::new(), None, false, 0.0);
+        while t < 30.0 {
+            if t > 1.0 {
+                w.set_legs_in_use(in_use);
+            }
+            let cmds = w.tick(t, &obs);
+            findings.extend_from_slice(w.findings());
+            held_up |= w.cliff.held_up.is_some();
+            let five_legged = !w.gait().usable[Leg::L2.index()] && w.state() == WalkState::Walking;
+            for (i, c) in cmds.iter().enumerate() {
+                obs[i].ground_contact = matches!(phase(c), StepPhase::StepDown | StepPhase::Stance);
+                obs[i].step_in_hole = false;
+            }
+            feet_where_commanded(&mut obs, &cmds, &neutral);
+            obs[Leg::L2.index()].alive = false;
+            let stepping_down = phase(&cmds[r1]) == StepPhase::StepDown;
+            if hole_from.is_none() && five_legged && t > 8.0 && stepping_down {
+                hole_from = Some(t);
+            }
+            let found = findings.iter().any(|f| f.1 == Leg::R1);
+            if hole_from.is_some() && !found && stepping_down {
+                obs[r1].ground_contact = false;
+                obs[r1].step_in_hole = true;
+            }
+            if found {
+                obs[r1].foot[0] += r1_moved_m;
+            }
+            t += DT;
+        }
+        assert!(hole_from.is_some(), "the five-legged gait walked and R1 stepped down");
+        (findings, w.state(), held_up)
+    }
+
+    #[test]
+    fn on_five_legs_a_lift_with_too_little_margin_after_a_front_hole_backs_off_to_a_stop_every_foot_down() {
+        // R1's foot, re-placed behind its hole, stands 3 cm farther back still; the feet behind it
+        // step clear of the hole it found. A lift then leaves too little margin.
+        let (findings, state, held_up) = five_legs_r1_re_placed_after_a_hole(-0.03);
+        assert!(findings.contains(&(Finding::Hole, Leg::R1)), "{findings:?}");
+        assert!(findings.contains(&(Finding::Cliff, Leg::R1)), "{findings:?}");
+        assert!(!held_up, "no foot is held up: each carries the body while it backs off");
+        assert_eq!(state, WalkState::StoppedAtCliff);
+    }
+
+    #[test]
+    fn only_a_lift_soon_after_a_front_hole_on_fewer_legs_is_judged_by_the_margin_of_the_feet_that_stay() {
+        let (mut w, in_use, neutral) = walker_losing_l2();
+        let mut obs = standing_on_flat_ground();
+        obs[Leg::L2.index()].alive = false;
+        let mut t = 0.0;
+        // Walk on until, on five legs, some leg is about to lift.
+        let dc = loop {
+            w.set_legs_in_use(in_use);
+            let cmds = w.tick(t, &obs);
+            for (o, c) in obs.iter_mut().zip(&cmds) {
+                o.ground_contact = matches!(phase(c), StepPhase::StepDown | StepPhase::Stance);
+            }
+            obs[Leg::L2.index()].alive = false;
+            t += DT;
+            let dc = DT / w.gait.cycle_s as f64;
+            let five_legged = !w.gait().usable[Leg::L2.index()] && w.state() == WalkState::Walking;
+            if five_legged && (0..LEG_COUNT).any(|i| w.lifts_now(i, dc)) {
+                break dc;
+            }
+            assert!(t < 20.0, "the five-legged gait lifts a leg");
+        };
+        // The feet that stay down, centred on the body, or all of them 0.3 m ahead of it.
+        let staying: Vec<usize> = (0..LEG_COUNT)
+            .filter(|&i| w.gait().usable[i] && !w.lifts_now(i, dc))
+            .collect();
+        let mean = |k: usize| staying.iter().map(|&i| neutral[i][k]).sum::<f32>() / staying.len() as f32;
+        let place = |obs: &mut [LegObservation; LEG_COUNT], ahead: f32| {
+            for &i in &staying {
+                obs[i].ground_contact = true;
+                obs[i].foot[0] = neutral[i][0] - mean(0) + ahead;
+                obs[i].foot[1] = neutral[i][1] - mean(1);
+            }
+        };
+        let now = t;
+        place(&mut obs, 0.0);
+        w.cliff.front_hole_s = Some(now - 0.5);
+        w.cliff.front_hole_leg = Some(Leg::R1.index());
+        assert!(!w.lift_unsafe_near_front_hole(now, dc, &obs), "a wide polygon");
+        place(&mut obs, 0.3);
+        assert!(w.lift_unsafe_near_front_hole(now, dc, &obs), "the body behind its feet");
+        w.cliff.front_hole_s = None;
+        assert!(
+            !w.lift_unsafe_near_front_hole(now, dc, &obs),
+            "no front hole: the gait's own margin stands"
+        );
+        w.cliff.front_hole_s = Some(now - 10.0);
+        assert!(!w.lift_unsafe_near_front_hole(now, dc, &obs), "a front hole long ago");
     }
 
     #[test]

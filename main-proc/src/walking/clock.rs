@@ -251,7 +251,7 @@ impl Walker {
     }
 
     /// True if leg `i` ends its stance (lifts) as the clock advances by `dc` step cycles.
-    fn lifts_now(&self, i: usize, dc: f64) -> bool {
+    pub(super) fn lifts_now(&self, i: usize, dc: f64) -> bool {
         let u = self.gait.leg_phase(i, self.clock);
         self.gait.usable[i] && !self.landing_late[i] && u >= self.gait.swing_fraction() && u as f64 + dc >= 1.0
     }
@@ -339,6 +339,13 @@ impl Walker {
                     tracing::info!(leg = %Leg::ALL[k], sim_s = now_s, "supporting foot sinks on an edge before the others lift");
                     blocked = Some(k);
                     self.on_hole(k, now_s, Finding::Perch);
+                }
+                if blocked.is_none()
+                    && !retreating
+                    && self.state != WalkState::BackingOff
+                    && self.lift_unsafe_near_front_hole(now_s, dc, legs)
+                {
+                    blocked = self.back_off_before_unsafe_lift(now_s);
                 }
                 // The next leg to lift waits for every leg that is still landing: the legs in the
                 // air may only leave when the ones that should carry the body do.

@@ -158,6 +158,7 @@ impl Walker {
             // one front leg left, its repeats are the two rims of one hole as often: it tries its
             // footholds, and runs out of them at a cliff.)
             let previous = self.cliff.front_hole_s.replace(now_s);
+            self.cliff.front_hole_leg = Some(i);
             if previous.is_some_and(|t| now_s - t <= window) {
                 return self.stop_at_cliff(i, now_s);
             }
