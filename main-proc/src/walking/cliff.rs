@@ -113,16 +113,20 @@ impl Walker {
         // to tell a polygon narrowed by a re-placed foot from its own.)
         let judged =
             !self.gait.usable.iter().all(|u| *u) && self.gait.stability_margin_m > self.params.min_lift_margin_m;
-        if !judged || !near_front_hole || !(0..LEG_COUNT).any(|i| self.lifts_now(i, dc)) {
+        if !judged || !near_front_hole {
             return false;
         }
-        let mut feet = [[0.0f32; 2]; LEG_COUNT];
-        let mut n = 0;
+        let (mut feet, mut n, mut lifting) = ([[0.0f32; 2]; LEG_COUNT], 0, false);
         for (j, leg) in legs.iter().enumerate() {
-            if leg.alive && self.gait.usable[j] && leg.ground_contact && !self.lifts_now(j, dc) {
+            if self.lifts_now(j, dc) {
+                lifting = true;
+            } else if leg.alive && self.gait.usable[j] && leg.ground_contact {
                 feet[n] = [leg.foot[0], leg.foot[1]];
                 n += 1;
             }
+        }
+        if !lifting {
+            return false;
         }
         // (Fewer than three of them with contact, a foot's contact chattering, say nothing of
         // where the body stands.)

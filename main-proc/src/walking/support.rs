@@ -130,6 +130,22 @@ pub(super) const BACKING_OFF: usize = 1;
 /// Per leg, in each of those: its usual touch-down height.
 pub(super) type TouchDownHeights = [[TouchDownHeight; 2]; LEG_COUNT];
 
+/// A touch-down judged against its leg's usual height.
+#[derive(Debug, Clone, Copy)]
+struct TouchDownJudgement {
+    /// Where the usual height is learnt ([`TOUCH_DOWN`] or [`BACKING_OFF`]).
+    at: usize,
+    /// The foot's height above the plane of the supporting feet (m).
+    height: f32,
+    /// How far that is below the usual height (m), and the perch depth (m).
+    below: f32,
+    depth: f32,
+    /// The usual height is learnt.
+    learnt: bool,
+    /// Below it by more than the perch depth, and not the foothold taken after a perch.
+    looks_perched: bool,
+}
+
 /// The support plane's memory and the catch after a slip.
 #[derive(Debug, Clone)]
 pub(super) struct Support {
@@ -262,10 +278,9 @@ impl Walker {
         known.perch_depth_m(self.params.perch_depth_m, self.params.perch_scatter_factor)
     }
 
-    /// Foot `i`'s touch-down judged against its leg's usual height: where it was judged, its
-    /// height above the supporting feet, how far that is below the usual, and the perch depth.
-    /// `None` where no plane can be fitted.
-    fn touch_down_judgement(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> Option<(usize, f32, f32, f32)> {
+    /// Foot `i`'s touch-down judged against its leg's usual height; `None` where no plane can be
+    /// fitted.
+    fn touch_down_judgement(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> Option<TouchDownJudgement> {
         let height = self.height_above_support(i, legs)?;
         let at = if self.state == WalkState::BackingOff {
             BACKING_OFF
@@ -273,19 +288,20 @@ impl Walker {
             TOUCH_DOWN
         };
         let known = self.support.touch_down_height[i][at];
-        Some((at, height, known.usual - height, self.perch_depth_m(&known)))
-    }
-
-    /// True if foot `i`'s touch-down looks perched: below its usual height by more than the
-    /// perch depth, once that height is learnt. After a perch the next foothold is taken as it
-    /// is: if it looks no better, the difference may be the leg's, not the ground's (and it is
-    /// learnt). If it slips, the slip check catches it.
-    fn looks_perched(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
-        let Some((at, _, below, depth)) = self.touch_down_judgement(i, legs) else {
-            return false;
-        };
-        let known = self.support.touch_down_height[i][at];
-        !self.support.perched_before[i] && known.learnt >= TOUCH_DOWNS_LEARNT && below > depth
+        // After a perch the next foothold is taken as it is: if it looks no better, the
+        // difference may be the leg's, not the ground's (and it is learnt). If it slips, the slip
+        // check catches it.
+        let below = known.usual - height;
+        let depth = self.perch_depth_m(&known);
+        let looks_perched = !self.support.perched_before[i] && known.learnt >= TOUCH_DOWNS_LEARNT && below > depth;
+        Some(TouchDownJudgement {
+            at,
+            height,
+            below,
+            depth,
+            learnt: known.learnt >= TOUCH_DOWNS_LEARNT,
+            looks_perched,
+        })
     }
 
     /// True while foot `i`, down for fewer than `perch_confirm_ticks` frames, looked perched on
@@ -295,7 +311,7 @@ impl Walker {
         if self.contact_ticks[i] >= self.params.perch_confirm_ticks {
             return false;
         }
-        if !self.support.perch_suspected[i] && self.looks_perched(i, legs) {
+        if !self.support.perch_suspected[i] && self.touch_down_judgement(i, legs).is_some_and(|j| j.looks_perched) {
             tracing::debug!(leg = %Leg::ALL[i], "touch-down looks perched: a second look on later frames");
             self.support.perch_suspected[i] = true;
         }
@@ -308,18 +324,16 @@ impl Walker {
     /// usual height.
     pub(super) fn perched(&mut self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> bool {
         self.support.perch_suspected[i] = false;
-        let Some((at, height, below, depth)) = self.touch_down_judgement(i, legs) else {
+        let Some(j) = self.touch_down_judgement(i, legs) else {
             return false;
         };
-        tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "touch-down");
-        if self.looks_perched(i, legs) {
-            self.support.perched_before[i] = true;
+        tracing::debug!(leg = %Leg::ALL[i], height_mm = j.height * 1e3, below_usual_mm = j.below * 1e3, "touch-down");
+        self.support.perched_before[i] = j.looks_perched;
+        if j.looks_perched {
             return true;
         }
-        self.support.perched_before[i] = false;
-        let known = self.support.touch_down_height[i][at];
-        self.support.touch_down_height[i][at].learn(height, depth);
-        self.support.landed_below[i] = (known.learnt >= TOUCH_DOWNS_LEARNT).then_some(below);
+        self.support.touch_down_height[i][j.at].learn(j.height, j.depth);
+        self.support.landed_below[i] = j.learnt.then_some(j.below);
         false
     }
 
