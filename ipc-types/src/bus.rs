@@ -40,7 +40,7 @@ use iceoryx2::prelude::*;
 use crate::names::Leg;
 use crate::process::RejectLog;
 use crate::semaphore::{SemIpc, SemaphoreListener};
-use crate::service::{MAX_LISTENERS, MAX_NODES_PER_SERVICE, MAX_NOTIFIERS, Namespace, Topic};
+use crate::service::{EVENT_ID_MAX, MAX_LISTENERS, MAX_NODES_PER_SERVICE, MAX_NOTIFIERS, Namespace, Topic};
 use crate::transport::{
     DatagramSocket, PeerAddress, Readiness, Sent, SocketError, Transport, remove_socket_dir, wait_readable,
 };
@@ -512,6 +512,7 @@ fn event_service<S: iceoryx2::service::Service>(
         .max_notifiers(MAX_NOTIFIERS)
         .max_listeners(MAX_LISTENERS)
         .max_nodes(MAX_NODES_PER_SERVICE)
+        .event_id_max_value(EVENT_ID_MAX)
         .open_or_create()
         .map_err(|x| e(format!("{x:?}")))
 }

@@ -11,12 +11,18 @@
 //! its own thread ([`WaitTimer`]: `timer_create` with `SIGEV_THREAD_ID`), whose signal
 //! ([`TIMER_SIGNAL`], a no-op handler without `SA_RESTART`) makes `sem_wait` return. A timer that
 //! fires in the moment between arming and entering `sem_wait` would be lost, so after its first
-//! expiry it repeats every [`TIMER_REPEAT`] until the wait disarms it.
+//! expiry it repeats every [`TIMER_REPEAT`] until it is set again. Setting a timer is a system
+//! call (two a wait, arming and disarming, were a tenth of a leg-proc's CPU in lockstep), so a
+//! wait that ends early leaves its timer armed, and the next wait keeps it if it fires before that
+//! wait's deadline but not within [`TIMER_KEPT_AHEAD`]: a leg-proc waiting for its frame with a
+//! long timeout sets its timer about once in that time, and the kept timer fires early only if the
+//! process waits that long; it is then set to the deadline again and the wait goes on.
 //!
 //! Stop signals. iceoryx2 installs its SIGINT/SIGTERM handler without `SA_RESTART`, so a stop
 //! signal ends a semaphore wait at once, as it ends a `ppoll` (a handler with `SA_RESTART` would
 //! let the kernel restart the futex wait, and the stop would wait for the timer).
 
+use std::cell::Cell;
 use std::fmt::Debug;
 use std::sync::Once;
 use std::time::{Duration, Instant};
@@ -65,8 +71,12 @@ impl iceoryx2::service::internal::ServiceInternal<SemIpc> for SemIpc {}
 /// The signal a [`WaitTimer`] sends to its thread.
 pub const TIMER_SIGNAL: libc::c_int = libc::SIGALRM;
 
-/// How often an expired [`WaitTimer`] fires again until it is disarmed.
+/// How often an expired [`WaitTimer`] fires again until it is set again.
 pub const TIMER_REPEAT: Duration = Duration::from_millis(1);
+
+/// A wait keeps the timer an earlier wait left armed (instead of setting it to its own deadline)
+/// only if it fires no earlier than this from now, so a kept timer rarely cuts a wait short.
+pub const TIMER_KEPT_AHEAD: Duration = Duration::from_millis(20);
 
 extern "C" fn on_timer_signal(_: libc::c_int) {}
 
@@ -102,7 +112,7 @@ pub struct WaitTimer {
 }
 
 impl WaitTimer {
-    /// A disarmed timer on CLOCK_MONOTONIC that signals the calling thread.
+    /// An unarmed timer on CLOCK_MONOTONIC that signals the calling thread.
     pub fn new() -> Result<Self, TimerError> {
         install_timer_handler();
         // SAFETY: a zeroed sigevent is valid; we fill in the fields of SIGEV_THREAD_ID, and the
@@ -133,13 +143,9 @@ impl WaitTimer {
         unsafe { libc::timer_settime(self.timer, 0, &value, std::ptr::null_mut()) };
     }
 
-    /// Fires after `after` (at least a nanosecond), then every [`TIMER_REPEAT`] until disarmed.
+    /// Fires after `after` (at least a nanosecond), then every [`TIMER_REPEAT`] until set again.
     pub fn arm(&self, after: Duration) {
         self.set(after.max(Duration::from_nanos(1)), TIMER_REPEAT);
-    }
-
-    pub fn disarm(&self) {
-        self.set(Duration::ZERO, Duration::ZERO);
     }
 }
 
@@ -155,6 +161,8 @@ impl Drop for WaitTimer {
 pub struct SemaphoreListener {
     listener: Listener<SemIpc>,
     timer: WaitTimer,
+    /// When the timer fires (first), if it is armed; it stays armed after a wait.
+    timer_fires_at: Cell<Option<Instant>>,
 }
 
 impl SemaphoreListener {
@@ -162,7 +170,26 @@ impl SemaphoreListener {
         Ok(SemaphoreListener {
             listener,
             timer: WaitTimer::new()?,
+            timer_fires_at: Cell::new(None),
         })
+    }
+
+    /// Bounds a wait that ends at `deadline`: keeps the armed timer if it fires before the
+    /// deadline and at least [`TIMER_KEPT_AHEAD`] from `now`, else sets it to the deadline.
+    fn bound_wait(&self, now: Instant, deadline: Instant) {
+        let kept = self
+            .timer_fires_at
+            .get()
+            .is_some_and(|at| at <= deadline && at >= now + TIMER_KEPT_AHEAD);
+        if !kept {
+            self.timer.arm(deadline.saturating_duration_since(now));
+            self.timer_fires_at.set(Some(deadline));
+        }
+    }
+
+    /// True if the timer has fired (so a signal before the deadline may be its own).
+    fn timer_fired(&self, now: Instant) -> bool {
+        self.timer_fires_at.get().is_some_and(|at| at <= now)
     }
 
     /// Takes in pending notifications without blocking: `None` if there were none.
@@ -183,27 +210,29 @@ impl SemaphoreListener {
             std::thread::sleep(timeout);
             return self.poll().unwrap_or(Woken::TimedOut);
         }
-        let deadline = Instant::now() + timeout;
-        self.timer.arm(timeout);
-        let woken = loop {
+        let now = Instant::now();
+        let deadline = now + timeout;
+        self.bound_wait(now, deadline);
+        loop {
             // The wait takes in (drains) what woke it.
             let mut events = 0usize;
             let waited = self.listener.blocking_wait(|_| events += 1);
             if events > 0 {
-                break Woken::Notified;
+                return Woken::Notified;
             }
+            let now = Instant::now();
             match (waited, self.poll()) {
-                (_, Some(w)) => break w,
+                (_, Some(w)) => return w,
                 // Woken without an event (a notification already taken in): wait on.
-                (Ok(_), None) if Instant::now() < deadline => {}
-                (Ok(_), None) => break Woken::TimedOut,
-                // A signal: the timer's (past the deadline), or another one.
-                (Err(_), None) if Instant::now() >= deadline => break Woken::TimedOut,
-                (Err(_), None) => break Woken::Interrupted,
+                (Ok(_), None) if now < deadline => {}
+                (Ok(_), None) => return Woken::TimedOut,
+                // A signal: the timer's past the deadline, a kept timer's before it (wait on to
+                // the deadline), or another one.
+                (Err(_), None) if now >= deadline => return Woken::TimedOut,
+                (Err(_), None) if self.timer_fired(now) => self.bound_wait(now, deadline),
+                (Err(_), None) => return Woken::Interrupted,
             }
-        };
-        self.timer.disarm();
-        woken
+        }
     }
 }
 
@@ -272,6 +301,53 @@ mod tests {
                 Woken::TimedOut,
                 "the notification was drained"
             );
+        }
+        assert!(crate::bus::remove_namespace_leftovers(&ns));
+    }
+
+    /// Guards the timer a wait woken early leaves armed: a later wait ends at its own deadline,
+    /// neither at the kept timer's (earlier) one nor interrupted by it.
+    #[test]
+    fn a_wait_after_one_woken_early_ends_at_its_own_deadline() {
+        let ns = crate::Namespace::new(&format!("unit-sem-kept-{}", std::process::id())).unwrap();
+        {
+            let open = |name: &str| {
+                crate::bus::Bus::open_with(
+                    &ns,
+                    name,
+                    crate::bus::Signals::Ignore,
+                    crate::Transport::Iceoryx2Sem,
+                    None,
+                )
+                .unwrap()
+            };
+            let bus = open("sem-kept-test");
+            let waker = bus.waker(crate::bus::Wake::MainProc).unwrap();
+            let sender_bus = open("sem-kept-sender");
+            let status = sender_bus
+                .outbox::<crate::msg::LegStatus>(crate::Topic::LegStatus)
+                .unwrap();
+            let timed_out_after = |timeout: Duration| {
+                let start = Instant::now();
+                assert_eq!(waker.wait(timeout), Woken::TimedOut, "a wait of {timeout:?}");
+                start.elapsed()
+            };
+            // Woken at once: its 300 ms timer stays armed.
+            status.send(crate::msg::LegStatus::default()).unwrap();
+            assert_eq!(waker.wait(Duration::from_millis(300)), Woken::Notified);
+            // A shorter wait is not left to the longer timer.
+            let took = timed_out_after(Duration::from_millis(40));
+            assert!(took < Duration::from_millis(250), "a 40 ms wait took {took:?}");
+            assert!(took >= Duration::from_millis(40), "a 40 ms wait took {took:?}");
+            // Woken at once again, then a longer wait: the kept timer fires within it, and it
+            // waits on to its own deadline.
+            status.send(crate::msg::LegStatus::default()).unwrap();
+            assert_eq!(waker.wait(Duration::from_millis(100)), Woken::Notified);
+            let took = timed_out_after(Duration::from_millis(250));
+            assert!(took >= Duration::from_millis(250), "a 250 ms wait took {took:?}");
+            // After a timeout, the next wait is bounded afresh.
+            let took = timed_out_after(Duration::from_millis(30));
+            assert!(took >= Duration::from_millis(30), "a 30 ms wait took {took:?}");
         }
         assert!(crate::bus::remove_namespace_leftovers(&ns));
     }

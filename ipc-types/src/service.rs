@@ -241,6 +241,10 @@ pub const MAX_NODES_PER_SERVICE: usize = 48;
 pub const MAX_NOTIFIERS: usize = 24;
 /// Most listeners on one event service.
 pub const MAX_LISTENERS: usize = 12;
+/// The greatest event id of a wake-up event. Every notification carries id 0 (a wake-up says
+/// only "look at your inboxes"), and a listener's wait scans one counter per possible id, so
+/// iceoryx2's default of 255 would cost 256 atomic swaps at every wait.
+pub const EVENT_ID_MAX: usize = 0;
 
 /// Processes that receive over a socket transport: body-sim, main-proc and six leg-procs.
 pub const SOCKET_ENDPOINTS: usize = 8;
