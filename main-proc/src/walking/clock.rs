@@ -43,6 +43,12 @@ impl Walker {
                 GaitChange::next_stage(&in_use, &self.gait.usable, self.foot_shift, now_s)
             }
             Some(c) => c.stage,
+            // A leg whose leg-proc fell silent is limp: the old gait must not walk on to its next
+            // touch-down on the legs that share the ground with it. The walk holds for it with
+            // every other foot down (`check_silent_legs`), and the change starts from there.
+            None if (0..LEG_COUNT).any(|i| !in_use[i] && self.support.silent_in_walk[i]) => {
+                Stage::ToSafeMoment { stop_at: self.clock }
+            }
             None => Stage::ToSafeMoment {
                 stop_at: self.next_touch_down(self.clock),
             },
@@ -52,6 +58,11 @@ impl Walker {
             target,
             stage,
         });
+    }
+
+    /// A gait change waits at its safe moment: the clock has reached it.
+    pub(super) fn at_safe_moment(&self) -> bool {
+        matches!(self.change, Some(GaitChange { stage: Stage::ToSafeMoment { stop_at }, .. }) if self.clock >= stop_at - 1e-9)
     }
 
     /// A gait change holds the walk: a leg is being put down, or the body shifts.
@@ -73,9 +84,10 @@ impl Walker {
         let contact = |i: usize| !legs[i].alive || legs[i].ground_contact;
         match change.stage {
             Stage::ToSafeMoment { stop_at } => {
+                // (A caught foot that stands is down: only one still coming down is waited for.)
                 let busy = self.state == WalkState::BackingOff
                     || self.footholds.replacing.iter().any(Option::is_some)
-                    || self.support.catching.iter().any(Option::is_some);
+                    || self.support.catching.contains(&Some(false));
                 let still = matches!(self.state, WalkState::Standing | WalkState::StoppedAtCliff) || self.standing_safe;
                 let at_stop = still || self.clock >= stop_at - 1e-9;
                 let all_down = (0..LEG_COUNT).all(contact) && !self.landing_late.iter().any(|l| *l);

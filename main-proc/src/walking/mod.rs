@@ -196,6 +196,7 @@ impl Walker {
 
     /// One tick at simulation time `now_s`: the command for every leg.
     pub fn tick(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> [LegCommand; LEG_COUNT] {
+        let heard: [bool; LEG_COUNT] = std::array::from_fn(|i| legs[i].alive);
         // A leg out of the walk (lesioned, held up) counts as silent: its contact is masked to
         // true and it supports nothing.
         let masked: [LegObservation; LEG_COUNT] = std::array::from_fn(|i| LegObservation {
@@ -227,7 +228,8 @@ impl Walker {
         self.check_replacements(now_s, legs);
         self.check_slips(now_s, dt, legs);
         self.check_cliff(now_s, legs);
-        let replacing = self.settle_catches(legs);
+        let holding_for_silent_leg = self.check_silent_legs(now_s, heard, legs);
+        let replacing = self.settle_catches(legs) || holding_for_silent_leg;
         self.advance_change(now_s, legs);
         self.advance_clock(now_s, dt, legs, replacing);
         let supporting: [Option<[f32; 3]>; LEG_COUNT] =
@@ -283,6 +285,9 @@ impl Walker {
         let (phase, progress) = match self.nominal(i) {
             // Still landing: it goes on stepping down.
             _ if self.landing_late[i] => (StepPhase::StepDown, 1.0),
+            // Held where a gait change waits for every foot down: a foot about to lift stays down
+            // at the end of its stance.
+            (StepPhase::Lift, _) if self.at_safe_moment() => (StepPhase::Stance, 1.0),
             nominal => nominal,
         };
         LegCommand {

@@ -181,6 +181,11 @@ pub(super) struct Support {
     pub(super) stance_height: [Option<StanceHeight>; LEG_COUNT],
     /// Per leg being caught: the foothold it steps down at, if not where it is (m).
     pub(super) catch_dx: [Option<f32>; LEG_COUNT],
+    /// Per leg: its leg-proc was heard from on the last tick.
+    pub(super) heard: [bool; LEG_COUNT],
+    /// Per leg: its leg-proc fell silent while the leg was in the walk, and the walk holds
+    /// (every other foot down) until the lesion takes the leg out or it is heard from again.
+    pub(super) silent_in_walk: [bool; LEG_COUNT],
 }
 
 impl Support {
@@ -197,6 +202,8 @@ impl Support {
             sunk_frames: [0; LEG_COUNT],
             stance_height: [None; LEG_COUNT],
             catch_dx: [None; LEG_COUNT],
+            heard: [false; LEG_COUNT],
+            silent_in_walk: [false; LEG_COUNT],
         }
     }
 
@@ -454,25 +461,7 @@ impl Walker {
                 tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "supporting foot slipped off an edge");
                 self.footholds.safe_dx[i] = legs[i].foot_dx - self.params.stride_m;
                 self.remember_hole(i, legs);
-                // The body is about to tip over the lost foot: every foot in the air comes
-                // straight down to catch it, unless that is near a known hole (the edge the
-                // foot slipped off, for the other front foot): then down at its safe spot.
-                for j in (0..LEG_COUNT).filter(|&j| j != i && !supporting[j] && legs[j].alive) {
-                    if self.footholds.replacing[j].is_none()
-                        && self.cliff.held_up != Some(j)
-                        && self.support.catching[j].is_none()
-                    {
-                        self.support.catching[j] = Some(false);
-                        self.landing_late[j] = false;
-                        let here = self.odometry.pose().to_ground([legs[j].foot[0], legs[j].foot[1]]);
-                        let clear = self.footholds.known_holes.is_clear(
-                            here,
-                            self.stepper(j),
-                            self.params.known_hole_keep_out_m,
-                        );
-                        self.support.catch_dx[j] = (!clear).then(|| self.safe_foothold(j));
-                    }
-                }
+                self.catch_feet_in_the_air(i, &supporting, legs);
                 self.on_hole(i, now_s, Finding::Slip);
                 if let Some(r) = &mut self.footholds.replacing[i] {
                     r.slipped = true;
@@ -481,6 +470,69 @@ impl Walker {
                 self.support.stance_height = [None; LEG_COUNT];
             }
         }
+    }
+
+    /// The body is about to tip over the lost support of leg `lost`: every foot in the air comes
+    /// straight down to catch it, unless that is near a known hole (the edge a foot slipped off,
+    /// for the other front foot): then down at its safe spot.
+    fn catch_feet_in_the_air(
+        &mut self,
+        lost: usize,
+        supporting: &[bool; LEG_COUNT],
+        legs: &[LegObservation; LEG_COUNT],
+    ) {
+        for j in (0..LEG_COUNT).filter(|&j| j != lost && !supporting[j] && legs[j].alive) {
+            if self.footholds.replacing[j].is_none()
+                && self.cliff.held_up != Some(j)
+                && self.support.catching[j].is_none()
+            {
+                self.support.catching[j] = Some(false);
+                self.landing_late[j] = false;
+                let here = self.odometry.pose().to_ground([legs[j].foot[0], legs[j].foot[1]]);
+                let clear =
+                    self.footholds
+                        .known_holes
+                        .is_clear(here, self.stepper(j), self.params.known_hole_keep_out_m);
+                self.support.catch_dx[j] = (!clear).then(|| self.safe_foothold(j));
+            }
+        }
+    }
+
+    /// A leg-proc that falls silent leaves its leg limp: if the leg carried the body, the body
+    /// tips over its corner at once, long before the lesion takes the leg out of the gait (its
+    /// injury messages are missed for a deadline first). So when a leg in the walk falls silent,
+    /// every foot in the air comes down as after a slip, and the walk holds, every other foot
+    /// down, until the leg is out of the walk or heard from again. (A status that is only late
+    /// is stood in for by the last one, `timing.paced_silent_after_s`: that is not silence.)
+    /// `heard`: the leg-procs heard from this tick, before legs out of the walk are masked. True
+    /// while the walk holds for a silent leg.
+    pub(super) fn check_silent_legs(
+        &mut self,
+        now_s: f64,
+        heard: [bool; LEG_COUNT],
+        legs: &[LegObservation; LEG_COUNT],
+    ) -> bool {
+        let walking = matches!(self.state, WalkState::Walking | WalkState::Paused);
+        for (i, &heard_now) in heard.iter().enumerate() {
+            if heard_now || !self.in_walk(i) {
+                self.support.silent_in_walk[i] = false;
+            } else if self.support.heard[i] && walking && !self.support.silent_in_walk[i] && self.carried_body(i) {
+                tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "leg-proc silent: every foot comes down and the walk holds for its lesion");
+                self.support.silent_in_walk[i] = true;
+                let supporting: [bool; LEG_COUNT] = std::array::from_fn(|j| self.in_stance(j, legs));
+                self.catch_feet_in_the_air(i, &supporting, legs);
+            }
+        }
+        self.support.heard = heard;
+        self.support.silent_in_walk.iter().any(|s| *s)
+    }
+
+    /// True if leg `i` was in stance in the walk on the last tick, whether or not it is heard
+    /// from now.
+    fn carried_body(&self, i: usize) -> bool {
+        self.footholds.replacing[i].is_none()
+            && self.cliff.held_up != Some(i)
+            && self.prev_phase[i] == StepPhase::Stance
     }
 
     /// The catch after a slip: a foot stepping straight down stands once it has contact, and the
@@ -493,7 +545,10 @@ impl Walker {
             }
         }
         let caught_feet_down = self.support.catching.iter().all(|c| *c != Some(false));
-        if caught_feet_down && self.footholds.replacing.iter().all(Option::is_none) {
+        // Caught feet stand while the walk holds for a silent leg or a gait change waits for
+        // every foot down (the clock may stand mid-swing: walking on would lift them again).
+        let held = self.support.silent_in_walk.iter().any(|s| *s) || self.at_safe_moment();
+        if caught_feet_down && self.footholds.replacing.iter().all(Option::is_none) && !held {
             self.support.catching = [None; LEG_COUNT];
             self.support.catch_dx = [None; LEG_COUNT];
         }
@@ -878,5 +933,90 @@ mod tests {
             t += DT;
         }
         panic!("R1 never swung while L1 stood");
+    }
+    /// Walks on flat ground (every foot stepping down or standing has contact) until `leg` stands
+    /// while the other tripod swings; the time of the next tick.
+    fn walk_until_standing_beside_a_swing(w: &mut Walker, obs: &mut [LegObservation; LEG_COUNT], leg: usize) -> f64 {
+        let mut t = 0.0;
+        loop {
+            let cmds = w.tick(t, obs);
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            t += DT;
+            let swinging = (0..LEG_COUNT).any(|i| phase(&cmds[i]) == StepPhase::Swing);
+            if t > 2.0 && phase(&cmds[leg]) == StepPhase::Stance && swinging {
+                return t;
+            }
+            assert!(t < 5.0, "the scenario never came");
+        }
+    }
+
+    #[test]
+    fn a_supporting_leg_whose_leg_proc_falls_silent_brings_every_foot_down_and_the_gait_changes_from_there() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let l3 = Leg::L3.index();
+        let mut t = walk_until_standing_beside_a_swing(&mut w, &mut obs, l3);
+        // L3's leg-proc falls silent: its leg is limp, and the body would tip over its corner.
+        obs[l3].alive = false;
+        let clock = w.cycle_clock();
+        let mut cmds = w.tick(t, &obs);
+        let in_air: Vec<usize> = (0..LEG_COUNT).filter(|&i| !w.in_stance(i, &obs) && i != l3).collect();
+        assert!(!in_air.is_empty());
+        for &i in &in_air {
+            assert_eq!(phase(&cmds[i]), StepPhase::StepDown, "{} comes down", Leg::ALL[i]);
+        }
+        // The walk holds, every other foot down, while the leg is silent and in the walk.
+        for _ in 0..40 {
+            t += DT;
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            cmds = w.tick(t, &obs);
+        }
+        assert_eq!(w.cycle_clock(), clock, "the walk holds");
+        // The lesion takes L3 out of the walk: the gait changes from where the walk holds, no
+        // foot lifted first.
+        let mut in_use = [true; LEG_COUNT];
+        in_use[l3] = false;
+        w.set_legs_in_use(in_use);
+        for _ in 0..100 {
+            t += DT;
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            cmds = w.tick(t, &obs);
+            if w.state() == WalkState::ChangingGait {
+                return;
+            }
+            for i in (0..LEG_COUNT).filter(|&i| i != l3) {
+                assert!(
+                    matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance),
+                    "{} stays down until the gait changes",
+                    Leg::ALL[i]
+                );
+            }
+        }
+        panic!("the gait never changed: {:?}", w.state());
+    }
+
+    #[test]
+    fn a_leg_whose_leg_proc_falls_silent_in_the_air_does_not_hold_the_walk() {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let l3 = Leg::L3.index();
+        let mut t = walk_until_standing_beside_a_swing(&mut w, &mut obs, l3);
+        let swinging = (0..LEG_COUNT).find(|&i| !w.in_stance(i, &obs)).unwrap();
+        obs[swinging].alive = false;
+        let clock = w.cycle_clock();
+        for _ in 0..20 {
+            let cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            t += DT;
+        }
+        assert!(w.cycle_clock() > clock, "the walk goes on until the lesion");
     }
 }
