@@ -706,15 +706,22 @@ pub struct GaitParams {
     pub max_body_shift_m: [f32; 2],
     /// A gait whose smallest static stability margin over its cycle (the distance of the body's
     /// centre from the nearest edge of the support polygon, at the nominal foot places) is below
-    /// this is not walked: the robot stands (m).
+    /// this is not walked: the robot stands (m). Of the gaits that keep it, the one of fewest
+    /// slots (the fastest) is walked: with a rear leg lost, four slots (16 mm) rather than three
+    /// (9.5 mm, which the loaded legs' give and a rim under a foot use up).
     pub min_stability_margin_m: f32,
     /// With fewer than six usable legs, soon after a front foot found a hole (within
     /// `cliff_window_cycles`): legs about to lift that would leave the body's centre less than
     /// this inside the polygon of the sensed feet that stay down mean the ground ahead is gone
     /// (the foot re-placed behind the hole has narrowed the polygon), and the robot backs off as
-    /// from a cliff, every foot down, instead of lifting them (m). Not for a gait whose own
-    /// margin is below this (a rear leg lost), nor for a front leg left alone.
+    /// from a cliff, every foot down, instead of lifting them (m). Only for a gait planned with
+    /// at least `lift_check_min_planned_margin_m`, and not for a front leg left alone.
     pub min_lift_margin_m: f32,
+    /// The check of `min_lift_margin_m` judges only gaits whose own margin is at least this (m):
+    /// the sensed margin of ordinary lifts falls some 9 mm below the plan (measured with a middle
+    /// leg lost, 21.9 mm planned), so a gait planned closer to the threshold (a rear leg lost,
+    /// 16 mm) would take ordinary lifts for unsafe ones.
+    pub lift_check_min_planned_margin_m: f32,
     /// When the gait changes, the body is moved over its planted feet to the new gait's place in
     /// this long (s).
     pub body_shift_s: f32,
@@ -761,8 +768,9 @@ impl Default for GaitParams {
             fewer_legs_stride_m: 0.06,
             fewer_legs_landing_s: 0.1,
             max_body_shift_m: [0.045, 0.03],
-            min_stability_margin_m: 0.008,
+            min_stability_margin_m: 0.012,
             min_lift_margin_m: 0.012,
+            lift_check_min_planned_margin_m: 0.018,
             body_shift_s: 0.6,
         }
     }

@@ -109,10 +109,10 @@ impl Walker {
         // cliff; one found before the gait changed to it is of the same track.)
         let near_front_hole = self.cliff.front_hole_s.is_some_and(|t| now_s - t <= window)
             && self.cliff.front_hole_leg.is_some_and(|k| !self.only_front_leg(k));
-        // (A gait whose own margin is below the lift margin, with a rear leg lost, leaves nothing
-        // to tell a polygon narrowed by a re-placed foot from its own.)
-        let judged =
-            !self.gait.usable.iter().all(|u| *u) && self.gait.stability_margin_m > self.params.min_lift_margin_m;
+        // (A gait planned close to the lift margin, with a rear leg lost, leaves nothing to tell a
+        // polygon narrowed by a re-placed foot from its own.)
+        let judged = !self.gait.usable.iter().all(|u| *u)
+            && self.gait.stability_margin_m >= self.params.lift_check_min_planned_margin_m;
         if !judged || !near_front_hole {
             return false;
         }
