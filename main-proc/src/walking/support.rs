@@ -527,12 +527,12 @@ impl Walker {
         self.support.silent_in_walk.iter().any(|s| *s)
     }
 
-    /// True if leg `i` was in stance in the walk on the last tick, whether or not it is heard
-    /// from now.
+    /// True if leg `i` carried the body on the last tick or was landing to carry it (in stance or
+    /// stepping down in the walk), whether or not it is heard from now.
     fn carried_body(&self, i: usize) -> bool {
         self.footholds.replacing[i].is_none()
             && self.cliff.held_up != Some(i)
-            && self.prev_phase[i] == StepPhase::Stance
+            && matches!(self.prev_phase[i], StepPhase::Stance | StepPhase::StepDown)
     }
 
     /// The catch after a slip: a foot stepping straight down stands once it has contact, and the
@@ -1007,7 +1007,7 @@ mod tests {
         let mut obs = standing_on_flat_ground();
         let l3 = Leg::L3.index();
         let mut t = walk_until_standing_beside_a_swing(&mut w, &mut obs, l3);
-        let swinging = (0..LEG_COUNT).find(|&i| !w.in_stance(i, &obs)).unwrap();
+        let swinging = (0..LEG_COUNT).find(|&i| w.prev_phase[i] == StepPhase::Swing).unwrap();
         obs[swinging].alive = false;
         let clock = w.cycle_clock();
         for _ in 0..20 {
