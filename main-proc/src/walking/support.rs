@@ -500,9 +500,11 @@ impl Walker {
 
     /// A leg-proc that falls silent leaves its leg limp: if the leg carried the body, the body
     /// tips over its corner at once, long before the lesion takes the leg out of the gait (its
-    /// injury messages are missed for a deadline first). So when a leg in the walk falls silent,
-    /// every foot in the air comes down as after a slip, and the walk holds, every other foot
-    /// down, until the leg is out of the walk or heard from again. (A status that is only late
+    /// injury messages are missed for a deadline first). So when a leg in the walk that carried
+    /// the body (or was landing to) falls silent, every foot in the air comes down as after a
+    /// slip, and the walk holds, every other foot down, until the leg is out of the walk or heard
+    /// from again. A leg that falls silent in the air is left to the lesion: its partners carry
+    /// the body. (A status that is only late
     /// is stood in for by the last one, `timing.paced_silent_after_s`: that is not silence.)
     /// `heard`: the leg-procs heard from this tick, before legs out of the walk are masked. True
     /// while the walk holds for a silent leg.
@@ -934,15 +936,21 @@ mod tests {
         }
         panic!("R1 never swung while L1 stood");
     }
+
+    /// Ground contact for every foot its command has stepping down or standing (flat ground).
+    fn contact_where_commanded(obs: &mut [LegObservation; LEG_COUNT], cmds: &[LegCommand; LEG_COUNT]) {
+        for i in 0..LEG_COUNT {
+            obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+        }
+    }
+
     /// Walks on flat ground (every foot stepping down or standing has contact) until `leg` stands
     /// while the other tripod swings; the time of the next tick.
     fn walk_until_standing_beside_a_swing(w: &mut Walker, obs: &mut [LegObservation; LEG_COUNT], leg: usize) -> f64 {
         let mut t = 0.0;
         loop {
             let cmds = w.tick(t, obs);
-            for i in 0..LEG_COUNT {
-                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
-            }
+            contact_where_commanded(obs, &cmds);
             t += DT;
             let swinging = (0..LEG_COUNT).any(|i| phase(&cmds[i]) == StepPhase::Swing);
             if t > 2.0 && phase(&cmds[leg]) == StepPhase::Stance && swinging {
@@ -970,9 +978,7 @@ mod tests {
         // The walk holds, every other foot down, while the leg is silent and in the walk.
         for _ in 0..40 {
             t += DT;
-            for i in 0..LEG_COUNT {
-                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
-            }
+            contact_where_commanded(&mut obs, &cmds);
             cmds = w.tick(t, &obs);
         }
         assert_eq!(w.cycle_clock(), clock, "the walk holds");
@@ -983,9 +989,7 @@ mod tests {
         w.set_legs_in_use(in_use);
         for _ in 0..100 {
             t += DT;
-            for i in 0..LEG_COUNT {
-                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
-            }
+            contact_where_commanded(&mut obs, &cmds);
             cmds = w.tick(t, &obs);
             if w.state() == WalkState::ChangingGait {
                 return;
@@ -1012,9 +1016,7 @@ mod tests {
         let clock = w.cycle_clock();
         for _ in 0..20 {
             let cmds = w.tick(t, &obs);
-            for i in 0..LEG_COUNT {
-                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
-            }
+            contact_where_commanded(&mut obs, &cmds);
             t += DT;
         }
         assert!(w.cycle_clock() > clock, "the walk goes on until the lesion");
