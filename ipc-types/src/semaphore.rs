@@ -130,22 +130,18 @@ impl WaitTimer {
         }
     }
 
-    fn set(&self, first: Duration, repeat: Duration) {
+    /// Fires after `after` (at least a nanosecond), then every [`TIMER_REPEAT`] until set again.
+    pub fn arm(&self, after: Duration) {
         let spec = |d: Duration| libc::timespec {
             tv_sec: d.as_secs() as libc::time_t,
             tv_nsec: d.subsec_nanos() as libc::c_long,
         };
         let value = libc::itimerspec {
-            it_interval: spec(repeat),
-            it_value: spec(first),
+            it_interval: spec(TIMER_REPEAT),
+            it_value: spec(after.max(Duration::from_nanos(1))),
         };
         // SAFETY: the timer is ours and alive; a valid itimerspec.
         unsafe { libc::timer_settime(self.timer, 0, &value, std::ptr::null_mut()) };
-    }
-
-    /// Fires after `after` (at least a nanosecond), then every [`TIMER_REPEAT`] until set again.
-    pub fn arm(&self, after: Duration) {
-        self.set(after.max(Duration::from_nanos(1)), TIMER_REPEAT);
     }
 }
 
@@ -249,19 +245,24 @@ mod tests {
         t(usage.ru_utime) + t(usage.ru_stime)
     }
 
+    /// A bus of node `name` in `ns` over the semaphore wake-up.
+    fn semaphore_bus(ns: &crate::Namespace, name: &str) -> crate::bus::Bus {
+        crate::bus::Bus::open_with(
+            ns,
+            name,
+            crate::bus::Signals::Ignore,
+            crate::Transport::Iceoryx2Sem,
+            None,
+        )
+        .unwrap()
+    }
+
     /// Guards against the semaphore wait of iceoryx2 0.10 that spins until its timeout.
     #[test]
     fn a_semaphore_wait_times_out_on_time_without_spinning() {
         let ns = crate::Namespace::new(&format!("unit-sem-{}", std::process::id())).unwrap();
         {
-            let bus = crate::bus::Bus::open_with(
-                &ns,
-                "sem-test",
-                crate::bus::Signals::Ignore,
-                crate::Transport::Iceoryx2Sem,
-                None,
-            )
-            .unwrap();
+            let bus = semaphore_bus(&ns, "sem-test");
             let waker = bus.waker(crate::bus::Wake::MainProc).unwrap();
             let cpu = cpu_time();
             let start = Instant::now();
@@ -276,14 +277,7 @@ mod tests {
             // Woken from another thread's node while blocked.
             let sender_ns = ns.clone();
             let sender = std::thread::spawn(move || {
-                let bus = crate::bus::Bus::open_with(
-                    &sender_ns,
-                    "sem-sender",
-                    crate::bus::Signals::Ignore,
-                    crate::Transport::Iceoryx2Sem,
-                    None,
-                )
-                .unwrap();
+                let bus = semaphore_bus(&sender_ns, "sem-sender");
                 let status = bus.outbox::<crate::msg::LegStatus>(crate::Topic::LegStatus).unwrap();
                 std::thread::sleep(Duration::from_millis(30));
                 status.send(crate::msg::LegStatus::default()).unwrap();
@@ -311,19 +305,9 @@ mod tests {
     fn a_wait_after_one_woken_early_ends_at_its_own_deadline() {
         let ns = crate::Namespace::new(&format!("unit-sem-kept-{}", std::process::id())).unwrap();
         {
-            let open = |name: &str| {
-                crate::bus::Bus::open_with(
-                    &ns,
-                    name,
-                    crate::bus::Signals::Ignore,
-                    crate::Transport::Iceoryx2Sem,
-                    None,
-                )
-                .unwrap()
-            };
-            let bus = open("sem-kept-test");
+            let bus = semaphore_bus(&ns, "sem-kept-test");
             let waker = bus.waker(crate::bus::Wake::MainProc).unwrap();
-            let sender_bus = open("sem-kept-sender");
+            let sender_bus = semaphore_bus(&ns, "sem-kept-sender");
             let status = sender_bus
                 .outbox::<crate::msg::LegStatus>(crate::Topic::LegStatus)
                 .unwrap();

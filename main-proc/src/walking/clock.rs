@@ -83,13 +83,13 @@ impl Walker {
         let Some(change) = self.change else { return };
         let contact = |i: usize| !legs[i].alive || legs[i].ground_contact;
         match change.stage {
-            Stage::ToSafeMoment { stop_at } => {
+            Stage::ToSafeMoment { .. } => {
                 // (A caught foot that stands is down: only one still coming down is waited for.)
                 let busy = self.state == WalkState::BackingOff
                     || self.footholds.replacing.iter().any(Option::is_some)
                     || self.support.catching.contains(&Some(false));
                 let still = matches!(self.state, WalkState::Standing | WalkState::StoppedAtCliff) || self.standing_safe;
-                let at_stop = still || self.clock >= stop_at - 1e-9;
+                let at_stop = still || self.at_safe_moment();
                 let all_down = (0..LEG_COUNT).all(contact) && !self.landing_late.iter().any(|l| *l);
                 if !busy && at_stop && all_down {
                     tracing::info!(sim_s = now_s, "every foot down: changing the gait");
