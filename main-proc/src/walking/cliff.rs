@@ -668,4 +668,65 @@ mod tests {
         }
         assert_eq!(w.step_cycles, cycles, "a stopped robot takes no more steps");
     }
+
+    /// A walker on flat ground that loses `first` (if any) before it walks, walks on until a
+    /// front foot put down at or ahead of its forward foothold finds no ground (from 10 s: the
+    /// edge of a cliff), and loses `second` `delay_s` after it starts backing off. Returns the
+    /// walker after 40 s.
+    fn leg_lost_while_backing_off(first: Option<Leg>, second: Leg, delay_s: f64) -> Walker {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = all(true);
+        let mut in_use = [true; LEG_COUNT];
+        if let Some(f) = first {
+            in_use[f.index()] = false;
+        }
+        let (mut t, mut backing_off_from) = (0.0, None);
+        while t < 40.0 {
+            if t > 1.0 {
+                w.set_legs_in_use(in_use);
+            }
+            let cmds = w.tick(t, &obs);
+            if w.state() == WalkState::BackingOff {
+                backing_off_from.get_or_insert(t);
+            }
+            if backing_off_from.is_some_and(|b| t >= b + delay_s) {
+                in_use[second.index()] = false;
+            }
+            for (i, c) in cmds.iter().enumerate() {
+                let over_edge =
+                    t > 10.0 && Leg::ALL[i].is_front() && phase(c) == StepPhase::StepDown && c.foothold_dx >= 0.0;
+                obs[i].ground_contact = !over_edge && !matches!(phase(c), StepPhase::Lift | StepPhase::Swing);
+                obs[i].step_in_hole = over_edge;
+                obs[i].alive = in_use[i];
+            }
+            t += DT;
+        }
+        assert!(backing_off_from.is_some(), "the walker backed off from the edge");
+        w
+    }
+
+    #[test]
+    fn a_leg_lost_while_backing_off_from_a_cliff_ends_the_retreat_and_the_gait_changes() {
+        // (The gait change waited at its safe moment for the walk to stop; the retreat waited
+        // for the clock the change held: the robot backed off for ever.)
+        for (first, second) in [
+            (None, Leg::L2),
+            (None, Leg::R3),
+            (Some(Leg::L2), Leg::R3),
+            (Some(Leg::R3), Leg::L2),
+        ] {
+            for delay_s in [0.0, 3.0] {
+                let w = leg_lost_while_backing_off(first, second, delay_s);
+                let case = format!("{first:?} then {second} {delay_s} s into the back-off");
+                assert!(w.change.is_none(), "{case}: the gait changed");
+                assert!(!w.gait.usable[second.index()] || w.standing_safe, "{case}");
+                let expected = if first.is_some() {
+                    WalkState::SafeStand
+                } else {
+                    WalkState::StoppedAtCliff
+                };
+                assert_eq!(w.state(), expected, "{case}");
+            }
+        }
+    }
 }

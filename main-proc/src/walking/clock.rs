@@ -383,11 +383,26 @@ impl Walker {
                         {
                             self.clock = self.clock.min(stop_at.max(before));
                         }
-                        if let Some(end) = self.cliff.retreat_until.filter(|end| self.clock >= *end) {
-                            self.clock = end;
+                        // A gait change (a leg lost or back) that waits at its safe moment ends
+                        // the retreat there: the change waits for the walk to stop, and the
+                        // retreat for the clock the change holds.
+                        let change_waits = self.at_safe_moment();
+                        if let Some(end) = self
+                            .cliff
+                            .retreat_until
+                            .filter(|end| self.clock >= *end || change_waits)
+                        {
+                            self.clock = self.clock.min(end);
                             self.cliff.retreat_until = None;
                             self.state = WalkState::StoppedAtCliff;
-                            tracing::warn!(sim_s = now_s, "stepped back from the cliff: the walk stops");
+                            if change_waits {
+                                tracing::warn!(
+                                    sim_s = now_s,
+                                    "a gait change waits: the retreat from the cliff ends here, and the walk stops"
+                                );
+                            } else {
+                                tracing::warn!(sim_s = now_s, "stepped back from the cliff: the walk stops");
+                            }
                         }
                         if self.clock.floor() > before {
                             self.step_cycles += 1;
