@@ -13,7 +13,9 @@
 //! limp. Lockstep (`--lockstep`): the next frame is simulated only when every live leg-proc has
 //! answered the last one, and sent only when main-proc has answered its body frame too (the
 //! physics runs while main-proc computes its gait command); a process that has not answered
-//! within the wall-clock timeout is silent, and a silent leg goes limp, until it answers again.
+//! within the wall-clock timeout is silent (not waited for), and a silent leg goes limp
+//! `paced_silent_after_s` after its last answer in simulated time, as paced, until it answers
+//! again.
 //! A walk finding is judged against the true feet of the last frame sent: the one it was made on,
 //! unless it comes after the next frame went out (a late main-proc).
 //!
@@ -156,6 +158,8 @@ struct Peer {
     answered_seq: u64,
     /// Simulated time of that frame (s).
     answered_s: f64,
+    /// It has answered at least once.
+    ever_answered: bool,
     silent: bool,
 }
 
@@ -164,8 +168,18 @@ impl Peer {
         Peer {
             answered_seq: 0,
             answered_s: 0.0,
+            ever_answered: false,
             silent: false,
         }
+    }
+
+    /// True if a leg-proc's last servo command still drives its motors at simulated time
+    /// `now_s`: it is not silent, or it answered within `silent_after_s` (a motor driver holds
+    /// its last command). In lockstep a leg-proc is silent once it misses the wall-clock wait,
+    /// at the frame it missed; its leg goes limp `silent_after_s` after its last answer, in
+    /// simulated time, as in a paced run, when main-proc too counts it silent.
+    fn driven(&self, now_s: f64, silent_after_s: f64) -> bool {
+        !self.silent || (self.ever_answered && now_s - self.answered_s <= silent_after_s + 1e-9)
     }
 
     /// True if the peer is expected to answer frame `seq` and has not yet.
@@ -176,6 +190,7 @@ impl Peer {
     /// Records an answer to frame `seq` at time `t`; returns true if the peer was silent.
     fn answered(&mut self, seq: u64, t: f64) -> bool {
         let revived = self.silent;
+        self.ever_answered = true;
         if seq >= self.answered_seq {
             self.answered_seq = seq;
             self.answered_s = t;
@@ -325,7 +340,9 @@ impl Body {
             joint_angle: std::array::from_fn(|i| self.hexapod.joint_state(Leg::ALL[i]).0),
             foot_contact: std::array::from_fn(|i| self.hexapod.foot_contact(Leg::ALL[i]) as u8),
             foot_in_hole: t.foot_in_hole.map(u8::from),
-            leg_driven: self.legs.map(|p| (!p.silent) as u8),
+            leg_driven: self
+                .legs
+                .map(|p| p.driven(now, self.config.timing.paced_silent_after_s) as u8),
             fell: t.fell as u8,
             finished: self.finished as u8,
             sensor_fault: self.sensors.faults.mode_codes(),
@@ -516,8 +533,9 @@ impl Body {
     }
 
     fn drives(&self) -> [[JointDrive; 3]; LEG_COUNT] {
+        let (now_s, silent_after_s) = (self.now_s(), self.config.timing.paced_silent_after_s);
         std::array::from_fn(|i| {
-            let duty = (!self.legs[i].silent).then_some(self.duty[i]);
+            let duty = self.legs[i].driven(now_s, silent_after_s).then_some(self.duty[i]);
             std::array::from_fn(|j| self.actuator_faults.drive(i, j, duty.map(|d| d[j])))
         })
     }
@@ -700,4 +718,31 @@ fn simulate(args: &Args, bus: &Bus, ports: &Ports, waker: &Waker, body: &mut Bod
         "stop requested; body-sim exits"
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_leg_proc_silent_in_lockstep_drives_its_leg_until_the_silence_threshold_as_paced() {
+        let silent_after_s = 0.05;
+        let mut p = Peer::new();
+        p.answered(100, 1.0);
+        // It missed the wall-clock wait for the next frame: not waited for any more.
+        p.silent = true;
+        assert!(!p.lags(101));
+        assert!(
+            p.driven(1.005, silent_after_s),
+            "its last command still drives the motors"
+        );
+        assert!(p.driven(1.05, silent_after_s));
+        assert!(!p.driven(1.055, silent_after_s), "limp once the threshold has passed");
+        assert!(p.answered(112, 1.06), "answering again revives it");
+        assert!(p.driven(1.2, silent_after_s));
+        // One that never answered (not started) is limp from the start.
+        let mut never = Peer::new();
+        never.silent = true;
+        assert!(!never.driven(0.0, silent_after_s));
+    }
 }
