@@ -944,17 +944,20 @@ mod tests {
         }
     }
 
-    /// Walks on flat ground (every foot stepping down or standing has contact) until `leg` stands
-    /// while the other tripod swings; the time of the next tick.
-    fn walk_until_standing_beside_a_swing(w: &mut Walker, obs: &mut [LegObservation; LEG_COUNT], leg: usize) -> f64 {
+    /// A walker on default parameters, walked on flat ground (every foot stepping down or
+    /// standing has contact) until `leg` stands while the other tripod swings: the walker, what
+    /// it sees, and the time of the next tick.
+    fn walk_until_standing_beside_a_swing(leg: usize) -> (Walker, [LegObservation; LEG_COUNT], f64) {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
         let mut t = 0.0;
         loop {
-            let cmds = w.tick(t, obs);
-            contact_where_commanded(obs, &cmds);
+            let cmds = w.tick(t, &obs);
+            contact_where_commanded(&mut obs, &cmds);
             t += DT;
             let swinging = (0..LEG_COUNT).any(|i| phase(&cmds[i]) == StepPhase::Swing);
             if t > 2.0 && phase(&cmds[leg]) == StepPhase::Stance && swinging {
-                return t;
+                return (w, obs, t);
             }
             assert!(t < 5.0, "the scenario never came");
         }
@@ -962,10 +965,8 @@ mod tests {
 
     #[test]
     fn a_supporting_leg_whose_leg_proc_falls_silent_brings_every_foot_down_and_the_gait_changes_from_there() {
-        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
-        let mut obs = standing_on_flat_ground();
         let l3 = Leg::L3.index();
-        let mut t = walk_until_standing_beside_a_swing(&mut w, &mut obs, l3);
+        let (mut w, mut obs, mut t) = walk_until_standing_beside_a_swing(l3);
         // L3's leg-proc falls silent: its leg is limp, and the body would tip over its corner.
         obs[l3].alive = false;
         let clock = w.cycle_clock();
@@ -1007,10 +1008,8 @@ mod tests {
 
     #[test]
     fn a_leg_whose_leg_proc_falls_silent_in_the_air_does_not_hold_the_walk() {
-        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
-        let mut obs = standing_on_flat_ground();
         let l3 = Leg::L3.index();
-        let mut t = walk_until_standing_beside_a_swing(&mut w, &mut obs, l3);
+        let (mut w, mut obs, mut t) = walk_until_standing_beside_a_swing(l3);
         let swinging = (0..LEG_COUNT).find(|&i| w.prev_phase[i] == StepPhase::Swing).unwrap();
         obs[swinging].alive = false;
         let clock = w.cycle_clock();
