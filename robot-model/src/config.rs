@@ -162,6 +162,7 @@ impl StackConfig {
             ("servo.stance_still_after_s", self.servo.stance_still_after_s),
             // 0: the perch depth alone.
             ("gait.perch_scatter_factor", g.perch_scatter_factor),
+            ("gait.perch_new_gait_allowance_m", g.perch_new_gait_allowance_m),
             ("body.foot_friction", b.foot_friction),
             ("motor.gearbox_drag_nm_s", m.gearbox_drag_nm_s),
             ("sensors.noise_counts", s.noise_counts),
@@ -677,6 +678,10 @@ pub struct GaitParams {
     /// height, where that is more: noisier sensors scatter the heights, and a fixed depth would
     /// take every few dozenth touch-down for a perch.
     pub perch_scatter_factor: f32,
+    /// Until a leg has learnt its usual touch-down height on a new gait (a leg lost or back), a
+    /// touch-down is judged against its height on the gait before, this much deeper (m): the body
+    /// stands elsewhere over the feet, which moves a leg's usual height by up to 5 mm.
+    pub perch_new_gait_allowance_m: f32,
     /// Time constant of main-proc's low-pass on the inclinometer (s): one 8-bit pitch count is
     /// 1.4°, so a single reading is too noisy for the level frame the slip check uses.
     pub inclinometer_filter_s: f32,
@@ -760,6 +765,7 @@ impl Default for GaitParams {
             known_hole_keep_out_m: 0.045,
             perch_depth_m: 0.004,
             perch_scatter_factor: 2.8,
+            perch_new_gait_allowance_m: 0.003,
             inclinometer_filter_s: 0.1,
             foot_average_frames: 8,
             slip_frames: 3,

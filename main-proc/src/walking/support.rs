@@ -140,8 +140,8 @@ struct TouchDownJudgement {
     /// How far that is below the usual height (m), and the perch depth (m).
     below: f32,
     depth: f32,
-    /// The usual height is learnt.
-    learnt: bool,
+    /// There is a usual height to judge by (learnt, or the gait before's).
+    judged: bool,
     /// Below it by more than the perch depth, and not the foothold taken after a perch.
     looks_perched: bool,
 }
@@ -169,6 +169,11 @@ pub(super) struct Support {
     pub(super) gait_touch_down_heights: Vec<(u8, TouchDownHeights)>,
     /// The gait `touch_down_height` belongs to (its usable legs as bits).
     pub(super) touch_down_heights_of: u8,
+    /// Per leg, walking and backing off: the usual touch-down height of the gait the walk came
+    /// from, that a touch-down is judged against (with `gait.perch_new_gait_allowance_m` more
+    /// depth) until this gait has learnt its own. Without it the first touch-downs of a new gait
+    /// went unjudged, and a foot come down deep in a hole's corner carried the body.
+    pub(super) prior_touch_down_height: [[Option<TouchDownHeight>; 2]; LEG_COUNT],
     /// Per leg: how many ground-contact sensors its touch-down heights were learnt with.
     pub(super) contact_sensors: [u8; LEG_COUNT],
     /// The catch after a supporting foot slipped: the feet that were in the air step straight
@@ -197,6 +202,7 @@ impl Support {
             touch_down_height: [[TouchDownHeight::default(); 2]; LEG_COUNT],
             gait_touch_down_heights: Vec::new(),
             touch_down_heights_of: leg_bits([true; LEG_COUNT]),
+            prior_touch_down_height: [[None; 2]; LEG_COUNT],
             contact_sensors: [0; LEG_COUNT],
             catching: [None; LEG_COUNT],
             sunk_frames: [0; LEG_COUNT],
@@ -209,8 +215,16 @@ impl Support {
 
     /// The walk changes to the gait on the legs `new` (as bits): the usual touch-down heights
     /// learnt on the gait it leaves are kept for it, and those learnt before on the new one are
-    /// taken up again.
+    /// taken up again. Each leg's height learnt on the gait it leaves (or, not learnt there, its
+    /// prior there) is its prior on the new one.
     pub(super) fn change_gait(&mut self, new: u8) {
+        for (prior, left) in self.prior_touch_down_height.iter_mut().zip(&self.touch_down_height) {
+            for (p, h) in prior.iter_mut().zip(left) {
+                if h.learnt >= TOUCH_DOWNS_LEARNT {
+                    *p = Some(*h);
+                }
+            }
+        }
         let old = std::mem::replace(&mut self.touch_down_heights_of, new);
         self.gait_touch_down_heights.retain(|(b, _)| *b != old);
         self.gait_touch_down_heights.push((old, self.touch_down_height));
@@ -236,6 +250,7 @@ impl Support {
                 for (_, heights) in &mut self.gait_touch_down_heights {
                     heights[i] = [TouchDownHeight::default(); 2];
                 }
+                self.prior_touch_down_height[i] = [None; 2];
                 self.landed_below[i] = None;
             }
             self.contact_sensors[i] = leg.contact_sensors;
@@ -285,6 +300,22 @@ impl Walker {
         known.perch_depth_m(self.params.perch_depth_m, self.params.perch_scatter_factor)
     }
 
+    /// The height leg `i`'s foot usually lands at (at [`TOUCH_DOWN`] or [`BACKING_OFF`]) and the
+    /// perch depth below it (m): learnt on this gait, or, until it is, the gait before's with
+    /// `gait.perch_new_gait_allowance_m` more depth (the body stood elsewhere over the feet
+    /// there); `None` if neither is learnt.
+    fn usual_touch_down(&self, i: usize, at: usize) -> Option<(f32, f32)> {
+        let known = self.support.touch_down_height[i][at];
+        if known.learnt >= TOUCH_DOWNS_LEARNT {
+            return Some((known.usual, self.perch_depth_m(&known)));
+        }
+        let prior = self.support.prior_touch_down_height[i][at]?;
+        Some((
+            prior.usual,
+            self.perch_depth_m(&prior) + self.params.perch_new_gait_allowance_m,
+        ))
+    }
+
     /// Foot `i`'s touch-down judged against its leg's usual height; `None` where no plane can be
     /// fitted.
     fn touch_down_judgement(&self, i: usize, legs: &[LegObservation; LEG_COUNT]) -> Option<TouchDownJudgement> {
@@ -295,18 +326,18 @@ impl Walker {
             TOUCH_DOWN
         };
         let known = self.support.touch_down_height[i][at];
+        let usual = self.usual_touch_down(i, at);
+        let (below, depth) = usual.map_or((0.0, self.perch_depth_m(&known)), |(u, d)| (u - height, d));
         // After a perch the next foothold is taken as it is: if it looks no better, the
         // difference may be the leg's, not the ground's (and it is learnt). If it slips, the slip
         // check catches it.
-        let below = known.usual - height;
-        let depth = self.perch_depth_m(&known);
-        let looks_perched = !self.support.perched_before[i] && known.learnt >= TOUCH_DOWNS_LEARNT && below > depth;
+        let looks_perched = !self.support.perched_before[i] && usual.is_some() && below > depth;
         Some(TouchDownJudgement {
             at,
             height,
             below,
             depth,
-            learnt: known.learnt >= TOUCH_DOWNS_LEARNT,
+            judged: usual.is_some(),
             looks_perched,
         })
     }
@@ -340,7 +371,7 @@ impl Walker {
             return true;
         }
         self.support.touch_down_height[i][j.at].learn(j.height, j.depth);
-        self.support.landed_below[i] = j.learnt.then_some(j.below);
+        self.support.landed_below[i] = j.judged.then_some(j.below);
         false
     }
 
@@ -359,12 +390,13 @@ impl Walker {
         let Some(height) = self.height_above_support(i, legs) else {
             return false;
         };
-        let known = self.support.touch_down_height[i][TOUCH_DOWN];
-        let depth = self.perch_depth_m(&known);
-        let below = known.usual - height;
+        let Some((usual, depth)) = self.usual_touch_down(i, TOUCH_DOWN) else {
+            return false;
+        };
+        let below = usual - height;
         tracing::debug!(leg = %Leg::ALL[i], height_mm = height * 1e3, below_usual_mm = below * 1e3, "before the others lift");
         let landed_low = self.support.landed_below[i].is_some_and(|b| b > 0.5 * depth);
-        known.learnt >= TOUCH_DOWNS_LEARNT && landed_low && below > depth
+        landed_low && below > depth
     }
 
     /// True if supporting foot `i` has sunk by more than the slip depth below where it stood
@@ -717,6 +749,50 @@ mod tests {
         assert_eq!(finding, (Finding::Perch, Leg::L1));
         assert_eq!(others, [StepPhase::Stance; 3], "the other tripod still stands");
         assert_eq!(w.hole_replacements, 1, "the sinking foot is re-placed");
+    }
+
+    /// Walks flat ground on six legs for 4 s; then R3 leaves the walk (lesioned), and L1's foot
+    /// stands `low_m` lower than before through its first step on the five-legged gait (from
+    /// step-down to lift). Returns the findings and how many steps L1 began on the new gait.
+    fn first_step_on_five_legs_landing_low(low_m: f32) -> (Vec<(Finding, Leg)>, u32) {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let (l1, r3) = (Leg::L1.index(), Leg::R3.index());
+        let ground = obs[l1].foot[2];
+        let (mut t, mut steps, mut was_stepping_down) = (0.0, 0, false);
+        let mut findings = Vec::new();
+        while t < 10.0 {
+            if t >= 4.0 && w.gait().usable[r3] && w.state() == WalkState::Walking {
+                let mut in_use = [true; LEG_COUNT];
+                in_use[r3] = false;
+                w.set_legs_in_use(in_use);
+            }
+            let cmds = w.tick(t, &obs);
+            findings.extend_from_slice(w.findings());
+            contact_where_commanded(&mut obs, &cmds);
+            let new_gait = !w.gait().usable[r3] && w.state() != WalkState::ChangingGait;
+            let stepping_down = phase(&cmds[l1]) == StepPhase::StepDown;
+            if new_gait && stepping_down && !was_stepping_down {
+                steps += 1;
+            }
+            was_stepping_down = stepping_down;
+            let down = stepping_down || phase(&cmds[l1]) == StepPhase::Stance;
+            obs[l1].foot[2] = ground - if steps == 1 && down { low_m } else { 0.0 };
+            t += DT;
+        }
+        (findings, steps)
+    }
+
+    #[test]
+    fn the_first_touch_downs_of_a_new_gait_are_judged_against_the_gait_before() {
+        // A foot come down 12 mm low, in a hole's corner, before the new gait has learnt its
+        // usual height: perched, and re-placed.
+        let (findings, _) = first_step_on_five_legs_landing_low(0.012);
+        assert_eq!(findings.first(), Some(&(Finding::Perch, Leg::L1)), "{findings:?}");
+        // 5 mm low is within what the body's other place over the feet moves a leg's height by.
+        let (findings, steps) = first_step_on_five_legs_landing_low(0.005);
+        assert!(findings.is_empty(), "{findings:?}");
+        assert!(steps >= 3, "the five-legged walk goes on ({steps} steps of L1)");
     }
 
     #[test]
