@@ -6,8 +6,11 @@
 //! publishes something that process must react to notifies it. A process therefore waits on one
 //! Listener and then drains every subscriber it reads (iceoryx2 subscribers cannot be waited on).
 //!
-//! Stop signals: processes use iceoryx2's own SIGINT/SIGTERM handling. [`Bus::open`] installs it,
-//! a signal interrupts a blocking [`Waker::wait`], and [`Bus::stop_requested`] reports it.
+//! Stop signals: [`Bus::open`] with [`Signals::Handle`] lets iceoryx2 install its signal handling,
+//! then puts the stack's own SIGINT/SIGTERM handler in place of iceoryx2's for those two (iceoryx2
+//! keeps only the last signal it caught, so a SIGCONT right after a SIGTERM lost the stop): a stop
+//! signal interrupts a blocking [`Waker::wait`], and [`Bus::stop_requested`] reports it from then
+//! on.
 //!
 //! Wake-up flavours: over [`Transport::Iceoryx2`] a wake-up event is iceoryx2's default event (a
 //! Unix datagram per notification); over [`Transport::Iceoryx2Sem`] it is a semaphore in shared
@@ -28,6 +31,8 @@
 use std::cell::{Cell, RefCell};
 use std::fmt::Debug;
 use std::rc::Rc;
+use std::sync::Once;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::node::{NodeView, NodeWaitFailure};
@@ -232,6 +237,42 @@ impl SocketPort {
     }
 }
 
+/// Set by the stack's SIGINT/SIGTERM handler; stays set.
+static STOP_SIGNALLED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_stop_signal(_: libc::c_int) {
+    STOP_SIGNALLED.store(true, Ordering::SeqCst);
+}
+
+/// Puts the stack's SIGINT and SIGTERM handler in place (once per process, after iceoryx2 has
+/// installed its own), without `SA_RESTART` as iceoryx2's is, so that a stop signal still ends a
+/// blocking wait at once. iceoryx2 keeps only the last signal any of its handlers caught (SIGCONT,
+/// SIGURG, SIGPROF among them), and reading it clears it: a SIGCONT caught after a SIGTERM and
+/// before the process next looked (the launcher sends one after each SIGTERM, for a stopped
+/// process) lost the stop, and the process ran on until it was killed.
+fn install_stop_handler() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        for signal in [libc::SIGINT, libc::SIGTERM] {
+            // SAFETY: a zeroed sigaction with a valid handler and an empty mask is well-formed;
+            // the handler stores to an atomic, which is async-signal-safe.
+            unsafe {
+                let mut action: libc::sigaction = std::mem::zeroed();
+                action.sa_sigaction = on_stop_signal as *const () as usize;
+                libc::sigemptyset(&mut action.sa_mask);
+                action.sa_flags = 0;
+                if libc::sigaction(signal, &action, std::ptr::null_mut()) != 0 {
+                    tracing::warn!(
+                        signal,
+                        "cannot install the stop signal handler: {}",
+                        std::io::Error::last_os_error()
+                    );
+                }
+            }
+        }
+    });
+}
+
 impl Bus {
     /// Creates the node `hannibal/{ns}/{process}` (iceoryx2 only: launchers, observers, commands).
     pub fn open(ns: &Namespace, process: &str, signals: Signals) -> Result<Self, BusError> {
@@ -305,8 +346,10 @@ impl Bus {
             socket,
         };
         if signals == Signals::Handle {
-            // The first wait installs iceoryx2's signal handler.
+            // The first wait installs iceoryx2's signal handler (and reports a stop that came
+            // before); the stack's own handler then takes SIGINT and SIGTERM over.
             let _ = bus.stop_requested();
+            install_stop_handler();
         }
         Ok(bus)
     }
@@ -322,6 +365,9 @@ impl Bus {
 
     /// True once SIGINT or SIGTERM has been received (stays true).
     pub fn stop_requested(&self) -> bool {
+        if !self.stop.get() && STOP_SIGNALLED.load(Ordering::SeqCst) {
+            self.stop.set(true);
+        }
         if !self.stop.get()
             && matches!(
                 self.node.wait(Duration::ZERO),
