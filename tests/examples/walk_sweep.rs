@@ -2,7 +2,10 @@
 //! two seeds at a time, and prints a line per run and the totals: how far, whether it fell, how
 //! the walk ended, pauses, findings (and how many truth disagrees with), heading (true, by the
 //! walker's odometry, and by the same odometry on the true joints), and every sensor a leg's
-//! network declared broken and every lesion (without `--faults`, each is a false alarm).
+//! network declared broken and every lesion (without `--faults`, each is a false alarm), and,
+//! for a run that fell, what a foot last did at a hole or the cliff in the 1.5 s before
+//! ([`system_tests::fall_witness`]: a landing on a rim, how far past its edge, or a foot going in),
+//! with the totals of those at the end.
 //!
 //! `--faults FILE` plays a timeline (DESIGN §9.2) in every run: its faults, and its leg-procs'
 //! kill, stop, cont and restart events (the closed loop has no main-proc or body-sim process to
@@ -17,7 +20,14 @@ use std::sync::{Arc, Mutex};
 use ipc_types::{CHANNELS_PER_LEG, Channel, LEG_COUNT};
 use robot_model::schedule::FaultSchedule;
 use robot_model::{StackConfig, World};
+use system_tests::fall_witness::{AtDrop, CAUSE_WINDOW_S, DropEvent, FallWitness};
 use system_tests::{Outcome, leg_of_process_event, walk_schedule};
+
+/// What a foot last did at a drop before a fall, and the rim landing before it.
+type Cause = Option<(AtDrop, Option<AtDrop>)>;
+
+/// One run: its seed, how it went, whether a sensor was declared broken, and the cause of its fall.
+type Run = (u64, Outcome, bool, Cause);
 
 fn main() {
     tracing_subscriber::fmt()
@@ -55,8 +65,7 @@ fn main() {
         })
         .unwrap_or((1, 8));
     let next = Arc::new(AtomicU64::new(a));
-    // Per run: its seed, how it went, and whether a sensor was declared broken.
-    let results: Arc<Mutex<Vec<(u64, Outcome, bool)>>> = Arc::default();
+    let results: Arc<Mutex<Vec<Run>>> = Arc::default();
     let threads: Vec<_> = (0..2)
         .map(|_| {
             let (next, results, world, config, schedule) =
@@ -70,7 +79,9 @@ fn main() {
                     // Each sensor as it is declared broken (its leg, channel and time, as text).
                     let mut broken = [0u16; LEG_COUNT];
                     let mut verdicts = Vec::new();
+                    let mut witness = FallWitness::new(&world, config.body.foot_radius_m);
                     let o = walk_schedule(&world, &config, seconds, seed, &schedule, &mut |f| {
+                        witness.observe(f.sim_s, f.leg, f.true_foot_m, f.true_contact);
                         let i = f.leg.index();
                         let newly = f.out.broken_channels & !broken[i];
                         for c in (0..CHANNELS_PER_LEG).filter(|c| newly >> c & 1 == 1) {
@@ -113,7 +124,15 @@ fn main() {
                             println!("    {what} {} {} at {:.2} s, foot {:?}", f.finding, f.leg, f.sim_s, f.foot_world);
                         }
                     }
-                    results.lock().unwrap().push((seed, o, !verdicts.is_empty()));
+                    let cause = o.truth.fell_at_s.and_then(|t| witness.cause(t));
+                    if let Some(t) = o.truth.fell_at_s {
+                        match &cause {
+                            Some((last, Some(landing))) => println!("    fell at {t:.2} s: {last}, after it {landing}"),
+                            Some((last, None)) => println!("    fell at {t:.2} s: {last}"),
+                            None => println!("    fell at {t:.2} s: no foot at a hole or the cliff in the {CAUSE_WINDOW_S} s before"),
+                        }
+                    }
+                    results.lock().unwrap().push((seed, o, !verdicts.is_empty(), cause));
                 }
             })
         })
@@ -123,18 +142,33 @@ fn main() {
     }
     let r = results.lock().unwrap();
     let n = r.len();
-    let fell = r.iter().filter(|(_, o, _)| o.truth.fell).count();
+    let fell = r.iter().filter(|(_, o, _, _)| o.truth.fell).count();
     let cliff = r
         .iter()
-        .filter(|(_, o, _)| o.walker.state() == ipc_types::WalkState::StoppedAtCliff)
+        .filter(|(_, o, _, _)| o.walker.state() == ipc_types::WalkState::StoppedAtCliff)
         .count();
-    let false_total: usize = r.iter().map(|(_, o, _)| o.false_findings().count()).sum();
-    let pauses: u64 = r.iter().map(|(_, o, _)| o.walker.pauses).sum();
-    let cycles: u64 = r.iter().map(|(_, o, _)| o.walker.step_cycles).sum();
-    let with_verdicts = r.iter().filter(|(_, _, v)| *v).count();
-    let lesioned = r.iter().filter(|(_, o, _)| !o.lesion_events.is_empty()).count();
+    let false_total: usize = r.iter().map(|(_, o, _, _)| o.false_findings().count()).sum();
+    let pauses: u64 = r.iter().map(|(_, o, _, _)| o.walker.pauses).sum();
+    let cycles: u64 = r.iter().map(|(_, o, _, _)| o.walker.step_cycles).sum();
+    let with_verdicts = r.iter().filter(|(_, _, v, _)| *v).count();
+    let lesioned = r.iter().filter(|(_, o, _, _)| !o.lesion_events.is_empty()).count();
     println!(
         "{n} runs: {fell} fell, {cliff} stopped at the cliff, {false_total} false findings ({:.2} a run), {pauses} pauses in {cycles} step cycles, {with_verdicts} with a sensor declared broken, {lesioned} with a leg lesioned",
         false_total as f64 / n as f64
     );
+    if fell > 0 {
+        let causes: Vec<&Cause> = r
+            .iter()
+            .filter(|(_, o, _, _)| o.truth.fell)
+            .map(|(_, _, _, c)| c)
+            .collect();
+        let count = |f: &dyn Fn(&Cause) -> bool| causes.iter().filter(|c| f(c)).count();
+        println!(
+            "falls: {} after a foot went into a hole or over the cliff ({} of them after landing on its rim), {} after a landing on a rim, {} with no foot at a drop in the {CAUSE_WINDOW_S} s before",
+            count(&|c| matches!(c, Some((l, _)) if l.event == DropEvent::Into)),
+            count(&|c| matches!(c, Some((l, Some(_))) if l.event == DropEvent::Into)),
+            count(&|c| matches!(c, Some((l, _)) if matches!(l.event, DropEvent::OnRim { .. }))),
+            count(&|c| c.is_none()),
+        );
+    }
 }

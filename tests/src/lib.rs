@@ -19,6 +19,8 @@ use main_proc::walking::{LegObservation, Walker};
 use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledFault, ScheduledSignal};
 use robot_model::{StackConfig, World};
 
+pub mod fall_witness;
+
 /// A finding of the walking behaviour, with the true foot position when it was made and the
 /// verdict body-sim would give it (`body_sim::truth::judge_finding`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,6 +79,8 @@ pub struct LegFrame<'a> {
     pub true_values: [f32; ipc_types::CHANNELS_PER_LEG],
     /// The true foot touches the ground.
     pub true_contact: bool,
+    /// The true foot's centre in the world (m).
+    pub true_foot_m: [f32; 3],
     /// The true foot's height above the ground under it (m; `None` over a hole).
     pub true_clearance_m: Option<f32>,
     /// Which channels of this leg have an injected fault.
@@ -248,6 +252,7 @@ pub fn walk_schedule(
                 true_values: body.channel_values(*leg, config.sensors.ankle_stiffness_n_m),
                 true_contact: body.foot_contact(*leg),
                 true_clearance_m: (!world.is_hole(foot[0], foot[1])).then(|| foot[2] - radius),
+                true_foot_m: foot,
                 faulty: std::array::from_fn(|c| sensors.faults.get(*leg, ipc_types::Channel::ALL[c]).is_some()),
                 true_offset_counts: std::array::from_fn(|c| sensors.true_offset_counts(i, ipc_types::Channel::ALL[c])),
                 cycle_clock: walker.cycle_clock(),
