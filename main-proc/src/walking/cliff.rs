@@ -538,6 +538,52 @@ mod tests {
         assert!(!w.lift_unsafe_near_front_hole(now, dc, &obs), "a front hole long ago");
     }
 
+    /// A walker on five legs (L2 lost) on flat ground, every foot finding the ground as it steps
+    /// down, but once the five-legged gait walks, `late` (L1 or R1) finds it only 0.3 s after its
+    /// step-down began. Returns how far the step-cycle clock went meanwhile (s of the gait's cycle).
+    fn five_legs_with_a_front_foot_landing_late(late: Leg) -> f64 {
+        let (mut w, in_use, _) = walker_losing_l2();
+        let mut obs = standing_on_flat_ground();
+        let k = late.index();
+        let mut t = 0.0;
+        let mut step_down: Option<(f64, f64)> = None;
+        while t < 12.0 {
+            if t > 1.0 {
+                w.set_legs_in_use(in_use);
+            }
+            let five_legged = !w.gait().usable[Leg::L2.index()] && w.state() == WalkState::Walking;
+            let clock = w.cycle_clock();
+            let cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            if step_down.is_none() && five_legged && t > 6.0 && phase(&cmds[k]) == StepPhase::StepDown {
+                step_down = Some((t, clock));
+            }
+            if let Some((since, clock)) = step_down {
+                if t - since >= 0.3 {
+                    return (w.cycle_clock() - clock) * w.gait().cycle_s as f64;
+                }
+                obs[k].ground_contact = false;
+            }
+            t += DT;
+        }
+        panic!("{late} never stepped down on five legs");
+    }
+
+    #[test]
+    fn on_five_legs_the_walk_holds_while_a_front_foot_with_no_middle_leg_beside_it_lands_late() {
+        let alone = five_legs_with_a_front_foot_landing_late(Leg::L1);
+        let beside_r2 = five_legs_with_a_front_foot_landing_late(Leg::R1);
+        // Both run on to their touch-down time; R1, with R2 beside it, on until the next lift,
+        // `gait.fewer_legs_landing_s` later.
+        let landing_s = GaitParams::default().fewer_legs_landing_s as f64;
+        assert!(
+            beside_r2 - alone > 0.5 * landing_s,
+            "L1 held the clock at its touch-down ({alone:.3} s of the cycle), R1 ran on ({beside_r2:.3} s)"
+        );
+    }
+
     #[test]
     fn on_five_legs_a_front_foot_in_a_hole_with_no_middle_leg_beside_it_backs_the_body_off_and_walks_on() {
         let (w, findings, down_while_shifting) = five_legs_l1_finds_a_hole(false);

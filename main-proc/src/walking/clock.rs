@@ -297,8 +297,12 @@ impl Walker {
                         continue;
                     }
                     // Walking backwards from a cliff, a touch-down holds the clock as before;
-                    // walking on, the clock runs on while the foot lands (`landing_late`).
-                    let late_allowed = !retreating;
+                    // walking on, the clock runs on while the foot lands (`landing_late`), but
+                    // for a front foot with no middle leg beside it: it lands on ground no foot
+                    // has stood on, and walked on, the body would move over the corner only that
+                    // foot can carry (the walk's falls on five legs are such a corner meeting a
+                    // drop).
+                    let late_allowed = !retreating && !self.front_corner_alone(i);
                     if !legs[i].contact() {
                         if late_allowed {
                             self.landing_late[i] = true;
