@@ -254,21 +254,8 @@ fn install_stop_handler() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         for signal in [libc::SIGINT, libc::SIGTERM] {
-            // SAFETY: a zeroed sigaction with a valid handler and an empty mask is well-formed;
-            // the handler stores to an atomic, which is async-signal-safe.
-            unsafe {
-                let mut action: libc::sigaction = std::mem::zeroed();
-                action.sa_sigaction = on_stop_signal as *const () as usize;
-                libc::sigemptyset(&mut action.sa_mask);
-                action.sa_flags = 0;
-                if libc::sigaction(signal, &action, std::ptr::null_mut()) != 0 {
-                    tracing::warn!(
-                        signal,
-                        "cannot install the stop signal handler: {}",
-                        std::io::Error::last_os_error()
-                    );
-                }
-            }
+            // (The handler stores to an atomic, which is async-signal-safe.)
+            crate::semaphore::install_signal_handler(signal, on_stop_signal, "the stop signal handler");
         }
     });
 }

@@ -80,24 +80,32 @@ pub const TIMER_KEPT_AHEAD: Duration = Duration::from_millis(20);
 
 extern "C" fn on_timer_signal(_: libc::c_int) {}
 
+/// Installs `handler` for `signal`, without `SA_RESTART` (a blocking wait the signal comes in
+/// ends with EINTR); `what` names the handler in the warning should the system refuse. The handler
+/// must be async-signal-safe.
+pub(crate) fn install_signal_handler(signal: libc::c_int, handler: extern "C" fn(libc::c_int), what: &str) {
+    // SAFETY: a zeroed sigaction with a valid handler and an empty mask is well-formed; the
+    // caller's handler is async-signal-safe.
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = handler as *const () as usize;
+        libc::sigemptyset(&mut action.sa_mask);
+        action.sa_flags = 0;
+        if libc::sigaction(signal, &action, std::ptr::null_mut()) != 0 {
+            tracing::warn!(signal, "cannot install {what}: {}", std::io::Error::last_os_error());
+        }
+    }
+}
+
 /// Installs the no-op handler of [`TIMER_SIGNAL`] (once per process), without `SA_RESTART`.
 fn install_timer_handler() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
-        // SAFETY: a zeroed sigaction with a valid handler and an empty mask is well-formed; the
-        // handler does nothing, so it is async-signal-safe.
-        unsafe {
-            let mut action: libc::sigaction = std::mem::zeroed();
-            action.sa_sigaction = on_timer_signal as *const () as usize;
-            libc::sigemptyset(&mut action.sa_mask);
-            action.sa_flags = 0;
-            if libc::sigaction(TIMER_SIGNAL, &action, std::ptr::null_mut()) != 0 {
-                tracing::warn!(
-                    "cannot install the semaphore wait timer's signal handler: {}",
-                    std::io::Error::last_os_error()
-                );
-            }
-        }
+        install_signal_handler(
+            TIMER_SIGNAL,
+            on_timer_signal,
+            "the semaphore wait timer's signal handler",
+        )
     });
 }
 
