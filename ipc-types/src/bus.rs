@@ -240,6 +240,12 @@ impl SocketPort {
 /// Set by the stack's SIGINT/SIGTERM handler; stays set.
 static STOP_SIGNALLED: AtomicBool = AtomicBool::new(false);
 
+/// True once SIGINT or SIGTERM has come in (with the stack's handler installed by
+/// [`Bus::open`]).
+pub fn stop_signalled() -> bool {
+    STOP_SIGNALLED.load(Ordering::SeqCst)
+}
+
 extern "C" fn on_stop_signal(_: libc::c_int) {
     STOP_SIGNALLED.store(true, Ordering::SeqCst);
 }

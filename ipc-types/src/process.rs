@@ -116,10 +116,17 @@ impl RejectLog {
     }
 }
 
-/// The exit status of a stack process's run: 0, or 1 with the error (its whole chain) logged.
+/// The exit status of a stack process's run: 0, or 1 with the error (its whole chain) logged. A
+/// run that fails once SIGINT or SIGTERM has come in was stopped as asked, and exits 0 with the
+/// error logged as a warning: a stop during start-up interrupts the wait for a service being
+/// opened (iceoryx2's `Interrupt`; a leg-proc restarted just before the whole set is stopped).
 pub fn exit_status<E: std::fmt::Display>(result: Result<(), E>) -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) if crate::bus::stop_signalled() => {
+            tracing::warn!("stopped as asked, in the middle of: {e:#}");
+            std::process::ExitCode::SUCCESS
+        }
         Err(e) => {
             tracing::error!("{e:#}");
             std::process::ExitCode::FAILURE
