@@ -358,7 +358,7 @@ impl Bus {
 
     /// True once SIGINT or SIGTERM has been received (stays true).
     pub fn stop_requested(&self) -> bool {
-        if !self.stop.get() && STOP_SIGNALLED.load(Ordering::SeqCst) {
+        if !self.stop.get() && stop_signalled() {
             self.stop.set(true);
         }
         if !self.stop.get()

@@ -58,10 +58,12 @@ pub struct Hole {
 }
 
 impl Hole {
-    fn x_range(&self) -> (f32, f32) {
+    /// Its extent along x: back and front edge (m).
+    pub fn x_range(&self) -> (f32, f32) {
         (self.x - 0.5 * self.length, self.x + 0.5 * self.length)
     }
-    fn y_range(&self) -> (f32, f32) {
+    /// Its extent along y (m).
+    pub fn y_range(&self) -> (f32, f32) {
         (self.y - 0.5 * self.width, self.y + 0.5 * self.width)
     }
     fn contains(&self, x: f32, y: f32) -> bool {

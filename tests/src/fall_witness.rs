@@ -13,7 +13,7 @@ pub const CAUSE_WINDOW_S: f64 = 1.5;
 
 /// A drop of the world: a hole (its index in the world file) or the cliff.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Drop {
+pub enum DropSite {
     Hole(usize),
     Cliff,
 }
@@ -42,15 +42,15 @@ pub enum DropEvent {
 pub struct AtDrop {
     pub sim_s: f64,
     pub leg: Leg,
-    pub drop: Drop,
+    pub drop: DropSite,
     pub event: DropEvent,
 }
 
 impl std::fmt::Display for AtDrop {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let drop = match self.drop {
-            Drop::Hole(h) => format!("hole {}", h + 1),
-            Drop::Cliff => "the cliff".to_string(),
+            DropSite::Hole(h) => format!("hole {}", h + 1),
+            DropSite::Cliff => "the cliff".to_string(),
         };
         match self.event {
             DropEvent::OnRim { edge, past_m } => {
@@ -94,23 +94,23 @@ impl FallWitness {
 
     /// The drop near the foot centre `(x, y)` and how far past its nearest edge along the walk it
     /// is (m, negative: short of it), if it is within a foot's radius of that edge or over it.
-    fn near_drop(&self, x: f32, y: f32) -> Option<(Drop, Edge, f32)> {
+    fn near_drop(&self, x: f32, y: f32) -> Option<(DropSite, Edge, f32)> {
         let r = self.foot_radius_m;
         if let Some(edge) = self.world.cliff_x()
             && x > edge - r
         {
-            return Some((Drop::Cliff, Edge::Near, x - edge));
+            return Some((DropSite::Cliff, Edge::Near, x - edge));
         }
         self.world.holes.iter().enumerate().find_map(|(h, hole)| {
-            let (back, front) = (hole.x - 0.5 * hole.length, hole.x + 0.5 * hole.length);
-            if (y - hole.y).abs() >= 0.5 * hole.width || x <= back - r || x >= front + r {
+            let ((back, front), (right, left)) = (hole.x_range(), hole.y_range());
+            if y <= right || y >= left || x <= back - r || x >= front + r {
                 return None;
             }
             let (near, far) = (x - back, front - x);
             Some(if near <= far {
-                (Drop::Hole(h), Edge::Near, near)
+                (DropSite::Hole(h), Edge::Near, near)
             } else {
-                (Drop::Hole(h), Edge::Far, far)
+                (DropSite::Hole(h), Edge::Far, far)
             })
         })
     }
@@ -185,8 +185,8 @@ mod tests {
     #[test]
     fn a_foot_landing_on_a_holes_rim_and_sliding_in_is_the_cause_of_the_fall() {
         let world = World::builtin_default();
-        let hole = world.holes[0].clone();
-        let back = hole.x - 0.5 * hole.length;
+        let hole = &world.holes[0];
+        let (back, _) = hole.x_range();
         let mut w = witness();
         // L3 comes down 4 mm past the hole's back edge, then slides in.
         w.observe(10.0, Leg::L3, [back + 0.004, hole.y, 0.012], false);
@@ -196,7 +196,7 @@ mod tests {
         w.observe(10.3, Leg::R1, [0.3, -0.18, 0.01], true);
         let (last, landing) = w.cause(10.5).expect("a cause");
         assert_eq!(last.leg, Leg::L3);
-        assert_eq!(last.drop, Drop::Hole(0));
+        assert_eq!(last.drop, DropSite::Hole(0));
         assert_eq!(last.event, DropEvent::Into);
         let landing = landing.expect("the rim landing before it");
         assert!(
@@ -217,7 +217,7 @@ mod tests {
         let (last, landing) = w.cause(30.4).unwrap();
         assert_eq!(
             (last.leg, last.drop, last.event),
-            (Leg::R1, Drop::Cliff, DropEvent::Into)
+            (Leg::R1, DropSite::Cliff, DropEvent::Into)
         );
         assert_eq!(landing, None);
         assert_eq!(w.events().len(), 1);
