@@ -632,8 +632,10 @@ pub struct GaitParams {
     pub pause_interval_s: f32,
     /// A stepping leg lands (goes into stance) once its step-down time is over and it has had
     /// ground contact for this many frames in a row, so that its planted place is the mean of
-    /// some frames when it is checked for a perch. A leg that lands after its step-down time does
-    /// not stop the clock: only the next leg to lift waits for it (a pause).
+    /// some frames when it is checked for a perch. On six legs a leg that lands after its
+    /// step-down time does not stop the clock: only the next leg to lift waits for it (a pause).
+    /// On fewer legs the clock waits for it at its touch-down (not a pause), but for the only
+    /// front leg, which lands as on six.
     pub touch_down_ticks: u32,
     /// A touch-down that looks perched on the mean of its first frames is looked at again once
     /// the foot has had contact this many frames in a row, its place then the mean of later
@@ -702,8 +704,9 @@ pub struct GaitParams {
     /// shorter one leaves room in the legs' reach to move the body over the feet.
     pub fewer_legs_stride_m: f32,
     /// With fewer than six usable legs, the time from one slot's touch-down to the next slot's
-    /// lift (s): a contact decided a little late is waited for without a pause. The tripod has
-    /// (tripod_duty_factor − 1/2) cycles of it; a contact comes at most about 0.05 s late.
+    /// lift (s): the landed foot takes its share of the load, and is looked at again if it looked
+    /// perched, before the next slot lifts. The tripod has (tripod_duty_factor − 1/2) cycles of
+    /// it; a contact comes some 0.03 to 0.06 s after a step-down's time.
     pub fewer_legs_landing_s: f32,
     /// With fewer than six usable legs, how far the body may be moved over its feet (every foot
     /// place offset the other way), fore-aft and sideways (m), so that the support polygon keeps

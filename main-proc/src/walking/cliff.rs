@@ -43,7 +43,7 @@ impl Walker {
     /// ground where it can reach stays up.
     pub(super) fn stop_at_cliff(&mut self, i: usize, now_s: f64) {
         self.footholds.replacing[i] = None;
-        self.landing_late = [false; LEG_COUNT];
+        self.landing_late = [None; LEG_COUNT];
         if std::mem::take(&mut self.cliff.walk_on) {
             tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, "the other front foot finds no ground either: a cliff");
             self.findings.push((Finding::Cliff, Leg::ALL[i]));
@@ -71,7 +71,7 @@ impl Walker {
     /// it goes down at once, as far back as it reaches (ground it stood on), and the weight shift
     /// follows once it is down.
     fn hold_up_and_back_off(&mut self, i: usize, now_s: f64) {
-        self.landing_late = [false; LEG_COUNT];
+        self.landing_late = [None; LEG_COUNT];
         self.state = WalkState::BackingOff;
         if self.front_corner_alone(i) {
             self.replace_at(i, now_s, None, self.farthest_back_dx());
@@ -146,7 +146,7 @@ impl Walker {
         let k = self.cliff.front_hole_leg?;
         tracing::warn!(leg = %Leg::ALL[k], sim_s = now_s, "too little margin to lift so near a front hole: backing off from the edge");
         self.findings.push((Finding::Cliff, Leg::ALL[k]));
-        self.landing_late = [false; LEG_COUNT];
+        self.landing_late = [None; LEG_COUNT];
         self.cliff.held_up = None;
         self.state = WalkState::BackingOff;
         Some(k)
@@ -538,49 +538,63 @@ mod tests {
         assert!(!w.lift_unsafe_near_front_hole(now, dc, &obs), "a front hole long ago");
     }
 
-    /// A walker on five legs (L2 lost) on flat ground, every foot finding the ground as it steps
-    /// down, but once the five-legged gait walks, `late` (L1 or R1) finds it only 0.3 s after its
-    /// step-down began. Returns how far the step-cycle clock went meanwhile (s of the gait's cycle).
-    fn five_legs_with_a_front_foot_landing_late(late: Leg) -> f64 {
-        let (mut w, in_use, _) = walker_losing_l2();
+    /// A walker on five legs (`lost` lost) on flat ground, every foot finding the ground as it
+    /// steps down, but once the five-legged gait walks, `late` finds it only 0.3 s after its
+    /// step-down began. Returns how far the step-cycle clock went meanwhile (s of the gait's
+    /// cycle) and the pauses taken.
+    fn five_legs_with_a_foot_landing_late(lost: Leg, late: Leg) -> (f64, u64) {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params, &BodyGeometry::default());
+        let mut in_use = [true; LEG_COUNT];
+        in_use[lost.index()] = false;
         let mut obs = standing_on_flat_ground();
         let k = late.index();
         let mut t = 0.0;
-        let mut step_down: Option<(f64, f64)> = None;
+        let mut step_down: Option<(f64, f64, u64)> = None;
         while t < 12.0 {
             if t > 1.0 {
                 w.set_legs_in_use(in_use);
             }
-            let five_legged = !w.gait().usable[Leg::L2.index()] && w.state() == WalkState::Walking;
+            let five_legged = !w.gait().usable[lost.index()] && w.state() == WalkState::Walking;
             let clock = w.cycle_clock();
             let cmds = w.tick(t, &obs);
             for i in 0..LEG_COUNT {
                 obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
             }
             if step_down.is_none() && five_legged && t > 6.0 && phase(&cmds[k]) == StepPhase::StepDown {
-                step_down = Some((t, clock));
+                step_down = Some((t, clock, w.pauses));
             }
-            if let Some((since, clock)) = step_down {
+            if let Some((since, clock, pauses)) = step_down {
                 if t - since >= 0.3 {
-                    return (w.cycle_clock() - clock) * w.gait().cycle_s as f64;
+                    return ((w.cycle_clock() - clock) * w.gait().cycle_s as f64, w.pauses - pauses);
                 }
                 obs[k].ground_contact = false;
             }
             t += DT;
         }
-        panic!("{late} never stepped down on five legs");
+        panic!("{late} never stepped down on five legs without {lost}");
     }
 
     #[test]
-    fn on_five_legs_the_walk_holds_while_a_front_foot_with_no_middle_leg_beside_it_lands_late() {
-        let alone = five_legs_with_a_front_foot_landing_late(Leg::L1);
-        let beside_r2 = five_legs_with_a_front_foot_landing_late(Leg::R1);
-        // Both run on to their touch-down time; R1, with R2 beside it, on until the next lift,
-        // `gait.fewer_legs_landing_s` later.
+    fn on_five_legs_the_walk_waits_for_each_foot_to_land_but_for_the_only_front_leg() {
         let landing_s = GaitParams::default().fewer_legs_landing_s as f64;
+        // L2 lost: the clock runs through each late foot's step-down, then waits at its
+        // touch-down, without a pause, whichever leg it is.
+        let (alone, _) = five_legs_with_a_foot_landing_late(Leg::L2, Leg::L1);
+        for late in [Leg::L1, Leg::R1, Leg::L3, Leg::R2, Leg::R3] {
+            let (went, pauses) = five_legs_with_a_foot_landing_late(Leg::L2, late);
+            assert!(
+                (went - alone).abs() <= 2.0 * DT,
+                "{late}: {went:.3} s of the cycle, L1 {alone:.3} s"
+            );
+            assert_eq!(pauses, 0, "{late}: waiting for a foot to land is no pause");
+        }
+        // L1 lost: R1, the only front leg, lands while the clock runs on to the next lift, some
+        // `gait.fewer_legs_landing_s` later (the body must move on for it to reach the ground).
+        let (only_front, _) = five_legs_with_a_foot_landing_late(Leg::L1, Leg::R1);
         assert!(
-            beside_r2 - alone > 0.5 * landing_s,
-            "L1 held the clock at its touch-down ({alone:.3} s of the cycle), R1 ran on ({beside_r2:.3} s)"
+            only_front - alone > 0.5 * landing_s,
+            "R1 alone at the front ran on ({only_front:.3} s of the cycle), L1 beside R1 waited ({alone:.3} s)"
         );
     }
 

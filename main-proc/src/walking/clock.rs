@@ -90,7 +90,7 @@ impl Walker {
                     || self.support.catching.contains(&Some(false));
                 let still = matches!(self.state, WalkState::Standing | WalkState::StoppedAtCliff) || self.standing_safe;
                 let at_stop = still || self.at_safe_moment();
-                let all_down = (0..LEG_COUNT).all(contact) && !self.landing_late.iter().any(|l| *l);
+                let all_down = (0..LEG_COUNT).all(contact) && !self.landing_late.iter().any(Option::is_some);
                 if !busy && at_stop && all_down {
                     tracing::info!(sim_s = now_s, "every foot down: changing the gait");
                     let stage = GaitChange::next_stage(&change.usable, &self.gait.usable, self.foot_shift, now_s);
@@ -125,7 +125,7 @@ impl Walker {
     pub(super) fn finish_change(&mut self, change: GaitChange, now_s: f64) {
         self.change = None;
         self.gait_epoch = self.gait_epoch.wrapping_add(1);
-        self.landing_late = [false; LEG_COUNT];
+        self.landing_late = [None; LEG_COUNT];
         self.waiting_since = [None; LEG_COUNT];
         match change.target {
             Some(mut gait) => {
@@ -265,14 +265,25 @@ impl Walker {
     /// True if leg `i` ends its stance (lifts) as the clock advances by `dc` step cycles.
     pub(super) fn lifts_now(&self, i: usize, dc: f64) -> bool {
         let u = self.gait.leg_phase(i, self.clock);
-        self.gait.usable[i] && !self.landing_late[i] && u >= self.gait.swing_fraction() && u as f64 + dc >= 1.0
+        self.gait.usable[i] && self.landing_late[i].is_none() && u >= self.gait.swing_fraction() && u as f64 + dc >= 1.0
+    }
+
+    /// True if the clock runs on while leg `i` is still landing (`landing_late`): on six legs,
+    /// and for the only front leg left (the body must move on for it to reach the ground beyond
+    /// an edge it stands behind). On fewer legs otherwise the clock waits for each touch-down:
+    /// the body moves over the feet only once the foot that should carry its share has landed
+    /// and been judged (the walk's falls on five legs are a foot beside the lost corner meeting
+    /// a drop while the body moved on over it).
+    fn lands_while_walking(&self, i: usize) -> bool {
+        (0..LEG_COUNT).all(|k| self.gait.usable[k]) || self.only_front_leg(i)
     }
 
     /// The step-cycle clock, advanced by `dt` unless something holds it: a foot being re-placed
     /// or caught (`replacing`), a gait change waiting at its safe moment, a safe stand, or a pause.
-    /// A leg that touches down without contact lands late while the clock runs; the next leg to
-    /// lift waits for it (a pause, paper Fig 8). A touch-down is also where a foot is found in a
-    /// hole or perched on an edge.
+    /// On six legs, a leg that touches down without contact lands late while the clock runs;
+    /// the next leg to lift waits for it (a pause, paper Fig 8). On fewer legs the clock waits at
+    /// the touch-down until the foot has landed ([`Walker::lands_while_walking`]). A touch-down
+    /// is also where a foot is found in a hole or perched on an edge.
     pub(super) fn advance_clock(&mut self, now_s: f64, dt: f64, legs: &[LegObservation; LEG_COUNT], replacing: bool) {
         let retreating = self.state == WalkState::BackingOff && self.cliff.retreat_until.is_some();
         let holding = self.holding_for_change() || self.standing_safe;
@@ -286,43 +297,47 @@ impl Walker {
                 let dc = dt / self.gait.cycle_s as f64;
                 let s = self.gait.swing_fraction();
                 let mut blocked = None;
+                let mut awaited = false;
                 for i in 0..LEG_COUNT {
                     if !self.gait.usable[i] {
                         continue;
                     }
                     let u = self.gait.leg_phase(i, self.clock);
                     let touching_down = u < s && (u as f64 + dc) >= s as f64;
-                    if !(touching_down || self.landing_late[i]) {
+                    if !(touching_down || self.landing_late[i].is_some()) {
                         self.waiting_since[i] = None;
                         continue;
                     }
-                    // Walking backwards from a cliff, a touch-down holds the clock as before;
-                    // walking on, the clock runs on while the foot lands (`landing_late`), but
-                    // for a front foot with no middle leg beside it: it lands on ground no foot
-                    // has stood on, and walked on, the body would move over the corner only that
-                    // foot can carry (the walk's falls on five legs are such a corner meeting a
-                    // drop).
-                    let late_allowed = !retreating && !self.front_corner_alone(i);
+                    // Walking backwards from a cliff, a touch-down holds the clock as a pause;
+                    // walking on, the clock runs on while the foot lands (`landing_late`) or,
+                    // on fewer legs, waits for it ([`Walker::lands_while_walking`]).
+                    let lands_late = !retreating && self.lands_while_walking(i);
                     if !legs[i].contact() {
-                        if late_allowed {
-                            self.landing_late[i] = true;
-                        } else {
+                        if lands_late {
+                            self.landing_late[i].get_or_insert(now_s);
+                        } else if retreating {
                             blocked = Some(i);
+                        } else {
+                            awaited = true;
                         }
                         if self.found_no_ground(i, now_s, legs) {
                             // (Re-placing the foot, or the cliff, ends its landing.)
                             blocked = Some(i);
                             self.on_hole(i, now_s, Finding::Hole);
                         }
-                    } else if late_allowed && self.contact_ticks[i] < self.params.touch_down_ticks {
+                    } else if !retreating && self.contact_ticks[i] < self.params.touch_down_ticks {
                         // Down, but its planted place is not yet known well enough to judge it.
-                        self.landing_late[i] = true;
+                        if lands_late {
+                            self.landing_late[i].get_or_insert(now_s);
+                        } else {
+                            awaited = true;
+                        }
                         self.waiting_since[i] = None;
                     } else if !retreating && !self.footholds.touch_down_accepted[i] && self.awaits_second_look(i, legs)
                     {
                         // Looks perched on the mean of its first frames: it goes on landing
                         // until its place is the mean of later ones.
-                        self.landing_late[i] = true;
+                        self.landing_late[i].get_or_insert(now_s);
                         self.waiting_since[i] = None;
                     } else if !retreating && !self.footholds.touch_down_accepted[i] && self.perched(i, legs) {
                         // (Walking backwards from a cliff, each foot comes down where it stood a
@@ -333,7 +348,9 @@ impl Walker {
                         self.waiting_since[i] = None;
                         self.on_hole(i, now_s, Finding::Perch);
                     } else {
-                        self.landing_late[i] = false;
+                        if let Some(since) = self.landing_late[i].take() {
+                            tracing::debug!(leg = %Leg::ALL[i], late_s = now_s - since, "landed late");
+                        }
                         self.waiting_since[i] = None;
                     }
                 }
@@ -345,6 +362,7 @@ impl Walker {
                 // check looks for, and fewer feet down could not always spare one.)
                 let all_down = (0..LEG_COUNT).all(|i| self.gait.usable[i] && self.supports(i, legs));
                 if blocked.is_none()
+                    && !awaited
                     && all_down
                     && !retreating
                     && self.state != WalkState::BackingOff
@@ -357,6 +375,7 @@ impl Walker {
                     self.on_hole(k, now_s, Finding::Perch);
                 }
                 if blocked.is_none()
+                    && !awaited
                     && !retreating
                     && self.state != WalkState::BackingOff
                     && self.lift_unsafe_near_front_hole(now_s, dc, legs)
@@ -365,7 +384,7 @@ impl Walker {
                 }
                 // The next leg to lift waits for every leg that is still landing: the legs in the
                 // air may only leave when the ones that should carry the body do.
-                if blocked.is_none() && self.landing_late.iter().any(|l| *l) {
+                if blocked.is_none() && self.landing_late.iter().any(Option::is_some) {
                     blocked = (0..LEG_COUNT).find(|&i| self.lifts_now(i, dc));
                 }
                 match blocked {
@@ -376,6 +395,9 @@ impl Walker {
                         self.pause_until_s = Some(now_s + self.params.pause_interval_s as f64);
                         self.state = WalkState::Paused;
                     }
+                    // A touch-down on fewer legs: not a pause, the step-down lasts until the
+                    // foot has landed.
+                    None if awaited => {}
                     None => {
                         let before = self.clock.floor();
                         self.clock += dc;
@@ -427,7 +449,7 @@ impl Walker {
     fn watch_late_landings(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
         for i in 0..LEG_COUNT {
             let own_business = self.footholds.replacing[i].is_some() || self.support.catching[i].is_some();
-            if !self.landing_late[i] || own_business || legs[i].contact() {
+            if self.landing_late[i].is_none() || own_business || legs[i].contact() {
                 continue;
             }
             if self.found_no_ground(i, now_s, legs) {

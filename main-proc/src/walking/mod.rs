@@ -96,10 +96,11 @@ pub struct Walker {
     prev_phase: [StepPhase; LEG_COUNT],
     /// When each leg began waiting at the end of its step-down for ground contact.
     waiting_since: [Option<f64>; LEG_COUNT],
-    /// Per leg: its step-down time is over, but it has not yet landed (no ground contact, or not
-    /// for long enough): it goes on stepping down while the clock runs, and only the next leg to
-    /// lift waits for it.
-    landing_late: [bool; LEG_COUNT],
+    /// Per leg: since when its step-down time is over without it having landed (no ground
+    /// contact, or not for long enough): it goes on stepping down while the clock runs, and
+    /// only the next leg to lift waits for it. (On fewer legs the clock waits for it instead,
+    /// but for the only front leg.)
+    landing_late: [Option<f64>; LEG_COUNT],
     /// Per leg: ticks in a row it has had ground contact.
     contact_ticks: [u32; LEG_COUNT],
     /// The body's heading and travel from its supporting feet.
@@ -139,7 +140,7 @@ impl Walker {
             last_progress: [0.0; LEG_COUNT],
             prev_phase: [StepPhase::Stance; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
-            landing_late: [false; LEG_COUNT],
+            landing_late: [None; LEG_COUNT],
             contact_ticks: [0; LEG_COUNT],
             odometry: LegOdometry::default(),
             findings: Vec::with_capacity(LEG_COUNT),
@@ -211,7 +212,7 @@ impl Walker {
             }
             self.footholds.replacing[i] = None;
             self.support.catching[i] = None;
-            self.landing_late[i] = false;
+            self.landing_late[i] = None;
             self.waiting_since[i] = None;
         }
         let dt = self.last_s.map(|t| (now_s - t).max(0.0)).unwrap_or(0.0);
@@ -284,7 +285,7 @@ impl Walker {
         }
         let (phase, progress) = match self.nominal(i) {
             // Still landing: it goes on stepping down.
-            _ if self.landing_late[i] => (StepPhase::StepDown, 1.0),
+            _ if self.landing_late[i].is_some() => (StepPhase::StepDown, 1.0),
             // Held where a gait change waits for every foot down: a foot about to lift stays down
             // at the end of its stance.
             (StepPhase::Lift, _) if self.at_safe_moment() => (StepPhase::Stance, 1.0),

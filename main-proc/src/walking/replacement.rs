@@ -124,7 +124,7 @@ impl Walker {
 
     /// Re-places leg `i`'s foot at `foothold_dx` (offset from its forward foothold).
     pub(super) fn replace_at(&mut self, i: usize, now_s: f64, attempt: Option<usize>, foothold_dx: f32) {
-        self.landing_late[i] = false;
+        self.landing_late[i] = None;
         self.footholds.replacing[i] = Some(Replacement {
             attempt,
             foothold_dx,

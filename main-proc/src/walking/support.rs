@@ -519,7 +519,7 @@ impl Walker {
                 && self.support.catching[j].is_none()
             {
                 self.support.catching[j] = Some(false);
-                self.landing_late[j] = false;
+                self.landing_late[j] = None;
                 let here = self.odometry.pose().to_ground([legs[j].foot[0], legs[j].foot[1]]);
                 let clear =
                     self.footholds
