@@ -733,6 +733,12 @@ pub struct GaitParams {
     /// When the gait changes, the body is moved over its planted feet to the new gait's place in
     /// this long (s).
     pub body_shift_s: f32,
+    /// A foot that has risen less than this above where its step began by the end of its swing
+    /// (sensed) did not lift: its shoulder's actuator may be lost, and the body must not be put
+    /// on it. It steps again while every other foot stands, and its leg's network judges it
+    /// through another swing (m). Fault-free swings on the default world rise 21 mm or more at
+    /// 2 counts (seeds 1-4, 60 s); one whose shoulder motor is off, about 6.
+    pub min_swing_rise_m: f32,
 }
 
 impl Default for GaitParams {
@@ -781,6 +787,7 @@ impl Default for GaitParams {
             min_lift_margin_m: 0.012,
             lift_check_min_planned_margin_m: 0.018,
             body_shift_s: 0.6,
+            min_swing_rise_m: 0.012,
         }
     }
 }
@@ -1150,6 +1157,15 @@ pub struct NetworkParams {
     /// (seeds 1-6, 60 s) stay within 0.13 (hip), 0.23 (shoulder) and 0.37 rad (knee, on a foot
     /// slipping off an edge); a shoulder without its actuator folds by a radian under the body.
     pub follow_stance_rad: f32,
+    /// In a step's swing, from its second window on, the shoulder (which lifts the leg) is
+    /// within this of its command (rad): a working servo has caught up with the lift by then.
+    /// Fault-free walks of the default world (seeds 1-8, 120 s, at 1 and 2 counts) leave it in
+    /// all but 7 of 6300 such windows, never two in a row (the hip and the knee, whose feet
+    /// catch on things in a swing, leave it in 36 and 82, up to four in a row, so they are not
+    /// judged so); a shoulder whose motor is off or whose shaft is sheared stays some 0.3 rad
+    /// below the lift in every window. A leg held up out of the way (a swing that no lift began)
+    /// is judged by `follow_hold_rad` instead.
+    pub follow_swing_rad: f32,
     /// Joint-rate election: a potentiometer and a velocity sensor agree within this (rad/s) over
     /// a window. A potentiometer count is 0.01 rad, so over 0.05 s its rate is good to about
     /// 0.3 rad/s (one s.d.).
@@ -1218,6 +1234,7 @@ impl Default for NetworkParams {
             follow_hold_rad: 0.2,
             follow_settle_s: 0.5,
             follow_stance_rad: 0.5,
+            follow_swing_rad: 0.2,
             rate_tolerance_rad_s: 1.2,
             rate_command_tolerance_rad_s: 2.0,
             rate_step_agree_counts: 6.0,

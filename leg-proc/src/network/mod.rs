@@ -37,7 +37,9 @@ use leg_state::{LegState, LoadState};
 use monitor::{Check, PhaseRecorder, SensorMonitor};
 use pain::{Injury, InjuryAgent};
 use recalibration::{RateRecalibration, ZeroLoadRecalibration};
-use sensor_model::{MAX_WINDOW, joint_follows, joint_gives_way, joint_held, phase_outcome, phase_plausible};
+use sensor_model::{
+    MAX_WINDOW, joint_follows, joint_gives_way, joint_held, joint_lifted, phase_outcome, phase_plausible,
+};
 
 /// The ground-contact consensus's voters: the position sensor (its pain is the shoulder
 /// potentiometer's), the vertical force strain gauge and the ankle.
@@ -190,6 +192,9 @@ pub struct LowLevelNetwork {
     erratic_in_window: [bool; CHANNELS_PER_LEG],
     /// Each joint's sensed angle on the last frame (rad).
     last_angle: [f32; JOINTS_PER_LEG],
+    /// The current phase is the swing of a step that began with a lift (not a leg held up out of
+    /// the way, nor a swing that goes on from the ground).
+    swing_after_lift: bool,
     /// Per joint through the current lift and swing (from its first window): see [`Follow`].
     follow: [Option<Follow>; JOINTS_PER_LEG],
     /// Per joint: its last judgement found it not following its command. Until one finds it
@@ -251,6 +256,7 @@ impl LowLevelNetwork {
             erratic_in_window: [false; CHANNELS_PER_LEG],
             last_angle: [0.0; JOINTS_PER_LEG],
             follow: [None; JOINTS_PER_LEG],
+            swing_after_lift: false,
             not_following: [false; JOINTS_PER_LEG],
             samples_failed: [false; JOINTS_PER_LEG],
             rate_failed: [false; JOINTS_PER_LEG],
@@ -398,6 +404,7 @@ impl LowLevelNetwork {
             if input.phase == StepPhase::Lift || swing_from_ground {
                 self.follow = [None; JOINTS_PER_LEG];
             }
+            self.swing_after_lift = input.phase == StepPhase::Swing && self.phase == Some(StepPhase::Lift);
             self.phase = Some(input.phase);
             self.frames_in_phase = 0;
         }
@@ -568,6 +575,9 @@ impl LowLevelNetwork {
         let p = &self.params;
         if input.now_s < self.follow_from_s {
             None
+        } else if j == Joint::Shoulder.index() && self.swing_after_lift && self.frames_in_phase >= p.window_frames {
+            // The shoulder lifts the leg: once the lift is over, it holds the foot up.
+            Some(joint_lifted(angle - command, p))
         } else if in_air && moving {
             let max_step = self.max_joint_rate_rad_s * window_s;
             let smoothing = 1.0 - (-window_s / p.follow_time_constant_s).exp();

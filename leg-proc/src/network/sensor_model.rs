@@ -147,6 +147,12 @@ pub fn joint_held(off: f32, params: &NetworkParams) -> bool {
     off.abs() <= params.follow_hold_rad
 }
 
+/// In a step's swing, the lift over, the shoulder `off` its command (rad) by no more than
+/// `follow_swing_rad` holds the foot up; one that stays below the lift has lost its actuator.
+pub fn joint_lifted(off: f32, params: &NetworkParams) -> bool {
+    off.abs() <= params.follow_swing_rad
+}
+
 /// In stance, a driven joint `off` its command (rad) by more than `follow_stance_rad` gives way
 /// under its load: its actuator is lost (or its potentiometer lies).
 pub fn joint_gives_way(off: f32, params: &NetworkParams) -> bool {
@@ -178,6 +184,10 @@ mod tests {
         assert!(
             !joint_gives_way(0.3, &p) && joint_gives_way(-1.0, &p),
             "loaded, or folded"
+        );
+        assert!(
+            joint_lifted(-0.05, &p) && !joint_lifted(-0.3, &p),
+            "a shoulder holding its lift, or one left below it"
         );
     }
 

@@ -101,6 +101,10 @@ pub struct Walker {
     /// only the next leg to lift waits for it. (On fewer legs the clock waits for it instead,
     /// but for the only front leg.)
     landing_late: [Option<f64>; LEG_COUNT],
+    /// Per leg: its foot's sensed height (body frame) when its step began.
+    lift_from_z: [Option<f32>; LEG_COUNT],
+    /// Per leg: its foot has been seen to rise by `gait.min_swing_rise_m` in a swing.
+    lifted_before: [bool; LEG_COUNT],
     /// Per leg: ticks in a row it has had ground contact.
     contact_ticks: [u32; LEG_COUNT],
     /// The body's heading and travel from its supporting feet.
@@ -141,6 +145,8 @@ impl Walker {
             prev_phase: [StepPhase::Stance; LEG_COUNT],
             waiting_since: [None; LEG_COUNT],
             landing_late: [None; LEG_COUNT],
+            lift_from_z: [None; LEG_COUNT],
+            lifted_before: [false; LEG_COUNT],
             contact_ticks: [0; LEG_COUNT],
             odometry: LegOdometry::default(),
             findings: Vec::with_capacity(LEG_COUNT),
@@ -334,6 +340,12 @@ impl Walker {
                 if self.footholds.foothold_dx[i] != 0.0 {
                     tracing::debug!(leg = %Leg::ALL[i], foothold_dx = self.footholds.foothold_dx[i], sim_s = now_s, "stepping clear of a known hole");
                 }
+            }
+            if begins_step {
+                self.lift_from_z[i] = Some(legs[i].foot[2]);
+            }
+            if phase == StepPhase::StepDown && self.prev_phase[i] == StepPhase::Swing {
+                self.step_again_if_not_lifted(i, now_s, &legs[i]);
             }
             if begins_step && self.state == WalkState::Walking {
                 // The foot held here; by the time it is down again the body has moved a stride on.

@@ -183,6 +183,27 @@ impl Walker {
         }
     }
 
+    /// Leg `i`'s swing has just ended: if its foot rose less than `gait.min_swing_rise_m` above
+    /// where its step began, having risen more in a swing before (its shoulder's actuator may be
+    /// lost: the joint still reads true, but does not lift), the foot steps again at the same
+    /// foothold while the clock holds and every other foot stands, instead of being put down to
+    /// carry the body, and its leg's network judges its shoulder through another swing. (A
+    /// re-placement's own swing is not judged.)
+    pub(super) fn step_again_if_not_lifted(&mut self, i: usize, now_s: f64, leg: &LegObservation) {
+        let Some(from) = self.lift_from_z[i].take() else { return };
+        let rise = leg.foot[2] - from;
+        let lifted_before = self.lifted_before[i];
+        self.lifted_before[i] |= rise >= self.params.min_swing_rise_m;
+        if rise < self.params.min_swing_rise_m
+            && lifted_before
+            && self.footholds.replacing[i].is_none()
+            && self.state == WalkState::Walking
+        {
+            tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, rise_mm = rise * 1e3, "the foot did not lift in its swing: it steps again while the others stand");
+            self.replace_at(i, now_s, None, self.footholds.foothold_dx[i]);
+        }
+    }
+
     /// Feet being re-placed: done once down with contact (and not perched), or on to the next
     /// foothold if the foot stepped in a hole again or found nothing by its step-down timeout.
     pub(super) fn check_replacements(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
@@ -245,6 +266,59 @@ mod tests {
         assert!(w.hole_replacements >= 1);
         assert_ne!(w.state(), WalkState::StoppedAtCliff);
         assert!(w.step_cycles >= 1);
+    }
+
+    /// Six legs walking on flat ground, every sensed foot rising by the swing's height in its
+    /// swing but R3's, which rises by `r3_rise` (m) from its second swing on. Returns the time R3
+    /// began to step again (if it did) and how far the step-cycle clock went while it did.
+    fn walk_with_r3_rising(r3_rise: f32) -> (Option<f64>, f64) {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let stance: [f32; LEG_COUNT] = std::array::from_fn(|i| obs[i].foot[2]);
+        let r3 = Leg::R3.index();
+        let (mut t, mut again, mut clock_went, mut r3_swings) = (0.0, None, 0.0, 0);
+        while t < 3.0 {
+            let (clock, stepping_again) = (w.cycle_clock(), w.footholds.replacing[r3].is_some());
+            let cmds = w.tick(t, &obs);
+            if stepping_again {
+                clock_went += w.cycle_clock() - clock;
+            } else if again.is_none() && w.footholds.replacing[r3].is_some() {
+                again = Some(t);
+            }
+            if phase(&cmds[r3]) == StepPhase::Lift && obs[r3].ground_contact {
+                r3_swings += 1;
+            }
+            for (i, c) in cmds.iter().enumerate() {
+                let up = matches!(phase(c), StepPhase::Lift | StepPhase::Swing);
+                let rise = if i == r3 && r3_swings > 1 {
+                    r3_rise
+                } else {
+                    params.swing_end_height_m
+                };
+                obs[i].foot[2] = stance[i] + if up { rise } else { 0.0 };
+                obs[i].ground_contact = !up;
+            }
+            t += DT;
+        }
+        (again, clock_went)
+    }
+
+    #[test]
+    fn a_foot_that_did_not_lift_in_its_swing_steps_again_while_the_others_stand() {
+        let (again, clock_went) = walk_with_r3_rising(0.005);
+        assert!(
+            again.is_some(),
+            "R3 rose 5 mm in its swing and was put down to carry the body"
+        );
+        // (A step again lasts a swing, a third of a cycle; the clock moves only on the tick each
+        // ends.)
+        assert!(
+            clock_went < 0.02,
+            "the clock ran on while R3 stepped again: {clock_went} cycles"
+        );
+        let (again, _) = walk_with_r3_rising(GaitParams::default().swing_end_height_m);
+        assert_eq!(again, None, "R3 lifted and stepped again all the same");
     }
 
     #[test]
