@@ -80,8 +80,9 @@ fn a_lost_shoulder_actuator_lesions_its_leg_and_a_repaired_one_is_reintegrated()
 /// and reintegrated after the repair. On five legs without a rear leg the walk keeps only 46 %
 /// (motor off) and 50 % (shaft sheared) of its six-legged speed here (57 % with a potentiometer
 /// lost: the gait has four slots, and a retry while the actuator is still lost costs a gait
-/// change there and back), at or below the floor of half; the test holds it to 40 %. (Lost while the leg carries the body, the shoulder folds
-/// before anything finds it, and the robot falls: README.)
+/// change there and back), at or below the floor of half; the test holds it to 40 %. (Lost
+/// while the leg carries the body, the shoulder folds before anything finds it, and the robot
+/// falls: README.)
 #[test]
 fn a_rear_shoulder_actuator_lost_before_its_swing_steps_again_and_is_lesioned_without_a_fall() {
     let runs = [FaultMode::MotorOff, FaultMode::ShaftShear]

@@ -404,7 +404,7 @@ impl LowLevelNetwork {
             if input.phase == StepPhase::Lift || swing_from_ground {
                 self.follow = [None; JOINTS_PER_LEG];
             }
-            self.swing_after_lift = input.phase == StepPhase::Swing && self.phase == Some(StepPhase::Lift);
+            self.swing_after_lift = input.phase == StepPhase::Swing && !swing_from_ground;
             self.phase = Some(input.phase);
             self.frames_in_phase = 0;
         }

@@ -275,7 +275,7 @@ impl Walker {
     /// and been judged (the walk's falls on five legs are a foot beside the lost corner meeting
     /// a drop while the body moved on over it).
     fn lands_while_walking(&self, i: usize) -> bool {
-        (0..LEG_COUNT).all(|k| self.gait.usable[k]) || self.only_front_leg(i)
+        self.gait.usable.iter().all(|u| *u) || self.only_front_leg(i)
     }
 
     /// The step-cycle clock, advanced by `dt` unless something holds it: a foot being re-placed
