@@ -157,6 +157,7 @@ impl Observer {
             foot_dx: foot[0] - self.neutral_x[i],
             foot_z_level: level_height(foot, roll, pitch),
             foot,
+            foot_z_above_mean: r.foot[2] - foot[2],
             contact_sensors: r.contact_sensors,
         }
     }

@@ -739,6 +739,19 @@ pub struct GaitParams {
     /// through another swing (m). Fault-free swings on the default world rise 21 mm or more at
     /// 2 counts (seeds 1-4, 60 s); one whose shoulder motor is off, about 6.
     pub min_swing_rise_m: f32,
+    /// A supporting foot that stands this far above the lowest it stood in this stance (sensed,
+    /// body frame) for `give_way_frames` frames in a row is on a leg giving way under the body
+    /// (its actuator lost): every foot in the air comes down, and the walk holds for its lesion
+    /// (m). A working leg's servo gives up to 16 mm as the load moves onto it (a middle leg, the
+    /// default world, 1 count; 19 mm at 2 counts); a rear leg whose shoulder motor is off passes
+    /// 20 mm some 60 ms before the body is down.
+    pub give_way_m: f32,
+    /// Frames in a row for `give_way_m` (one could be a glitch).
+    pub give_way_frames: u32,
+    /// How long the walk holds, every foot down, for the lesion of a leg that gave way (s): its
+    /// network judges the joints that folded. A leg not lesioned by then steps at its place
+    /// while the others stand, and the walk goes on once it is down.
+    pub give_way_hold_s: f32,
 }
 
 impl Default for GaitParams {
@@ -788,6 +801,9 @@ impl Default for GaitParams {
             lift_check_min_planned_margin_m: 0.018,
             body_shift_s: 0.6,
             min_swing_rise_m: 0.012,
+            give_way_m: 0.02,
+            give_way_frames: 2,
+            give_way_hold_s: 0.5,
         }
     }
 }

@@ -1,6 +1,7 @@
 //! Walks a world in closed loop (no IPC: the same controllers as the processes) once per seed,
 //! two seeds at a time, and prints a line per run and the totals: how far, whether it fell, how
-//! the walk ended, pauses, findings (and how many truth disagrees with), heading (true, by the
+//! the walk ended, pauses, findings (and how many truth disagrees with), the holds for a leg that
+//! gave way under the body, heading (true, by the
 //! walker's odometry, and by the same odometry on the true joints), and every sensor a leg's
 //! network declared broken and every lesion (without `--faults`, each is a false alarm), and,
 //! for a run that fell, what a foot last did at a hole or the cliff in the 1.5 s before
@@ -91,7 +92,7 @@ fn main() {
                     });
                     let false_findings = o.false_findings().count();
                     println!(
-                        "seed {seed:3}: x {:5.2} y {:5.2} yaw {:6.1}° (odometry {:6.1}°, from true joints {:6.1}°) {:>16} fell {:5} cycles {:3} pauses {:3} holes {:2} findings {:2} false {:2} early-contact {}/{} in-hole {:.2} s roll {:.1} pitch {:.1} fell-at {:?}",
+                        "seed {seed:3}: x {:5.2} y {:5.2} yaw {:6.1}° (odometry {:6.1}°, from true joints {:6.1}°) {:>16} fell {:5} cycles {:3} pauses {:3} holes {:2} findings {:2} false {:2} early-contact {}/{} in-hole {:.2} s roll {:.1} pitch {:.1} fell-at {:?} gave-way {}",
                         o.body_position[0],
                         o.body_position[1],
                         o.yaw_deg,
@@ -110,6 +111,7 @@ fn main() {
                         o.truth.max_abs_roll_deg,
                         o.truth.max_abs_pitch_deg,
                         o.truth.fell_at_s,
+                        o.walker.legs_given_way,
                     );
                     if !verdicts.is_empty() {
                         println!("    sensors declared broken: {}", verdicts.join(", "));
@@ -150,10 +152,11 @@ fn main() {
     let false_total: usize = r.iter().map(|(_, o, _, _)| o.false_findings().count()).sum();
     let pauses: u64 = r.iter().map(|(_, o, _, _)| o.walker.pauses).sum();
     let cycles: u64 = r.iter().map(|(_, o, _, _)| o.walker.step_cycles).sum();
+    let given_way: u32 = r.iter().map(|(_, o, _, _)| o.walker.legs_given_way).sum();
     let with_verdicts = r.iter().filter(|(_, _, v, _)| *v).count();
     let lesioned = r.iter().filter(|(_, o, _, _)| !o.lesion_events.is_empty()).count();
     println!(
-        "{n} runs: {fell} fell, {cliff} stopped at the cliff, {false_total} false findings ({:.2} a run), {pauses} pauses in {cycles} step cycles, {with_verdicts} with a sensor declared broken, {lesioned} with a leg lesioned",
+        "{n} runs: {fell} fell, {cliff} stopped at the cliff, {false_total} false findings ({:.2} a run), {pauses} pauses in {cycles} step cycles, {given_way} holds for a leg giving way, {with_verdicts} with a sensor declared broken, {lesioned} with a leg lesioned",
         false_total as f64 / n as f64
     );
     if fell > 0 {

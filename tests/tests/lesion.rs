@@ -81,12 +81,25 @@ fn a_lost_shoulder_actuator_lesions_its_leg_and_a_repaired_one_is_reintegrated()
 /// (motor off) and 50 % (shaft sheared) of its six-legged speed here (57 % with a potentiometer
 /// lost: the gait has four slots, and a retry while the actuator is still lost costs a gait
 /// change there and back), at or below the floor of half; the test holds it to 40 %. (Lost
-/// while the leg carries the body, the shoulder folds before anything finds it, and the robot
-/// falls: README.)
+/// while the leg carries the body: the next test.)
 #[test]
 fn a_rear_shoulder_actuator_lost_before_its_swing_steps_again_and_is_lesioned_without_a_fall() {
     let runs = [FaultMode::MotorOff, FaultMode::ShaftShear]
         .map(|mode| (Leg::R3, FaultTarget::Joint(Joint::Shoulder), mode, 4))
+        .to_vec();
+    lesioned_and_reintegrated(runs, 0.4);
+}
+
+/// A rear leg's shoulder actuator lost while its tripod alone carries the body (L3 at 6 s): the
+/// shoulder folds under the load and the body's corner drops, some 0.1 s from the ground. The
+/// foot rising towards the body is seen as the leg giving way: every foot in the air comes down
+/// at once and catches the body, the walk holds for the lesion, and the leg is lesioned without
+/// a fall. (Not on every seed: README, "A leg that gives way". The speed on five legs is held to
+/// 40 %, as above.)
+#[test]
+fn a_rear_shoulder_actuator_lost_while_its_leg_carries_the_body_gives_way_and_is_lesioned_without_a_fall() {
+    let runs = [FaultMode::MotorOff, FaultMode::ShaftShear]
+        .map(|mode| (Leg::L3, FaultTarget::Joint(Joint::Shoulder), mode, 5))
         .to_vec();
     lesioned_and_reintegrated(runs, 0.4);
 }

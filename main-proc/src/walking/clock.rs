@@ -43,10 +43,11 @@ impl Walker {
                 GaitChange::next_stage(&in_use, &self.gait.usable, self.foot_shift, now_s)
             }
             Some(c) => c.stage,
-            // A leg whose leg-proc fell silent is limp: the old gait must not walk on to its next
-            // touch-down on the legs that share the ground with it. The walk holds for it with
-            // every other foot down (`check_silent_legs`), and the change starts from there.
-            None if (0..LEG_COUNT).any(|i| !in_use[i] && self.support.silent_in_walk[i]) => {
+            // A leg whose leg-proc fell silent is limp, and one that gave way cannot carry the
+            // body: the old gait must not walk on to its next touch-down on the legs that share
+            // the ground with it. The walk holds for it with every other foot down
+            // (`check_silent_legs`, `check_legs_giving_way`), and the change starts from there.
+            None if (0..LEG_COUNT).any(|i| !in_use[i] && self.lost_in_walk(i)) => {
                 Stage::ToSafeMoment { stop_at: self.clock }
             }
             None => Stage::ToSafeMoment {

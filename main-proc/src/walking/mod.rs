@@ -13,6 +13,8 @@
 //!   on the rim of a hole, and would slide in once loaded.
 //! - A supporting foot that sinks below the others has slipped into a hole: every foot in the air
 //!   comes straight down to catch the body, then the slipped one is re-placed.
+//! - A supporting foot that rises towards the body is on a leg giving way under it (its actuator
+//!   lost): every foot in the air comes straight down, and the walk holds for its lesion.
 //! - Both front legs finding holes close together, or a front leg finding no foothold at all,
 //!   means a cliff: that front foot is held up, the other five put their feet down and, without
 //!   stepping, sweep them forward together, which moves the body and its weight back from the
@@ -55,6 +57,9 @@ pub struct LegObservation {
     /// Sensed foot position in the body frame (m): for a foot with ground contact, the mean of
     /// its sensed places since it landed (see `crate::observer`).
     pub foot: [f32; 3],
+    /// How far this frame's sensed foot is above `foot` (m): for a planted foot, its rise above
+    /// the mean; zero for a foot in the air, which is taken as sensed.
+    pub foot_z_above_mean: f32,
     /// How many ground-contact sensors its leg-proc decides contact with (0: not reported). The
     /// fewer there are, the later contact is decided, and the lower the foot stands then.
     pub contact_sensors: u8,
@@ -114,6 +119,8 @@ pub struct Walker {
     pub pauses: u64,
     pub step_cycles: u64,
     pub hole_replacements: u32,
+    /// Times the walk held for a supporting leg that gave way.
+    pub legs_given_way: u32,
     /// Feet re-placed after holes, and the footholds clear of the holes found.
     footholds: replacement::Footholds,
     /// The cliff: found, backed off from, stepped back from.
@@ -153,18 +160,20 @@ impl Walker {
             pauses: 0,
             step_cycles: 0,
             hole_replacements: 0,
+            legs_given_way: 0,
             footholds: replacement::Footholds::new(),
             cliff: cliff::Cliff::default(),
             support: support::Support::new(),
         }
     }
 
-    /// This walker, with the counts (step cycles, pauses, re-placements) of `earlier`: a walk
-    /// that starts again goes on counting.
+    /// This walker, with the counts (step cycles, pauses, re-placements, legs given way) of
+    /// `earlier`: a walk that starts again goes on counting.
     pub fn with_counts_of(mut self, earlier: &Walker) -> Walker {
         self.step_cycles = earlier.step_cycles;
         self.pauses = earlier.pauses;
         self.hole_replacements = earlier.hole_replacements;
+        self.legs_given_way = earlier.legs_given_way;
         self
     }
 
@@ -236,7 +245,8 @@ impl Walker {
         self.check_slips(now_s, dt, legs);
         self.check_cliff(now_s, legs);
         let holding_for_silent_leg = self.check_silent_legs(now_s, heard, legs);
-        let replacing = self.settle_catches(legs) || holding_for_silent_leg;
+        let holding_for_leg_giving_way = self.check_legs_giving_way(now_s, legs);
+        let replacing = self.settle_catches(legs) || holding_for_silent_leg || holding_for_leg_giving_way;
         self.advance_change(now_s, legs);
         self.advance_clock(now_s, dt, legs, replacing);
         let supporting: [Option<[f32; 3]>; LEG_COUNT] =

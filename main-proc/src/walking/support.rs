@@ -146,6 +146,16 @@ struct TouchDownJudgement {
     looks_perched: bool,
 }
 
+/// A supporting leg that gave way under the body (`Walker::check_legs_giving_way`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct GaveWay {
+    /// When (s).
+    since_s: f64,
+    /// Its test step has begun: once the feet in the air are down, it steps at its place while
+    /// every other foot stands.
+    stepped: bool,
+}
+
 /// The support plane's memory and the catch after a slip.
 #[derive(Debug, Clone)]
 pub(super) struct Support {
@@ -191,6 +201,14 @@ pub(super) struct Support {
     /// Per leg: its leg-proc fell silent while the leg was in the walk, and the walk holds
     /// (every other foot down) until the lesion takes the leg out or it is heard from again.
     pub(super) silent_in_walk: [bool; LEG_COUNT],
+    /// Per leg: the lowest its supporting foot has stood in this stance (body frame, the planted
+    /// foot's mean) (m).
+    lowest_in_stance: [Option<f32>; LEG_COUNT],
+    /// Per leg: frames in a row its supporting foot has stood more than `gait.give_way_m` above
+    /// that.
+    rising_frames: [u32; LEG_COUNT],
+    /// Per leg: it gave way under the body, and the walk holds for it.
+    pub(super) gave_way: [Option<GaveWay>; LEG_COUNT],
 }
 
 impl Support {
@@ -210,6 +228,9 @@ impl Support {
             catch_dx: [None; LEG_COUNT],
             heard: [false; LEG_COUNT],
             silent_in_walk: [false; LEG_COUNT],
+            lowest_in_stance: [None; LEG_COUNT],
+            rising_frames: [0; LEG_COUNT],
+            gave_way: [None; LEG_COUNT],
         }
     }
 
@@ -561,6 +582,70 @@ impl Walker {
         self.support.silent_in_walk.iter().any(|s| *s)
     }
 
+    /// A supporting leg whose actuator is lost gives way under the body: its servo no longer holds
+    /// the foot's place against the load, and the foot rises towards the body (the shoulder
+    /// folds) while the body's corner drops. A rear leg lost so with its tripod alone on the
+    /// ground has the body down some 0.1 s after it starts to fold, long before its leg's network
+    /// declares its sensors broken. So a supporting foot that stands more than `gait.give_way_m`
+    /// above the lowest it stood in this stance for `gait.give_way_frames` frames makes every
+    /// foot in the air come down as after a slip, and the walk holds, every other foot down, for
+    /// `gait.give_way_hold_s`: the leg's network judges the joints that folded, and the lesion
+    /// takes the leg out of the walk. If it has not, the leg then steps at its place while the
+    /// others stand (standing, a lost front shoulder may show nothing; its swing does), and the
+    /// walk goes on once it is down: a working leg whose servo only gave more than usual is
+    /// walked on with. A working leg's servo gives as the load moves onto its tripod: up to
+    /// 16 mm (a middle leg, 1 count) and 19 mm (2 counts) on the default world. True while the
+    /// walk holds for a leg that gave way.
+    pub(super) fn check_legs_giving_way(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> bool {
+        let walking = matches!(self.state, WalkState::Walking | WalkState::Paused);
+        let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| self.in_stance(i, legs));
+        let feet_caught = self.support.catching.iter().all(|c| *c != Some(false));
+        for i in 0..LEG_COUNT {
+            if let Some(g) = self.support.gave_way[i] {
+                let held = now_s - g.since_s >= self.params.give_way_hold_s as f64;
+                let stepped = g.stepped && self.footholds.replacing[i].is_none();
+                if stepped || !self.in_walk(i) {
+                    self.support.gave_way[i] = None;
+                } else if !g.stepped && held && feet_caught && self.footholds.replacing[i].is_none() {
+                    let here = legs[i].foot_dx - 0.5 * self.leg_stride(i);
+                    self.replace_at(i, now_s, None, here);
+                    self.support.gave_way[i] = Some(GaveWay { stepped: true, ..g });
+                }
+            }
+            let planted = walking && supporting[i] && legs[i].ground_contact && self.support.gave_way[i].is_none();
+            if !planted {
+                self.support.lowest_in_stance[i] = None;
+                self.support.rising_frames[i] = 0;
+                continue;
+            }
+            let lowest = self.support.lowest_in_stance[i].map_or(legs[i].foot[2], |z| z.min(legs[i].foot[2]));
+            self.support.lowest_in_stance[i] = Some(lowest);
+            let rise = legs[i].foot[2] + legs[i].foot_z_above_mean - lowest;
+            self.support.rising_frames[i] = if rise > self.params.give_way_m {
+                self.support.rising_frames[i] + 1
+            } else {
+                0
+            };
+            if self.support.rising_frames[i] >= self.params.give_way_frames.max(1) {
+                tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, rise_mm = rise * 1e3, "supporting leg gives way: every foot comes down, and it steps while the others stand");
+                self.support.gave_way[i] = Some(GaveWay {
+                    since_s: now_s,
+                    stepped: false,
+                });
+                self.support.rising_frames[i] = 0;
+                self.legs_given_way += 1;
+                self.catch_feet_in_the_air(i, &supporting, legs);
+            }
+        }
+        self.support.gave_way.iter().any(Option::is_some)
+    }
+
+    /// Leg `i` can no longer carry the body and the walk holds for its lesion: its leg-proc fell
+    /// silent, or it gave way under the body.
+    pub(super) fn lost_in_walk(&self, i: usize) -> bool {
+        self.support.silent_in_walk[i] || self.support.gave_way[i].is_some()
+    }
+
     /// True if leg `i` carried the body on the last tick or was landing to carry it (in stance or
     /// stepping down in the walk), whether or not it is heard from now.
     fn carried_body(&self, i: usize) -> bool {
@@ -579,9 +664,9 @@ impl Walker {
             }
         }
         let caught_feet_down = self.support.catching.iter().all(|c| *c != Some(false));
-        // Caught feet stand while the walk holds for a silent leg or a gait change waits for
+        // Caught feet stand while the walk holds for a lost leg or a gait change waits for
         // every foot down (the clock may stand mid-swing: walking on would lift them again).
-        let held = self.support.silent_in_walk.iter().any(|s| *s) || self.at_safe_moment();
+        let held = (0..LEG_COUNT).any(|i| self.lost_in_walk(i)) || self.at_safe_moment();
         if caught_feet_down && self.footholds.replacing.iter().all(Option::is_none) && !held {
             self.support.catching = [None; LEG_COUNT];
             self.support.catch_dx = [None; LEG_COUNT];
@@ -1059,10 +1144,20 @@ mod tests {
             cmds = w.tick(t, &obs);
         }
         assert_eq!(w.cycle_clock(), clock, "the walk holds");
-        // The lesion takes L3 out of the walk: the gait changes from where the walk holds, no
-        // foot lifted first.
+        the_lesion_changes_the_gait_from_where_the_walk_holds(w, obs, cmds, t, l3);
+    }
+
+    /// The lesion takes `lost` out of a walk that holds for it: the gait changes from there, no
+    /// foot lifted first.
+    fn the_lesion_changes_the_gait_from_where_the_walk_holds(
+        mut w: Walker,
+        mut obs: [LegObservation; LEG_COUNT],
+        mut cmds: [LegCommand; LEG_COUNT],
+        mut t: f64,
+        lost: usize,
+    ) {
         let mut in_use = [true; LEG_COUNT];
-        in_use[l3] = false;
+        in_use[lost] = false;
         w.set_legs_in_use(in_use);
         for _ in 0..100 {
             t += DT;
@@ -1071,7 +1166,7 @@ mod tests {
             if w.state() == WalkState::ChangingGait {
                 return;
             }
-            for i in (0..LEG_COUNT).filter(|&i| i != l3) {
+            for i in (0..LEG_COUNT).filter(|&i| i != lost) {
                 assert!(
                     matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance),
                     "{} stays down until the gait changes",
@@ -1080,6 +1175,109 @@ mod tests {
             }
         }
         panic!("the gait never changed: {:?}", w.state());
+    }
+
+    #[test]
+    fn a_supporting_leg_that_gives_way_brings_every_foot_down_and_the_gait_changes_from_there() {
+        let r3 = Leg::R3.index();
+        let params = GaitParams::default();
+        let (mut w, mut obs, mut t) = walk_until_standing_beside_a_swing(r3);
+        let clock = w.cycle_clock();
+        // R3's shoulder folds under the body: its sensed foot rises towards the body, ahead of
+        // its planted mean. One frame over the give-way rise is not yet a leg giving way.
+        obs[r3].foot_z_above_mean = params.give_way_m + 0.002;
+        let mut cmds = w.tick(t, &obs);
+        let in_air: Vec<usize> = (0..LEG_COUNT).filter(|&i| !w.in_stance(i, &obs)).collect();
+        assert!(!in_air.is_empty());
+        for &i in &in_air {
+            assert_ne!(
+                phase(&cmds[i]),
+                StepPhase::StepDown,
+                "one frame: {} walks on",
+                Leg::ALL[i]
+            );
+        }
+        for _ in 1..params.give_way_frames {
+            t += DT;
+            cmds = w.tick(t, &obs);
+        }
+        for &i in &in_air {
+            assert_eq!(phase(&cmds[i]), StepPhase::StepDown, "{} comes down", Leg::ALL[i]);
+        }
+        // The walk holds, every other foot down, while the leg stays in the walk.
+        for _ in 0..40 {
+            t += DT;
+            contact_where_commanded(&mut obs, &cmds);
+            cmds = w.tick(t, &obs);
+        }
+        assert!(
+            (w.cycle_clock() - clock).abs() < 0.02,
+            "the walk holds: {} against {clock}",
+            w.cycle_clock()
+        );
+        the_lesion_changes_the_gait_from_where_the_walk_holds(w, obs, cmds, t, r3);
+    }
+
+    #[test]
+    fn a_leg_that_gave_way_but_is_not_lesioned_steps_at_its_place_and_the_walk_goes_on() {
+        let r3 = Leg::R3.index();
+        let params = GaitParams::default();
+        let (mut w, mut obs, mut t) = walk_until_standing_beside_a_swing(r3);
+        let mut cmds = w.tick(t, &obs);
+        let mut step = |w: &mut Walker, obs: &mut [LegObservation; LEG_COUNT], t: &mut f64| {
+            *t += DT;
+            contact_where_commanded(obs, &cmds);
+            cmds = w.tick(*t, obs);
+            cmds
+        };
+        // A working servo gives a little as its tripod takes the load: no reason to hold.
+        obs[r3].foot_z_above_mean = params.give_way_m - 0.002;
+        let clock = w.cycle_clock();
+        for _ in 0..10 {
+            step(&mut w, &mut obs, &mut t);
+        }
+        assert!(w.cycle_clock() > clock, "a servo's give is no reason to hold");
+        // Then it gives way; its network declares nothing.
+        obs[r3].foot_z_above_mean = params.give_way_m + 0.002;
+        for _ in 0..params.give_way_frames {
+            step(&mut w, &mut obs, &mut t);
+        }
+        obs[r3].foot_z_above_mean = 0.0;
+        let held = w.cycle_clock();
+        let hold_end = t + params.give_way_hold_s as f64;
+        while t < hold_end - DT {
+            let c = step(&mut w, &mut obs, &mut t);
+            assert_eq!(phase(&c[r3]), StepPhase::Stance, "it stands through the hold");
+        }
+        assert!((w.cycle_clock() - held).abs() < 0.02, "the walk holds for the lesion");
+        // Not lesioned: it steps at its place while every other foot stands.
+        let mut lifted = false;
+        for _ in 0..200 {
+            let c = step(&mut w, &mut obs, &mut t);
+            if phase(&c[r3]) == StepPhase::Lift {
+                lifted = true;
+            }
+            if lifted && phase(&c[r3]) == StepPhase::Stance {
+                break;
+            }
+            if lifted {
+                for i in (0..LEG_COUNT).filter(|&i| i != r3) {
+                    assert_eq!(phase(&c[i]), StepPhase::Stance, "{} stands", Leg::ALL[i]);
+                }
+            }
+        }
+        assert!(lifted, "it steps");
+        assert!((w.cycle_clock() - held).abs() < 0.02, "the walk held through the step");
+        // Down again, the walk goes on with it.
+        for _ in 0..40 {
+            step(&mut w, &mut obs, &mut t);
+        }
+        assert!(
+            w.cycle_clock() > held + 0.05,
+            "then walks on: {} against {held}",
+            w.cycle_clock()
+        );
+        assert_eq!(w.state(), WalkState::Walking);
     }
 
     #[test]
