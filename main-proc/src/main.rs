@@ -14,7 +14,7 @@ use ipc_types::bus::Wake;
 use ipc_types::latency::LatencyLog;
 use ipc_types::msg::{BodyFrame, GaitCommand, InjuryMessage, LegLesion, LegStatus, Stamp, WalkFinding};
 use ipc_types::process::{CommonArgs, FrameSilence, RejectLog, bad_input, exit_status, init_tracing};
-use ipc_types::{LEG_COUNT, Leg, Topic, monotonic_ns};
+use ipc_types::{Joint, LEG_COUNT, Leg, Topic, monotonic_ns};
 use main_proc::gait::leg_bits;
 use main_proc::lesion::{LesionEvent, LesionState, Lesions};
 use main_proc::liveness::{Change, Liveness};
@@ -191,6 +191,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
                 step_in_hole: s.step_in_hole != 0,
                 foot: s.foot_position,
                 contact_sensors: s.contact_sensors_used,
+                shoulder_duty: s.duty[Joint::Shoulder.index()],
             });
             observer.observe(i, report)
         });

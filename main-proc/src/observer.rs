@@ -121,6 +121,8 @@ pub struct LegReport {
     pub foot: Vec3,
     /// How many ground-contact sensors the contact decision used.
     pub contact_sensors: u8,
+    /// The shoulder servo's duty cycle (−1 to 1).
+    pub shoulder_duty: f32,
 }
 
 impl Observer {
@@ -159,6 +161,7 @@ impl Observer {
             foot,
             foot_z_above_mean: r.foot[2] - foot[2],
             contact_sensors: r.contact_sensors,
+            shoulder_duty: r.shoulder_duty,
         }
     }
 }
@@ -177,6 +180,7 @@ mod tests {
                 step_in_hole: false,
                 foot: [0.2, 0.18, z],
                 contact_sensors: 3,
+                shoulder_duty: 0.0,
             })
         };
         assert_eq!(o.observe(0, report(-0.05, false)).foot[2], -0.05);

@@ -748,6 +748,12 @@ pub struct GaitParams {
     pub give_way_m: f32,
     /// Frames in a row for `give_way_m` (one could be a glitch).
     pub give_way_frames: u32,
+    /// A supporting leg whose shoulder servo drives at least this duty (either way) for
+    /// `give_way_saturated_frames` frames in a row cannot hold its place under the body: it
+    /// gives way as for `give_way_m`.
+    pub give_way_duty: f32,
+    /// Frames in a row for `give_way_duty`.
+    pub give_way_saturated_frames: u32,
     /// How long the walk holds, every foot down, for the lesion of a leg that gave way (s): its
     /// network judges the joints that folded. A leg not lesioned by then steps at its place
     /// while the others stand, and the walk goes on once it is down.
@@ -803,6 +809,8 @@ impl Default for GaitParams {
             min_swing_rise_m: 0.012,
             give_way_m: 0.02,
             give_way_frames: 2,
+            give_way_duty: 0.99,
+            give_way_saturated_frames: 12,
             give_way_hold_s: 0.5,
         }
     }

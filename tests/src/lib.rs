@@ -287,6 +287,7 @@ pub fn walk_schedule(
                     step_in_hole: out.step_in_hole,
                     foot: out.sensed.foot,
                     contact_sensors: out.contact.sensors_used,
+                    shoulder_duty: out.duty[ipc_types::Joint::Shoulder.index()],
                 }),
             );
         }

@@ -60,6 +60,9 @@ pub struct LegObservation {
     /// How far this frame's sensed foot is above `foot` (m): for a planted foot, its rise above
     /// the mean; zero for a foot in the air, which is taken as sensed.
     pub foot_z_above_mean: f32,
+    /// The shoulder servo's duty cycle (−1 to 1): at either end, the servo drives as hard as
+    /// it can.
+    pub shoulder_duty: f32,
     /// How many ground-contact sensors its leg-proc decides contact with (0: not reported). The
     /// fewer there are, the later contact is decided, and the lower the foot stands then.
     pub contact_sensors: u8,

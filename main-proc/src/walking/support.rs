@@ -207,6 +207,8 @@ pub(super) struct Support {
     /// Per leg: frames in a row its supporting foot has stood more than `gait.give_way_m` above
     /// that.
     rising_frames: [u32; LEG_COUNT],
+    /// Per leg: frames in a row its supporting shoulder's servo has driven as hard as it can.
+    saturated_frames: [u32; LEG_COUNT],
     /// Per leg: it gave way under the body, and the walk holds for it.
     pub(super) gave_way: [Option<GaveWay>; LEG_COUNT],
 }
@@ -230,6 +232,7 @@ impl Support {
             silent_in_walk: [false; LEG_COUNT],
             lowest_in_stance: [None; LEG_COUNT],
             rising_frames: [0; LEG_COUNT],
+            saturated_frames: [0; LEG_COUNT],
             gave_way: [None; LEG_COUNT],
         }
     }
@@ -600,6 +603,9 @@ impl Walker {
         let walking = matches!(self.state, WalkState::Walking | WalkState::Paused);
         let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| self.in_stance(i, legs));
         let feet_caught = self.support.catching.iter().all(|c| *c != Some(false));
+        // With every foot down, each carries a share of the body that a working servo holds
+        // without driving flat out.
+        let all_down = (0..LEG_COUNT).all(|i| !self.in_walk(i) || (supporting[i] && legs[i].ground_contact));
         for i in 0..LEG_COUNT {
             if let Some(g) = self.support.gave_way[i] {
                 let held = now_s - g.since_s >= self.params.give_way_hold_s as f64;
@@ -616,6 +622,7 @@ impl Walker {
             if !planted {
                 self.support.lowest_in_stance[i] = None;
                 self.support.rising_frames[i] = 0;
+                self.support.saturated_frames[i] = 0;
                 continue;
             }
             let lowest = self.support.lowest_in_stance[i].map_or(legs[i].foot[2], |z| z.min(legs[i].foot[2]));
@@ -626,13 +633,21 @@ impl Walker {
             } else {
                 0
             };
-            if self.support.rising_frames[i] >= self.params.give_way_frames.max(1) {
-                tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, rise_mm = rise * 1e3, "supporting leg gives way: every foot comes down, and it steps while the others stand");
+            self.support.saturated_frames[i] = if all_down && legs[i].shoulder_duty.abs() >= self.params.give_way_duty {
+                self.support.saturated_frames[i] + 1
+            } else {
+                0
+            };
+            let rising = self.support.rising_frames[i] >= self.params.give_way_frames.max(1);
+            let straining = self.support.saturated_frames[i] >= self.params.give_way_saturated_frames.max(1);
+            if rising || straining {
+                tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, rise_mm = rise * 1e3, straining, "supporting leg gives way: every foot comes down, and it steps while the others stand");
                 self.support.gave_way[i] = Some(GaveWay {
                     since_s: now_s,
                     stepped: false,
                 });
                 self.support.rising_frames[i] = 0;
+                self.support.saturated_frames[i] = 0;
                 self.legs_given_way += 1;
                 self.catch_feet_in_the_air(i, &supporting, legs);
             }
@@ -1216,6 +1231,48 @@ mod tests {
             w.cycle_clock()
         );
         the_lesion_changes_the_gait_from_where_the_walk_holds(w, obs, cmds, t, r3);
+    }
+
+    #[test]
+    fn a_shoulder_driven_flat_out_while_every_foot_is_down_gives_way_before_the_others_lift() {
+        let r3 = Leg::R3.index();
+        let params = GaitParams::default();
+        let (mut w, mut obs, mut t) = walk_until_standing_beside_a_swing(r3);
+        // Driven flat out while the other tripod is in the air (the body tips onto its
+        // tripod at a hole, say): a working servo's strain, not a leg giving way.
+        obs[r3].shoulder_duty = -1.0;
+        let mut cmds = w.tick(t, &obs);
+        let mut frames = 0;
+        while (0..LEG_COUNT).any(|i| phase(&cmds[i]) != StepPhase::Stance) && frames < 100 {
+            t += DT;
+            contact_where_commanded(&mut obs, &cmds);
+            cmds = w.tick(t, &obs);
+            frames += 1;
+        }
+        assert!(
+            frames >= params.give_way_saturated_frames,
+            "the swing lasts {frames} frames"
+        );
+        assert_eq!(w.legs_given_way, 0, "straining beside a swing is not giving way");
+        // Every foot is down now, each with its share of the body: a shoulder still driven flat
+        // out cannot hold its place, and the tripod beside it must not lift off it.
+        let clock = w.cycle_clock();
+        for _ in 0..params.give_way_saturated_frames {
+            t += DT;
+            contact_where_commanded(&mut obs, &cmds);
+            cmds = w.tick(t, &obs);
+        }
+        assert_eq!(w.legs_given_way, 1);
+        obs[r3].shoulder_duty = 0.0;
+        for _ in 0..40 {
+            t += DT;
+            contact_where_commanded(&mut obs, &cmds);
+            cmds = w.tick(t, &obs);
+            for i in (0..LEG_COUNT).filter(|&i| i != r3) {
+                assert_eq!(phase(&cmds[i]), StepPhase::Stance, "{} stays down", Leg::ALL[i]);
+            }
+        }
+        assert!(w.cycle_clock() - clock < 0.1, "the walk holds");
     }
 
     #[test]
