@@ -88,7 +88,7 @@ impl Walker {
                 // (A caught foot that stands is down: only one still coming down is waited for.)
                 let busy = self.state == WalkState::BackingOff
                     || self.footholds.replacing.iter().any(Option::is_some)
-                    || self.support.catching.contains(&Some(false));
+                    || !self.caught_feet_down();
                 let still = matches!(self.state, WalkState::Standing | WalkState::StoppedAtCliff) || self.standing_safe;
                 let at_stop = still || self.at_safe_moment();
                 let all_down = (0..LEG_COUNT).all(contact) && !self.landing_late.iter().any(Option::is_some);

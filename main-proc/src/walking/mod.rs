@@ -13,8 +13,9 @@
 //!   on the rim of a hole, and would slide in once loaded.
 //! - A supporting foot that sinks below the others has slipped into a hole: every foot in the air
 //!   comes straight down to catch the body, then the slipped one is re-placed.
-//! - A supporting foot that rises towards the body is on a leg giving way under it (its actuator
-//!   lost): every foot in the air comes straight down, and the walk holds for its lesion.
+//! - A supporting foot that rises towards the body, or whose shoulder is driven flat out while
+//!   every foot is down, is on a leg giving way under it (its actuator lost): every foot in the
+//!   air comes straight down, and the walk holds for its lesion.
 //! - Both front legs finding holes close together, or a front leg finding no foothold at all,
 //!   means a cliff: that front foot is held up, the other five put their feet down and, without
 //!   stepping, sweep them forward together, which moves the body and its weight back from the
@@ -274,7 +275,7 @@ impl Walker {
             Some(false) => {
                 return LegCommand {
                     phase: StepPhase::StepDown as u8,
-                    foothold_dx: self.support.catch_dx[i].unwrap_or(legs[i].foot_dx - 0.5 * self.leg_stride(i)),
+                    foothold_dx: self.support.catch_dx[i].unwrap_or(self.foothold_where_it_stands(i, &legs[i])),
                     stride: self.leg_stride(i),
                     ..Default::default()
                 };

@@ -122,6 +122,12 @@ impl Walker {
         self.replace_at(i, now_s, attempt, foothold_dx);
     }
 
+    /// The foothold offset that puts leg `i`'s foot down where it stands (`leg`): footholds are
+    /// offsets from half a stride ahead of its neutral place.
+    pub(super) fn foothold_where_it_stands(&self, i: usize, leg: &LegObservation) -> f32 {
+        leg.foot_dx - 0.5 * self.leg_stride(i)
+    }
+
     /// Re-places leg `i`'s foot at `foothold_dx` (offset from its forward foothold).
     pub(super) fn replace_at(&mut self, i: usize, now_s: f64, attempt: Option<usize>, foothold_dx: f32) {
         self.landing_late[i] = None;

@@ -602,10 +602,10 @@ impl Walker {
     pub(super) fn check_legs_giving_way(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> bool {
         let walking = matches!(self.state, WalkState::Walking | WalkState::Paused);
         let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| self.in_stance(i, legs));
-        let feet_caught = self.support.catching.iter().all(|c| *c != Some(false));
+        let feet_caught = self.caught_feet_down();
         // With every foot down, each carries a share of the body that a working servo holds
         // without driving flat out.
-        let all_down = (0..LEG_COUNT).all(|i| !self.in_walk(i) || (supporting[i] && legs[i].ground_contact));
+        let all_down = (0..LEG_COUNT).all(|i| !self.in_walk(i) || self.supports(i, legs));
         for i in 0..LEG_COUNT {
             if let Some(g) = self.support.gave_way[i] {
                 let held = now_s - g.since_s >= self.params.give_way_hold_s as f64;
@@ -613,12 +613,11 @@ impl Walker {
                 if stepped || !self.in_walk(i) {
                     self.support.gave_way[i] = None;
                 } else if !g.stepped && held && feet_caught && self.footholds.replacing[i].is_none() {
-                    let here = legs[i].foot_dx - 0.5 * self.leg_stride(i);
-                    self.replace_at(i, now_s, None, here);
+                    self.replace_at(i, now_s, None, self.foothold_where_it_stands(i, &legs[i]));
                     self.support.gave_way[i] = Some(GaveWay { stepped: true, ..g });
                 }
             }
-            let planted = walking && supporting[i] && legs[i].ground_contact && self.support.gave_way[i].is_none();
+            let planted = walking && self.supports(i, legs) && self.support.gave_way[i].is_none();
             if !planted {
                 self.support.lowest_in_stance[i] = None;
                 self.support.rising_frames[i] = 0;
@@ -661,6 +660,11 @@ impl Walker {
         self.support.silent_in_walk[i] || self.support.gave_way[i].is_some()
     }
 
+    /// Every foot caught after a slip (or for a lost leg) is down: none is still stepping down.
+    pub(super) fn caught_feet_down(&self) -> bool {
+        !self.support.catching.contains(&Some(false))
+    }
+
     /// True if leg `i` carried the body on the last tick or was landing to carry it (in stance or
     /// stepping down in the walk), whether or not it is heard from now.
     fn carried_body(&self, i: usize) -> bool {
@@ -678,7 +682,7 @@ impl Walker {
                 *catching = Some(true);
             }
         }
-        let caught_feet_down = self.support.catching.iter().all(|c| *c != Some(false));
+        let caught_feet_down = self.caught_feet_down();
         // Caught feet stand while the walk holds for a lost leg or a gait change waits for
         // every foot down (the clock may stand mid-swing: walking on would lift them again).
         let held = (0..LEG_COUNT).any(|i| self.lost_in_walk(i)) || self.at_safe_moment();
@@ -1120,6 +1124,22 @@ mod tests {
         }
     }
 
+    /// `frames` more ticks of `w` on flat ground from `t`, every foot stepping down or standing
+    /// with contact; `cmds` are the last commands.
+    fn walk_on(
+        w: &mut Walker,
+        obs: &mut [LegObservation; LEG_COUNT],
+        cmds: &mut [LegCommand; LEG_COUNT],
+        t: &mut f64,
+        frames: usize,
+    ) {
+        for _ in 0..frames {
+            *t += DT;
+            contact_where_commanded(obs, cmds);
+            *cmds = w.tick(*t, obs);
+        }
+    }
+
     /// A walker on default parameters, walked on flat ground (every foot stepping down or
     /// standing has contact) until `leg` stands while the other tripod swings: the walker, what
     /// it sees, and the time of the next tick.
@@ -1153,11 +1173,7 @@ mod tests {
             assert_eq!(phase(&cmds[i]), StepPhase::StepDown, "{} comes down", Leg::ALL[i]);
         }
         // The walk holds, every other foot down, while the leg is silent and in the walk.
-        for _ in 0..40 {
-            t += DT;
-            contact_where_commanded(&mut obs, &cmds);
-            cmds = w.tick(t, &obs);
-        }
+        walk_on(&mut w, &mut obs, &mut cmds, &mut t, 40);
         assert_eq!(w.cycle_clock(), clock, "the walk holds");
         the_lesion_changes_the_gait_from_where_the_walk_holds(w, obs, cmds, t, l3);
     }
@@ -1220,11 +1236,7 @@ mod tests {
             assert_eq!(phase(&cmds[i]), StepPhase::StepDown, "{} comes down", Leg::ALL[i]);
         }
         // The walk holds, every other foot down, while the leg stays in the walk.
-        for _ in 0..40 {
-            t += DT;
-            contact_where_commanded(&mut obs, &cmds);
-            cmds = w.tick(t, &obs);
-        }
+        walk_on(&mut w, &mut obs, &mut cmds, &mut t, 40);
         assert!(
             (w.cycle_clock() - clock).abs() < 0.02,
             "the walk holds: {} against {clock}",
