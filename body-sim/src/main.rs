@@ -557,7 +557,9 @@ fn run(args: &Args, world: World, config: StackConfig, schedule: FaultSchedule) 
         fault_in: bus.inbox(Topic::Fault)?,
         applied_out: bus.outbox(Topic::AppliedFault)?,
     };
-    let waker = bus.waker(Wake::BodySim)?;
+    let waker = bus
+        .waker(Wake::BodySim)?
+        .looking_first(config.timing.look_first(args.common.lockstep));
     let lockstep = args.common.lockstep;
     info!(world = %world.name, lockstep, seed = args.seed, transport = %bus.transport(), "body-sim up");
 

@@ -528,10 +528,12 @@ impl Bus {
             }
             return Ok(Waker {
                 kind: WakerKind::Socket(port.clone()),
+                look_first: Duration::ZERO,
             });
         }
         Ok(Waker {
             kind: WakerKind::Event(self.event_node().listener(&self.wake_service(wake))?),
+            look_first: Duration::ZERO,
         })
     }
 }
@@ -884,11 +886,46 @@ enum WakerKind {
 /// The one event a process blocks on.
 pub struct Waker {
     kind: WakerKind,
+    /// Each wait first looks for a notification without blocking, yielding the CPU between looks,
+    /// for up to this long (zero: it blocks at once). See [`Waker::looking_first`].
+    look_first: Duration,
 }
 
 impl Waker {
-    /// Blocks until notified or `timeout`; drains every pending notification.
+    /// This waker, each of its waits first looking for a notification without blocking for up to
+    /// `look_first`, yielding the CPU between looks, and only then blocking: the CPU stays awake
+    /// for an input that comes soon (a halted CPU can take tens of microseconds to wake), at the
+    /// price of the CPU time spent looking.
+    pub fn looking_first(self, look_first: Duration) -> Self {
+        Waker { look_first, ..self }
+    }
+
+    /// Waits until notified, `timeout`, or a signal (after looking first, if it does); drains
+    /// every pending notification.
     pub fn wait(&self, timeout: Duration) -> Woken {
+        if self.look_first.is_zero() {
+            return self.block(timeout);
+        }
+        let start = Instant::now();
+        let look_until = start + self.look_first.min(timeout);
+        loop {
+            if let Some(w) = self.look() {
+                return w;
+            }
+            // A stop signal that came while looking has no wait left to interrupt.
+            if stop_signalled() {
+                return Woken::Interrupted;
+            }
+            if Instant::now() >= look_until {
+                break;
+            }
+            std::thread::yield_now();
+        }
+        self.block(timeout.saturating_sub(start.elapsed()))
+    }
+
+    /// Blocks until notified or `timeout`; drains every pending notification.
+    fn block(&self, timeout: Duration) -> Woken {
         match &self.kind {
             WakerKind::Event(listener) => listener.wait(timeout),
             WakerKind::Socket(port) => Self::wait_socket(port, timeout),

@@ -265,6 +265,31 @@ mod tests {
         .unwrap()
     }
 
+    /// Asserts that `waker`, waiting up to 20 s, is woken by a leg status that node `sender` of
+    /// another thread sends `after` from now.
+    fn woken_by_status_from_another_node(
+        ns: &crate::Namespace,
+        sender: &'static str,
+        waker: &crate::bus::Waker,
+        after: Duration,
+    ) {
+        let sender_ns = ns.clone();
+        let sender = std::thread::spawn(move || {
+            let bus = semaphore_bus(&sender_ns, sender);
+            let status = bus.outbox::<crate::msg::LegStatus>(crate::Topic::LegStatus).unwrap();
+            std::thread::sleep(after);
+            status.send(crate::msg::LegStatus::default()).unwrap();
+        });
+        let start = Instant::now();
+        assert_eq!(waker.wait(Duration::from_secs(20)), Woken::Notified);
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "woken only after {:?}",
+            start.elapsed()
+        );
+        sender.join().unwrap();
+    }
+
     /// Guards against the semaphore wait of iceoryx2 0.10 that spins until its timeout.
     #[test]
     fn a_semaphore_wait_times_out_on_time_without_spinning() {
@@ -283,26 +308,37 @@ mod tests {
                 "the 60 ms wait used {used:?} of CPU: it spins"
             );
             // Woken from another thread's node while blocked.
-            let sender_ns = ns.clone();
-            let sender = std::thread::spawn(move || {
-                let bus = semaphore_bus(&sender_ns, "sem-sender");
-                let status = bus.outbox::<crate::msg::LegStatus>(crate::Topic::LegStatus).unwrap();
-                std::thread::sleep(Duration::from_millis(30));
-                status.send(crate::msg::LegStatus::default()).unwrap();
-            });
-            let start = Instant::now();
-            assert_eq!(waker.wait(Duration::from_secs(20)), Woken::Notified);
-            assert!(
-                start.elapsed() < Duration::from_secs(10),
-                "woken only after {:?}",
-                start.elapsed()
-            );
-            sender.join().unwrap();
+            woken_by_status_from_another_node(&ns, "sem-sender", &waker, Duration::from_millis(30));
             assert_eq!(
                 waker.wait(Duration::from_millis(2)),
                 Woken::TimedOut,
                 "the notification was drained"
             );
+        }
+        assert!(crate::bus::remove_namespace_leftovers(&ns));
+    }
+
+    /// Guards the lockstep wait that looks for its input first: a notification that comes while
+    /// it looks is taken, and once its look is over it blocks instead of spinning to the timeout.
+    #[test]
+    fn a_wait_that_looks_first_is_woken_while_looking_and_then_blocks_without_spinning() {
+        let ns = crate::Namespace::new(&format!("unit-sem-look-{}", std::process::id())).unwrap();
+        {
+            let bus = semaphore_bus(&ns, "sem-look-test");
+            let ms = Duration::from_millis;
+            let waker = bus.waker(crate::bus::Wake::MainProc).unwrap().looking_first(ms(2));
+            let cpu = cpu_time();
+            let start = Instant::now();
+            assert_eq!(waker.wait(ms(80)), Woken::TimedOut);
+            let (took, used) = (start.elapsed(), cpu_time() - cpu);
+            assert!(took >= ms(80), "returned early, after {took:?}");
+            assert!(
+                used < ms(30),
+                "the 80 ms wait used {used:?} of CPU: it looked to the end"
+            );
+            // Looking for up to 10 s, woken by another thread's node 20 ms in.
+            let waker = waker.looking_first(Duration::from_secs(10));
+            woken_by_status_from_another_node(&ns, "sem-look-sender", &waker, Duration::from_millis(20));
         }
         assert!(crate::bus::remove_namespace_leftovers(&ns));
     }

@@ -11,6 +11,9 @@
 //!    the CLOCK_MONOTONIC stamps in the frames, each also as a ratio to the two-hop floor; lockstep
 //!    speed; CPU and peak RSS of each process paced.
 //! 3. Scaling: the same over iceoryx2 with 1, 2, 4 and 6 leg-procs.
+//! 4. The physics bound ([`crate::physics_bound`]), CPU placements and priorities paced, and the
+//!    lockstep wake-up: every transport with its processes looking for their next input first
+//!    (`timing.lockstep_look_first_us`, the default) and blocking at once.
 //!
 //! Every run skips its first [`WARM_UP_S`] simulated seconds, and every measurement is made in two
 //! halves in ABBA order over the transports, so that a change of load during the benchmark weighs
@@ -73,6 +76,9 @@ const WAKE_AHEAD_US: u64 = 150;
 /// Measured paced simulated seconds per setup of the placement comparison (full, quick).
 const PLACEMENT_S: f64 = 10.0;
 const QUICK_PLACEMENT_S: f64 = 4.0;
+/// Measured lockstep simulated seconds per setup of the lockstep wake-up comparison (full, quick).
+const LOCKSTEP_WAIT_S: f64 = 14.0;
+const QUICK_LOCKSTEP_WAIT_S: f64 = 4.0;
 /// Hops of each measured stack path (both go through one process and back out).
 const PATH_HOPS: u32 = 2;
 
@@ -205,6 +211,8 @@ struct BenchReport {
     physics_bound: PhysicsBound,
     /// Paced, six leg-procs: each transport with each CPU placement and priority.
     placements: Vec<SetupFigures>,
+    /// Lockstep, six leg-procs: each transport looking for inputs first and blocking at once.
+    lockstep_waits: Vec<SetupFigures>,
     targets: Vec<TargetCheck>,
 }
 
@@ -282,6 +290,7 @@ fn options(tag: &str, transport: Transport, legs: usize, lockstep: bool, duratio
         duration: Some(duration),
         seed: 1,
         restart: robot_model::config::RestartParams::default(),
+        lockstep_answer_timeout: Duration::from_millis(StackConfig::default().timing.lockstep_answer_timeout_ms),
         legs: Leg::ALL.iter().copied().take(legs).collect(),
         transport,
         latency_logs: true,
@@ -490,6 +499,9 @@ struct Setup {
     /// Paced, the leg-procs and main-proc wake this long before each frame is due and look for
     /// it until it comes (`timing.wake_ahead_us`; 0: they block until it wakes them).
     wake_ahead_us: u64,
+    /// Lockstep, how long every process looks for its next input before it blocks
+    /// (`timing.lockstep_look_first_us`); `None`: the configured default.
+    lockstep_look_first_us: Option<u64>,
 }
 
 impl Setup {
@@ -498,14 +510,33 @@ impl Setup {
             transport,
             placement: Placement::default(),
             wake_ahead_us: 0,
+            lockstep_look_first_us: None,
         }
     }
 
     fn describe(&self) -> String {
-        match self.wake_ahead_us {
-            0 => self.placement.to_string(),
-            us => format!("{}, woken {us} µs ahead", self.placement),
+        let mut text = self.placement.to_string();
+        if self.wake_ahead_us > 0 {
+            text += &format!(", woken {} µs ahead", self.wake_ahead_us);
         }
+        match self.lockstep_look_first_us {
+            Some(0) => text += ", blocking at once",
+            Some(us) => text += &format!(", looking {us} µs first"),
+            None => {}
+        }
+        text
+    }
+
+    /// The configuration file lines of this setup's timing, if it changes any.
+    fn timing_overrides(&self) -> Option<String> {
+        let mut text = String::new();
+        if self.wake_ahead_us > 0 {
+            text += &format!("wake_ahead_us = {}\n", self.wake_ahead_us);
+        }
+        if let Some(us) = self.lockstep_look_first_us {
+            text += &format!("lockstep_look_first_us = {us}\n");
+        }
+        (!text.is_empty()).then(|| format!("[timing]\n{text}"))
     }
 }
 
@@ -546,9 +577,9 @@ fn measure_setups(
         let tag = format!("{}-{legs}-{}{pass}", t.name(), if lockstep { "ls" } else { "pc" });
         let mut o = options(&tag, t, legs, lockstep, half)?;
         o.placement = setup.placement.clone();
-        let config = (setup.wake_ahead_us > 0).then(|| o.run_dir.with_extension("toml"));
-        if let Some(path) = &config {
-            let text = format!("[timing]\nwake_ahead_us = {}\n", setup.wake_ahead_us);
+        let overrides = setup.timing_overrides();
+        let config = overrides.as_ref().map(|_| o.run_dir.with_extension("toml"));
+        if let (Some(path), Some(text)) = (&config, &overrides) {
             std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
             o.config = Some(path.clone());
         }
@@ -934,6 +965,7 @@ fn render(report: &BenchReport) -> String {
         .map(|r| r.lockstep.real_time_factor);
     physics_bound::render(&mut out, &report.physics_bound, lockstep_rtf);
     placement_table(&mut out, &report.placements);
+    lockstep_wait_table(&mut out, &report.lockstep_waits);
     let _ = writeln!(out, "Scaling over {} (latency paced, µs):", Transport::default());
     let _ = writeln!(out);
     let _ = writeln!(
@@ -1014,9 +1046,8 @@ fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool)
                     .map_err(anyhow::Error::msg)?
                     .named(&format!("{name}{label}"));
                 setups.push(Setup {
-                    transport: *t,
                     placement,
-                    wake_ahead_us: 0,
+                    ..Setup::plain(*t)
                 });
             }
         }
@@ -1025,7 +1056,29 @@ fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool)
             ..Setup::plain(*t)
         });
     }
-    let measured = measure_setups(&setups, LEG_COUNT, false, seconds, stop)?;
+    setup_figures(setups, false, seconds, stop)
+}
+
+/// Every transport of `transports` in lockstep with six leg-procs, its processes looking for
+/// their next input first (the default) and blocking at once.
+fn measure_lockstep_waits(transports: &[Transport], seconds: f64, stop: &AtomicBool) -> Result<Vec<SetupFigures>> {
+    let mut setups = Vec::new();
+    for t in transports {
+        let looking = StackConfig::default().timing.lockstep_look_first_us;
+        for look_first_us in [looking, 0] {
+            setups.push(Setup {
+                lockstep_look_first_us: Some(look_first_us),
+                ..Setup::plain(*t)
+            });
+        }
+    }
+    setup_figures(setups, true, seconds, stop)
+}
+
+/// Measures `setups` with six leg-procs (see [`measure_setups`]), each summed up over its
+/// processes.
+fn setup_figures(setups: Vec<Setup>, lockstep: bool, seconds: f64, stop: &AtomicBool) -> Result<Vec<SetupFigures>> {
+    let measured = measure_setups(&setups, LEG_COUNT, lockstep, seconds, stop)?;
     Ok(setups
         .into_iter()
         .zip(measured)
@@ -1047,30 +1100,54 @@ fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool)
 }
 
 fn placement_table(out: &mut String, setups: &[SetupFigures]) {
-    use std::fmt::Write;
-    let _ = writeln!(
-        out,
+    let caption = format!(
         "Wake-up, CPU placement and priority, paced, six leg-procs (latency in µs; split: \
          `{SPLIT_PLACEMENT}`; graded SCHED_FIFO: `{GRADED_PRIORITIES}`; woken ahead: the leg-procs and main-proc \
          wake before each frame is due and look for it until it comes):"
     );
+    setup_table(out, &caption, "placement", setups, false);
+}
+
+fn lockstep_wait_table(out: &mut String, setups: &[SetupFigures]) {
+    let caption = "Lockstep wake-up, six leg-procs (latency in µs; looking first, the default: every process \
+                   looks for its next input without blocking, yielding the CPU between looks, for up to \
+                   `timing.lockstep_look_first_us` before it blocks; CPU: user + system time over wall time, \
+                   % of one core):";
+    setup_table(out, caption, "wait", setups, true);
+}
+
+/// A table of setups, one a row: how each was set up (the column `setup_column`), its speed if
+/// `with_speed`, its latencies, CPU and wake-ups.
+fn setup_table(out: &mut String, caption: &str, setup_column: &str, setups: &[SetupFigures], with_speed: bool) {
+    use std::fmt::Write;
+    let _ = writeln!(out, "{caption}");
     let _ = writeln!(out);
+    let speed_column = if with_speed { " x real time |" } else { "" };
     let _ = writeln!(
         out,
-        "| transport | placement | servo p50 | servo p99 | upward p50 | upward p99 | CPU total % | wake-ups/s |"
+        "| transport | {setup_column} |{speed_column} servo p50 | servo p99 | upward p50 | upward p99 | CPU total % | wake-ups/s |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        out,
+        "|---|---|{}---|---|---|---|---|---|",
+        if with_speed { "---|" } else { "" }
+    );
     for f in setups {
+        let refused = if f.realtime_refused {
+            " (refused: normal priority)"
+        } else {
+            ""
+        };
+        let speed = if with_speed {
+            format!(" {:.2} |", f.sim_seconds / f.wall_seconds.max(1e-9))
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             out,
-            "| {} | {}{} | {} | {} | {} | {} | {:.2} | {:.0} |",
+            "| {} | {}{refused} |{speed} {} | {} | {} | {} | {:.2} | {:.0} |",
             f.transport,
             f.placement,
-            if f.realtime_refused {
-                " (refused: normal priority)"
-            } else {
-                ""
-            },
             cell(f.servo_loop.map(|l| l.p50_us)),
             cell(f.servo_loop.map(|l| l.p99_us)),
             cell(f.upward.map(|l| l.p50_us)),
@@ -1123,6 +1200,8 @@ pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
     let physics_bound = measure_physics_bound(six.0 / 2.0, &stop)?;
     let placement_s = if quick { QUICK_PLACEMENT_S } else { PLACEMENT_S };
     let placements = measure_placements(&transports, placement_s, &stop)?;
+    let lockstep_wait_s = if quick { QUICK_LOCKSTEP_WAIT_S } else { LOCKSTEP_WAIT_S };
+    let lockstep_waits = measure_lockstep_waits(&transports, lockstep_wait_s, &stop)?;
     let report = BenchReport {
         quick,
         machine,
@@ -1133,6 +1212,7 @@ pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
         targets: targets(&floors, &runs, peers, &physics_bound),
         physics_bound,
         placements,
+        lockstep_waits,
         floor: floor.clone(),
         runs,
     };
@@ -1343,6 +1423,21 @@ mod tests {
                 total_cpu_percent: 15.0,
                 total_wake_ups_per_s: 2000.0,
             }],
+            lockstep_waits: vec![SetupFigures {
+                transport: Transport::Iceoryx2Sem,
+                placement: Setup {
+                    lockstep_look_first_us: Some(0),
+                    ..Setup::plain(Transport::Iceoryx2Sem)
+                }
+                .describe(),
+                realtime_refused: false,
+                sim_seconds: 30.0,
+                wall_seconds: 2.0,
+                servo_loop: Some(lat(50.0, 250.0)),
+                upward: None,
+                total_cpu_percent: 120.0,
+                total_wake_ups_per_s: 9000.0,
+            }],
             runs,
         };
         let text = render(&report);
@@ -1354,6 +1449,7 @@ mod tests {
             "| lockstep ≥ 15 × real time (iceoryx2-sem, six leg-procs) | 16.00 × real time | yes |",
             "| lockstep, iceoryx2-sem, six leg-procs (above) | 16.00 | 0.89 |",
             "| iceoryx2 | body=0, SCHED_FIFO 10 (refused: normal priority) | 100.0 | 200.0 | - | - | 15.00 | 2000 |",
+            "| iceoryx2-sem | any CPU, blocking at once | 15.00 | 50.0 | 250.0 | - | - | 120.00 | 9000 |",
         ] {
             assert!(text.contains(needle), "missing `{needle}` in:\n{text}");
         }

@@ -284,6 +284,7 @@ fn options(args: &RunArgs) -> Result<StackOptions> {
         duration: args.duration,
         seed: args.seed,
         restart,
+        lockstep_answer_timeout: Duration::from_millis(config.timing.lockstep_answer_timeout_ms),
         legs: args.legs.clone().unwrap_or_else(|| Leg::ALL.to_vec()),
         transport: args.transport,
         latency_logs: args.latency_logs,

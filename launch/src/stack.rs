@@ -54,6 +54,9 @@ pub struct StackOptions {
     pub run_dir: PathBuf,
     /// What is done when a process dies.
     pub restart: RestartParams,
+    /// Lockstep: how long body-sim waits for a silent process's answer before it goes on
+    /// (`timing.lockstep_answer_timeout_ms`); its clock stands meanwhile without it being hung.
+    pub lockstep_answer_timeout: Duration,
     /// Which leg processors to start (all six normally).
     pub legs: Vec<Leg>,
     /// What carries the control topics.
@@ -722,7 +725,8 @@ impl Stack {
     }
 
     /// body-sim or main-proc hung: no output for `restart.hung_after_s` of wall time (body-sim:
-    /// its clock stands still; main-proc: no new gait command while the clock moves). main-proc
+    /// its clock stands still, in lockstep that long beyond the answer timeout it may wait for a
+    /// silent process; main-proc: no new gait command while the clock moves). main-proc
     /// is killed, and restarted if its policy says so; otherwise the set cannot go on. A hung
     /// leg-proc is left to the robot, which lesions its leg.
     fn watch_hung(&mut self) {
@@ -732,11 +736,17 @@ impl Stack {
             return;
         }
         let silent_for = |c: &ChildProcess, since: Instant| since.max(c.spawned_at).elapsed();
+        // In lockstep the clock also stands while body-sim waits for a silent process.
+        let body_limit = if self.options.lockstep {
+            limit + self.options.lockstep_answer_timeout
+        } else {
+            limit
+        };
         let clock_stands = self
             .child("body")
             .filter(|c| c.is_running())
             .map(|c| silent_for(c, self.clock_moved))
-            .filter(|&d| d > limit);
+            .filter(|&d| d > body_limit);
         if let Some(d) = clock_stands {
             let why = format!("body hung: its clock has not moved for {:.1} s", d.as_secs_f64());
             tracing::error!("{why}; the set stops");

@@ -52,7 +52,9 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
     let status_out = bus.outbox::<LegStatus>(Topic::LegStatus)?;
     let injury_out = bus.outbox::<InjuryMessage>(Topic::Injury)?;
     let sensor_injury_out = bus.outbox::<SensorInjury>(Topic::SensorInjury)?;
-    let waker = bus.waker(Wake::Leg(leg))?;
+    let waker = bus
+        .waker(Wake::Leg(leg))?
+        .looking_first(config.timing.look_first(args.common.lockstep));
     let idle = Duration::from_millis(config.timing.idle_wake_ms);
     info!(transport = %bus.transport(), "leg processor up");
 

@@ -66,7 +66,9 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
     let gait_out = bus.outbox::<GaitCommand>(Topic::Gait)?;
     let finding_out = bus.outbox::<WalkFinding>(Topic::Finding)?;
     let lesion_out = bus.outbox::<LegLesion>(Topic::LegLesion)?;
-    let waker = bus.waker(Wake::MainProc)?;
+    let waker = bus
+        .waker(Wake::MainProc)?
+        .looking_first(config.timing.look_first(args.common.lockstep));
     let idle = Duration::from_millis(config.timing.idle_wake_ms);
     let status_timeout = Duration::from_millis(if args.common.lockstep {
         config.timing.lockstep_status_timeout_ms

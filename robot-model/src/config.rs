@@ -317,9 +317,22 @@ pub struct Timing {
     /// of BENCHMARKS.md it lowered the servo loop in some runs and not in others, and cost CPU.
     pub wake_ahead_us: u64,
     pub wake_window_us: u64,
+    /// Lockstep: every process waiting for its next input first looks for it without blocking,
+    /// yielding the CPU between looks, for up to this long, and only then blocks (µs; 0: it
+    /// blocks at once). A lockstep frame's inputs come within a few hundred microseconds, so the
+    /// CPUs stay awake for them instead of halting between the hops (waking a halted CPU of a
+    /// virtual machine costs tens of microseconds a hop); a stack that holds still blocks after
+    /// this long. It takes every CPU while the run lasts.
+    pub lockstep_look_first_us: u64,
 }
 
 impl Timing {
+    /// How long a process looks for its next input before it blocks: `lockstep_look_first_us`
+    /// in lockstep, never when paced.
+    pub fn look_first(&self, lockstep: bool) -> std::time::Duration {
+        std::time::Duration::from_micros(if lockstep { self.lockstep_look_first_us } else { 0 })
+    }
+
     /// How a leg-proc or main-proc waits for its next frame: woken `wake_ahead_us` ahead of it
     /// when paced, never in lockstep (frames come when the others are done, not on a clock).
     pub fn frame_wake(&self, rates: &Rates, lockstep: bool) -> ipc_types::bus::FrameWake {
@@ -346,6 +359,7 @@ impl Default for Timing {
             paced_physics_margin_ms: 1.0,
             wake_ahead_us: 0,
             wake_window_us: 300,
+            lockstep_look_first_us: 1000,
         }
     }
 }
@@ -961,8 +975,9 @@ pub struct RestartParams {
     pub max_restarts: u32,
     /// Wall-clock seconds without output (ground truth from body-sim, a gait command from
     /// main-proc) after which the launcher takes body-sim or main-proc as hung: main-proc is then
-    /// killed and restarted if its policy restarts it, and otherwise the set stops. Long enough
-    /// for a lockstep frame that waits on a silent process (`timing.lockstep_answer_timeout_ms`).
+    /// killed and restarted if its policy restarts it, and otherwise the set stops. In lockstep
+    /// body-sim's clock may also stand for `timing.lockstep_answer_timeout_ms` while it waits for
+    /// a silent process: it is hung once its clock has stood this much longer.
     /// A hung leg-proc is the robot's own business: it lesions the leg.
     pub hung_after_s: f64,
     /// Per process (`leg-L1` ... `leg-R3`, `main`, `body`): what differs from the default.
