@@ -25,6 +25,8 @@ struct LegBodies {
     parents: [RigidBodyHandle; 3],
     links: [RigidBodyHandle; 3],
     joints: [ImpulseJointHandle; 3],
+    /// Each joint's limits (rad), from the angle it was built at.
+    limits: [[f32; 2]; 3],
     /// Each joint's axis in its parent's local frame.
     axes: [Vector; 3],
     foot: ColliderHandle,
@@ -51,6 +53,8 @@ pub struct Hexapod {
     kinematics: [LegKinematics; LEG_COUNT],
     /// Joint angles at which the model was built (rapier measures angles from there).
     build_angles: [[f32; 3]; LEG_COUNT],
+    /// See `body.joint_limit_guard_rad`.
+    joint_limit_guard_rad: f32,
     /// The ground's force on each foot over the last physics steps of one sensor frame: the
     /// strain gauges and the ankle read their mean, as the analog filter before a real A/D
     /// converter does (a resting contact's force in a rigid-body solver jumps from step to step).
@@ -128,6 +132,7 @@ impl Hexapod {
             let mut links = [body; 3];
             let mut joints = Vec::with_capacity(3);
             let mut axes = [Vector::ZERO; 3];
+            let mut limits = [[0.0; 2]; 3];
             let mut parent = body;
             let mut parent_origin = [0.0f32; 3];
             for j in 0..3 {
@@ -154,6 +159,7 @@ impl Hexapod {
                     p[2] - parent_origin[2],
                 ];
                 let [lo, hi] = config.motor.limits_rad[j];
+                limits[j] = [lo - q0[j], hi - q0[j]];
                 let joint = RevoluteJointBuilder::new(axis)
                     .local_anchor1(v3(anchor1))
                     .local_anchor2(Vector::ZERO)
@@ -161,7 +167,7 @@ impl Hexapod {
                     .motor_model(MotorModel::ForceBased)
                     .motor_velocity(0.0, config.motor.gearbox_drag_nm_s)
                     .motor_max_force(config.motor.stall_torque_nm[j])
-                    .limits([lo - q0[j], hi - q0[j]]);
+                    .limits(limits[j]);
                 joints.push(impulse_joints.insert(parent, link, joint, true));
                 parents[j] = parent;
                 links[j] = link;
@@ -188,6 +194,7 @@ impl Hexapod {
                 parents,
                 links,
                 joints: [joints[0], joints[1], joints[2]],
+                limits,
                 axes,
                 foot,
             });
@@ -212,6 +219,7 @@ impl Hexapod {
             motors,
             kinematics,
             build_angles,
+            joint_limit_guard_rad: g.joint_limit_guard_rad,
             recent_foot_forces: Vec::with_capacity(config.rates.steps_per_frame().max(1) as usize),
             force_window: config.rates.steps_per_frame().max(1) as usize,
             next_force_slot: 0,
@@ -226,12 +234,22 @@ impl Hexapod {
                 self.bodies[link].reset_torques(false);
             }
         }
+        let guard = self.joint_limit_guard_rad;
         for (leg, drive) in self.legs.iter().zip(drives) {
             for (j, (motor, joint_drive)) in self.motors.iter().zip(drive).enumerate() {
                 let a = motor.actuation(*joint_drive);
                 if let Some(joint) = self.impulse_joints.get_mut(leg.joints[j], false) {
                     joint.data.set_motor_velocity(JointAxis::AngX, 0.0, a.damping);
                     joint.data.set_motor_max_force(JointAxis::AngX, a.max_damping_torque);
+                    // The limit is solved for only near it (`body.joint_limit_guard_rad`).
+                    let (p, c) = (&self.bodies[leg.parents[j]], &self.bodies[leg.links[j]]);
+                    let angle = joint.data.as_revolute().map(|r| r.angle(p.rotation(), c.rotation()));
+                    let [lo, hi] = leg.limits[j];
+                    if angle.is_none_or(|q| q < lo + guard || q > hi - guard) {
+                        joint.data.limit_axes |= JointAxesMask::ANG_X;
+                    } else {
+                        joint.data.limit_axes.remove(JointAxesMask::ANG_X);
+                    }
                 }
                 let torque = (*self.bodies[leg.parents[j]].rotation() * leg.axes[j]) * a.drive_torque;
                 self.bodies[leg.links[j]].add_torque(torque, false);
@@ -454,5 +472,48 @@ mod tests {
         assert!(!h.body_touches_ground());
         let height = h.body_pose().0[2];
         assert!(height > 0.08 && height < 0.11, "body height {height}");
+    }
+
+    /// Guards the joint limits that are solved for only near them: a joint driven flat out into
+    /// its limit stops there, and every joint of every leg moves to the bit as when each limit is
+    /// always solved for.
+    #[test]
+    fn a_limit_solved_for_only_near_it_holds_the_joint_and_changes_nothing_else() {
+        let guarded = StackConfig::default();
+        let mut always = StackConfig::default();
+        always.body.joint_limit_guard_rad = f32::INFINITY;
+        let (mut a, mut b) = (standing(&guarded), standing(&always));
+        // L1's shoulder flat out one way, then the other; R2's knee free; the rest limp.
+        let drives = |k: usize| -> [[JointDrive; 3]; LEG_COUNT] {
+            std::array::from_fn(|i| match Leg::ALL[i] {
+                Leg::L1 => [
+                    JointDrive::Unpowered,
+                    JointDrive::Duty(if k < 800 { 1.0 } else { -1.0 }),
+                    JointDrive::Unpowered,
+                ],
+                Leg::R2 => [JointDrive::Unpowered, JointDrive::Unpowered, JointDrive::Sheared],
+                _ => [JointDrive::Unpowered; 3],
+            })
+        };
+        let [lo, hi] = guarded.motor.limits_rad[1];
+        let (mut reached_hi, mut reached_lo) = (false, false);
+        for k in 0..1600 {
+            a.step(&drives(k));
+            b.step(&drives(k));
+            for leg in Leg::ALL {
+                assert_eq!(a.joint_state(*leg), b.joint_state(*leg), "{leg} at step {k}");
+            }
+            let shoulder = a.joint_state(Leg::L1).0[1];
+            assert!(
+                shoulder > lo - 0.05 && shoulder < hi + 0.05,
+                "shoulder at {shoulder} rad, step {k}"
+            );
+            reached_hi |= shoulder > hi - 0.05;
+            reached_lo |= shoulder < lo + 0.05;
+        }
+        assert!(
+            reached_hi && reached_lo,
+            "the shoulder reached its limits: {reached_hi} {reached_lo}"
+        );
     }
 }

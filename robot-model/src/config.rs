@@ -135,6 +135,7 @@ impl StackConfig {
             ("body.thigh_mass_kg", b.thigh_mass_kg),
             ("body.shin_mass_kg", b.shin_mass_kg),
             ("body.foot_radius_m", b.foot_radius_m),
+            ("body.joint_limit_guard_rad", b.joint_limit_guard_rad),
             ("servo.probe_stiffness_z_n_m", self.servo.probe_stiffness_z_n_m),
             ("motor.no_load_speed_rad_s", m.no_load_speed_rad_s),
             ("sensors.velocity_filter_s", s.velocity_filter_s),
@@ -395,6 +396,13 @@ pub struct BodyGeometry {
     /// every seed; 2 × 2 passes (13 % more time) or 4 × 1 (twice the time) leave no turn of
     /// their own. The walk's thresholds are tuned on the default.
     pub solver_pgs_iterations: usize,
+    /// A joint's limit is in the physics solver only while the joint is within this of either
+    /// end of its range (rad). A limit costs the solver its constraint at every step, about a
+    /// seventh of a physics step for the 18 joints, even when no joint is near its limit; a limit
+    /// that is far away pushes nothing, so the physics is the same to the bit as long as no joint
+    /// moves farther than this in one step (a joint at its motor's no-load speed moves some
+    /// 6 mrad a millisecond).
+    pub joint_limit_guard_rad: f32,
 }
 
 impl Default for BodyGeometry {
@@ -415,6 +423,7 @@ impl Default for BodyGeometry {
             start_height_m: 0.105,
             solver_iterations: 2,
             solver_pgs_iterations: 1,
+            joint_limit_guard_rad: 0.2,
         }
     }
 }
