@@ -76,6 +76,9 @@ const WAKE_AHEAD_US: u64 = 150;
 /// Measured paced simulated seconds per setup of the placement comparison (full, quick).
 const PLACEMENT_S: f64 = 10.0;
 const QUICK_PLACEMENT_S: f64 = 4.0;
+/// Counted round trips of the floor measured in each placement (full, quick).
+const PLACEMENT_FLOOR_SAMPLES: u64 = 1_000;
+const QUICK_PLACEMENT_FLOOR_SAMPLES: u64 = 300;
 /// Measured lockstep simulated seconds per setup of the lockstep wake-up comparison (full, quick).
 const LOCKSTEP_WAIT_S: f64 = 14.0;
 const QUICK_LOCKSTEP_WAIT_S: f64 = 4.0;
@@ -175,6 +178,9 @@ struct SetupFigures {
     upward: Option<LatencyFigures>,
     total_cpu_percent: f64,
     total_wake_ups_per_s: f64,
+    /// Paced: the two-hop floor of the transport's own wake-up, its two processes placed as
+    /// body-sim and leg-proc L1 are in this setup.
+    floor_round_trip: Option<LatencyFigures>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -1024,7 +1030,7 @@ fn measure_floors(samples: u64, stop: &AtomicBool) -> Result<Vec<FloorFigures>> 
         .iter()
         .map(|m| {
             eprintln!("floor {}: {samples} round trips at {rate} Hz ...", m.name());
-            floor::measure(*m, samples, rate, &stopped)
+            floor::measure(*m, samples, rate, &Placement::default(), &stopped)
         })
         .collect()
 }
@@ -1032,7 +1038,12 @@ fn measure_floors(samples: u64, stop: &AtomicBool) -> Result<Vec<FloorFigures>> 
 /// Every transport of `transports` with each placement (the scheduler's choice and
 /// [`SPLIT_PLACEMENT`], each at normal priority and at [`GRADED_PRIORITIES`]), and left to the
 /// scheduler but woken [`WAKE_AHEAD_US`] ahead of each frame, paced with six leg-procs.
-fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool) -> Result<Vec<SetupFigures>> {
+fn measure_placements(
+    transports: &[Transport],
+    seconds: f64,
+    floor_samples: u64,
+    stop: &AtomicBool,
+) -> Result<Vec<SetupFigures>> {
     let cpus = crate::placement::allowed_cpus();
     let mut maps = vec![("any CPU", "")];
     if cpus.starts_with(&[0, 1]) {
@@ -1056,7 +1067,56 @@ fn measure_placements(transports: &[Transport], seconds: f64, stop: &AtomicBool)
             ..Setup::plain(*t)
         });
     }
-    setup_figures(setups, false, seconds, stop)
+    let placements: Vec<Placement> = setups.iter().map(|s| s.placement.clone()).collect();
+    let mut figures = setup_figures(setups, false, seconds, stop)?;
+    // The floor of each transport in each placement (a setup woken ahead is placed as the
+    // scheduler's choice, and shares its floor).
+    let rate = frame_rate_hz();
+    let mut measured: Vec<(Transport, String, LatencyFigures)> = Vec::new();
+    for (f, placement) in figures.iter_mut().zip(&placements) {
+        let key = placement.to_string();
+        let known = measured.iter().find(|(t, k, _)| *t == f.transport && *k == key);
+        f.floor_round_trip = match known {
+            Some((_, _, l)) => Some(*l),
+            None => {
+                let mode = FloorMode::of(f.transport);
+                eprintln!(
+                    "floor {} ({key}): {floor_samples} round trips at {rate} Hz ...",
+                    mode.name()
+                );
+                let l =
+                    floor::measure(mode, floor_samples, rate, placement, &|| stop.load(Ordering::SeqCst))?.round_trip;
+                measured.push((f.transport, key, l));
+                Some(l)
+            }
+        };
+    }
+    Ok(figures)
+}
+
+/// The target of the best placement: its servo-loop p99 at most [`SERVO_P99_FLOOR_RATIO_TARGET`]
+/// times the two-hop floor of the same placement, paced, over the default transport.
+fn placement_target(setups: &[SetupFigures]) -> Option<TargetCheck> {
+    let ratio = |f: &SetupFigures| Some(f.servo_loop?.p99_us / f.floor_round_trip?.p99_us.max(1e-9));
+    let best = setups
+        .iter()
+        .filter(|f| f.transport == Transport::default())
+        .filter_map(|f| ratio(f).map(|r| (f, r)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let (f, r) = best;
+    Some(TargetCheck {
+        target: format!(
+            "best placement's servo-loop p99 ≤ {SERVO_P99_FLOOR_RATIO_TARGET} × the two-hop floor of the same placement ({}, paced)",
+            f.transport
+        ),
+        measured: format!(
+            "{}: {:.1} µs vs {SERVO_P99_FLOOR_RATIO_TARGET} × {:.1} µs ({r:.2} ×)",
+            f.placement,
+            f.servo_loop.map_or(0.0, |l| l.p99_us),
+            f.floor_round_trip.map_or(0.0, |l| l.p99_us)
+        ),
+        met: r <= SERVO_P99_FLOOR_RATIO_TARGET,
+    })
 }
 
 /// Every transport of `transports` in lockstep with six leg-procs, its processes looking for
@@ -1094,6 +1154,7 @@ fn setup_figures(setups: Vec<Setup>, lockstep: bool, seconds: f64, stop: &Atomic
                 upward: LatencyFigures::of(&mut m.upward),
                 total_cpu_percent: round2(costs.iter().map(|c| c.cpu_percent).sum()),
                 total_wake_ups_per_s: costs.iter().map(|c| c.wake_ups_per_s).sum(),
+                floor_round_trip: None,
             }
         })
         .collect())
@@ -1117,20 +1178,27 @@ fn lockstep_wait_table(out: &mut String, setups: &[SetupFigures]) {
 }
 
 /// A table of setups, one a row: how each was set up (the column `setup_column`), its speed if
-/// `with_speed`, its latencies, CPU and wake-ups.
+/// `with_speed`, its latencies, CPU and wake-ups, and the floor of its placement where measured.
 fn setup_table(out: &mut String, caption: &str, setup_column: &str, setups: &[SetupFigures], with_speed: bool) {
     use std::fmt::Write;
     let _ = writeln!(out, "{caption}");
     let _ = writeln!(out);
     let speed_column = if with_speed { " x real time |" } else { "" };
+    let with_floor = setups.iter().any(|f| f.floor_round_trip.is_some());
+    let floor_columns = if with_floor {
+        " floor p99 | servo p99 over floor p99 |"
+    } else {
+        ""
+    };
     let _ = writeln!(
         out,
-        "| transport | {setup_column} |{speed_column} servo p50 | servo p99 | upward p50 | upward p99 | CPU total % | wake-ups/s |"
+        "| transport | {setup_column} |{speed_column} servo p50 | servo p99 | upward p50 | upward p99 | CPU total % | wake-ups/s |{floor_columns}"
     );
     let _ = writeln!(
         out,
-        "|---|---|{}---|---|---|---|---|---|",
-        if with_speed { "---|" } else { "" }
+        "|---|---|{}---|---|---|---|---|---|{}",
+        if with_speed { "---|" } else { "" },
+        if with_floor { "---|---|" } else { "" }
     );
     for f in setups {
         let refused = if f.realtime_refused {
@@ -1143,9 +1211,18 @@ fn setup_table(out: &mut String, caption: &str, setup_column: &str, setups: &[Se
         } else {
             String::new()
         };
+        let floor = match (with_floor, f.floor_round_trip) {
+            (false, _) => String::new(),
+            (true, Some(fl)) => format!(
+                " {} | {} |",
+                cell(Some(fl.p99_us)),
+                cell(f.servo_loop.map(|l| l.p99_us / fl.p99_us.max(1e-9)))
+            ),
+            (true, None) => " - | - |".into(),
+        };
         let _ = writeln!(
             out,
-            "| {} | {}{refused} |{speed} {} | {} | {} | {} | {:.2} | {:.0} |",
+            "| {} | {}{refused} |{speed} {} | {} | {} | {} | {:.2} | {:.0} |{floor}",
             f.transport,
             f.placement,
             cell(f.servo_loop.map(|l| l.p50_us)),
@@ -1199,7 +1276,12 @@ pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
     }
     let physics_bound = measure_physics_bound(six.0 / 2.0, &stop)?;
     let placement_s = if quick { QUICK_PLACEMENT_S } else { PLACEMENT_S };
-    let placements = measure_placements(&transports, placement_s, &stop)?;
+    let placement_floor = if quick {
+        QUICK_PLACEMENT_FLOOR_SAMPLES
+    } else {
+        PLACEMENT_FLOOR_SAMPLES
+    };
+    let placements = measure_placements(&transports, placement_s, placement_floor, &stop)?;
     let lockstep_wait_s = if quick { QUICK_LOCKSTEP_WAIT_S } else { LOCKSTEP_WAIT_S };
     let lockstep_waits = measure_lockstep_waits(&transports, lockstep_wait_s, &stop)?;
     let report = BenchReport {
@@ -1209,7 +1291,10 @@ pub fn run(quick: bool, json: &Path) -> Result<ExitCode> {
         wall_seconds: round2(started.elapsed().as_secs_f64()),
         floor_rate_hz: frame_rate_hz(),
         scaling: scaling(&runs),
-        targets: targets(&floors, &runs, peers, &physics_bound),
+        targets: targets(&floors, &runs, peers, &physics_bound)
+            .into_iter()
+            .chain(placement_target(&placements))
+            .collect(),
         physics_bound,
         placements,
         lockstep_waits,
@@ -1422,6 +1507,7 @@ mod tests {
                 upward: None,
                 total_cpu_percent: 15.0,
                 total_wake_ups_per_s: 2000.0,
+                floor_round_trip: Some(lat(40.0, 80.0)),
             }],
             lockstep_waits: vec![SetupFigures {
                 transport: Transport::Iceoryx2Sem,
@@ -1437,6 +1523,7 @@ mod tests {
                 upward: None,
                 total_cpu_percent: 120.0,
                 total_wake_ups_per_s: 9000.0,
+                floor_round_trip: None,
             }],
             runs,
         };
@@ -1448,10 +1535,41 @@ mod tests {
             "| 6 | 16.00 | 10.00 |",
             "| lockstep ≥ 15 × real time (iceoryx2-sem, six leg-procs) | 16.00 × real time | yes |",
             "| lockstep, iceoryx2-sem, six leg-procs (above) | 16.00 | 0.89 |",
-            "| iceoryx2 | body=0, SCHED_FIFO 10 (refused: normal priority) | 100.0 | 200.0 | - | - | 15.00 | 2000 |",
+            "| iceoryx2 | body=0, SCHED_FIFO 10 (refused: normal priority) | 100.0 | 200.0 | - | - | 15.00 | 2000 | 80.0 | 2.5 |",
             "| iceoryx2-sem | any CPU, blocking at once | 15.00 | 50.0 | 250.0 | - | - | 120.00 | 9000 |",
         ] {
             assert!(text.contains(needle), "missing `{needle}` in:\n{text}");
         }
+    }
+
+    #[test]
+    fn the_best_placement_is_held_to_the_floor_of_its_own_placement() {
+        let setup = |t: Transport, placement: &str, servo_p99: f64, floor_p99: Option<f64>| SetupFigures {
+            transport: t,
+            placement: placement.into(),
+            realtime_refused: false,
+            sim_seconds: 4.0,
+            wall_seconds: 4.0,
+            servo_loop: Some(lat(50.0, servo_p99)),
+            upward: None,
+            total_cpu_percent: 10.0,
+            total_wake_ups_per_s: 2000.0,
+            floor_round_trip: floor_p99.map(|p| lat(20.0, p)),
+        };
+        let sem = Transport::Iceoryx2Sem;
+        // UDP's 1.0 × is another transport's; of the default's, the split at 1.5 × is the best.
+        let setups = [
+            setup(sem, "any CPU", 250.0, Some(100.0)),
+            setup(sem, "split", 120.0, Some(80.0)),
+            setup(sem, "any CPU, woken 150 µs ahead", 100.0, None),
+            setup(Transport::Udp, "any CPU", 100.0, Some(100.0)),
+        ];
+        let check = placement_target(&setups).expect("a check");
+        assert!(check.met, "{check:?}");
+        assert!(check.measured.starts_with("split: 120.0 µs"), "{}", check.measured);
+        assert!(check.measured.contains("(1.50 ×)"), "{}", check.measured);
+        let worse = [setup(sem, "split", 250.0, Some(80.0))];
+        assert!(!placement_target(&worse).unwrap().met);
+        assert!(placement_target(&[setup(sem, "split", 250.0, None)]).is_none());
     }
 }

@@ -34,6 +34,8 @@ use ipc_types::bus::{
 };
 use ipc_types::msg::{SensorFrame, Stamp};
 use ipc_types::process::parse_namespace;
+
+use crate::placement::Placement;
 use ipc_types::semaphore::SemIpc;
 use ipc_types::service::MAX_NODES_PER_SERVICE;
 use ipc_types::transport::{DatagramSocket, PeerAddress, Readiness, Sent};
@@ -556,8 +558,15 @@ fn wait_child(child: &mut Child, deadline: Instant, stop: &dyn Fn() -> bool) -> 
     }
 }
 
-/// Measures one floor mode with `samples` counted round trips at `rate_hz`, in its own namespace.
-pub fn measure(mode: FloorMode, samples: u64, rate_hz: f64, stop: &dyn Fn() -> bool) -> Result<FloorFigures> {
+/// Measures one floor mode with `samples` counted round trips at `rate_hz`, in its own namespace,
+/// the source placed as body-sim and the echo as leg-proc L1 are by `placement`.
+pub fn measure(
+    mode: FloorMode,
+    samples: u64,
+    rate_hz: f64,
+    placement: &Placement,
+    stop: &dyn Fn() -> bool,
+) -> Result<FloorFigures> {
     let ns = Namespace::new(&format!("floor-{}-{}", std::process::id(), mode.tag()))?;
     let dir = std::env::temp_dir().join(format!("hannibal-{ns}"));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -575,6 +584,11 @@ pub fn measure(mode: FloorMode, samples: u64, rate_hz: f64, stop: &dyn Fn() -> b
                 return Err(e);
             }
         };
+        for (name, child) in [("body", &source), ("leg-L1", &echo)] {
+            for warning in placement.apply(name, child.id() as i32) {
+                eprintln!("floor {}: {warning}", mode.name());
+            }
+        }
         let s = wait_child(&mut source, deadline, stop);
         let e = wait_child(&mut echo, deadline, stop);
         for (what, status) in [("source", s), ("echo", e)] {
