@@ -65,6 +65,13 @@ pub struct Hexapod {
     next_force_slot: usize,
 }
 
+/// A revolute joint's angle (rad) from the pose it was built at, between `parent` and `child`.
+fn revolute_angle(joint: &GenericJoint, parent: &RigidBody, child: &RigidBody) -> Option<f32> {
+    joint
+        .as_revolute()
+        .map(|r| r.angle(parent.rotation(), child.rotation()))
+}
+
 impl Hexapod {
     /// Builds the robot standing (feet at their neutral places) above the start of `world`.
     pub fn new(world: &World, config: &StackConfig) -> Self {
@@ -242,8 +249,7 @@ impl Hexapod {
                     joint.data.set_motor_velocity(JointAxis::AngX, 0.0, a.damping);
                     joint.data.set_motor_max_force(JointAxis::AngX, a.max_damping_torque);
                     // The limit is solved for only near it (`body.joint_limit_guard_rad`).
-                    let (p, c) = (&self.bodies[leg.parents[j]], &self.bodies[leg.links[j]]);
-                    let angle = joint.data.as_revolute().map(|r| r.angle(p.rotation(), c.rotation()));
+                    let angle = revolute_angle(&joint.data, &self.bodies[leg.parents[j]], &self.bodies[leg.links[j]]);
                     let [lo, hi] = leg.limits[j];
                     if angle.is_none_or(|q| q < lo + guard || q > hi - guard) {
                         joint.data.limit_axes |= JointAxesMask::ANG_X;
@@ -303,7 +309,7 @@ impl Hexapod {
             let angle = self
                 .impulse_joints
                 .get(l.joints[j])
-                .and_then(|jt| jt.data.as_revolute().map(|r| r.angle(p.rotation(), c.rotation())))
+                .and_then(|jt| revolute_angle(&jt.data, p, c))
                 .unwrap_or(0.0);
             q[j] = self.build_angles[leg.index()][j] + angle;
             qd[j] = (c.angvel() - p.angvel()).dot(*p.rotation() * l.axes[j]);

@@ -183,6 +183,13 @@ struct SetupFigures {
     floor_round_trip: Option<LatencyFigures>,
 }
 
+impl SetupFigures {
+    /// The servo loop's p99 over the p99 of the floor of the same placement, if both are known.
+    fn servo_p99_over_floor(&self) -> Option<f64> {
+        Some(self.servo_loop?.p99_us / self.floor_round_trip?.p99_us.max(1e-9))
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 struct TargetCheck {
     target: String,
@@ -1067,13 +1074,12 @@ fn measure_placements(
             ..Setup::plain(*t)
         });
     }
-    let placements: Vec<Placement> = setups.iter().map(|s| s.placement.clone()).collect();
-    let mut figures = setup_figures(setups, false, seconds, stop)?;
+    let mut figures = setup_figures(&setups, false, seconds, stop)?;
     // The floor of each transport in each placement (a setup woken ahead is placed as the
     // scheduler's choice, and shares its floor).
     let rate = frame_rate_hz();
     let mut measured: Vec<(Transport, String, LatencyFigures)> = Vec::new();
-    for (f, placement) in figures.iter_mut().zip(&placements) {
+    for (f, placement) in figures.iter_mut().zip(setups.iter().map(|s| &s.placement)) {
         let key = placement.to_string();
         let known = measured.iter().find(|(t, k, _)| *t == f.transport && *k == key);
         f.floor_round_trip = match known {
@@ -1097,11 +1103,10 @@ fn measure_placements(
 /// The target of the best placement: its servo-loop p99 at most [`SERVO_P99_FLOOR_RATIO_TARGET`]
 /// times the two-hop floor of the same placement, paced, over the default transport.
 fn placement_target(setups: &[SetupFigures]) -> Option<TargetCheck> {
-    let ratio = |f: &SetupFigures| Some(f.servo_loop?.p99_us / f.floor_round_trip?.p99_us.max(1e-9));
     let best = setups
         .iter()
         .filter(|f| f.transport == Transport::default())
-        .filter_map(|f| ratio(f).map(|r| (f, r)))
+        .filter_map(|f| f.servo_p99_over_floor().map(|r| (f, r)))
         .min_by(|a, b| a.1.total_cmp(&b.1))?;
     let (f, r) = best;
     Some(TargetCheck {
@@ -1122,9 +1127,9 @@ fn placement_target(setups: &[SetupFigures]) -> Option<TargetCheck> {
 /// Every transport of `transports` in lockstep with six leg-procs, its processes looking for
 /// their next input first (the default) and blocking at once.
 fn measure_lockstep_waits(transports: &[Transport], seconds: f64, stop: &AtomicBool) -> Result<Vec<SetupFigures>> {
+    let looking = StackConfig::default().timing.lockstep_look_first_us;
     let mut setups = Vec::new();
     for t in transports {
-        let looking = StackConfig::default().timing.lockstep_look_first_us;
         for look_first_us in [looking, 0] {
             setups.push(Setup {
                 lockstep_look_first_us: Some(look_first_us),
@@ -1132,15 +1137,15 @@ fn measure_lockstep_waits(transports: &[Transport], seconds: f64, stop: &AtomicB
             });
         }
     }
-    setup_figures(setups, true, seconds, stop)
+    setup_figures(&setups, true, seconds, stop)
 }
 
 /// Measures `setups` with six leg-procs (see [`measure_setups`]), each summed up over its
 /// processes.
-fn setup_figures(setups: Vec<Setup>, lockstep: bool, seconds: f64, stop: &AtomicBool) -> Result<Vec<SetupFigures>> {
-    let measured = measure_setups(&setups, LEG_COUNT, lockstep, seconds, stop)?;
+fn setup_figures(setups: &[Setup], lockstep: bool, seconds: f64, stop: &AtomicBool) -> Result<Vec<SetupFigures>> {
+    let measured = measure_setups(setups, LEG_COUNT, lockstep, seconds, stop)?;
     Ok(setups
-        .into_iter()
+        .iter()
         .zip(measured)
         .map(|(setup, mut m)| {
             let costs = m.costs();
@@ -1211,14 +1216,14 @@ fn setup_table(out: &mut String, caption: &str, setup_column: &str, setups: &[Se
         } else {
             String::new()
         };
-        let floor = match (with_floor, f.floor_round_trip) {
-            (false, _) => String::new(),
-            (true, Some(fl)) => format!(
+        let floor = if with_floor {
+            format!(
                 " {} | {} |",
-                cell(Some(fl.p99_us)),
-                cell(f.servo_loop.map(|l| l.p99_us / fl.p99_us.max(1e-9)))
-            ),
-            (true, None) => " - | - |".into(),
+                cell(f.floor_round_trip.map(|l| l.p99_us)),
+                cell(f.servo_p99_over_floor())
+            )
+        } else {
+            String::new()
         };
         let _ = writeln!(
             out,
