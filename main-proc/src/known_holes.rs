@@ -70,6 +70,17 @@ impl KnownHoles {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// True if `place` lies ahead of a drop a front foot found, along the walk and by less than
+    /// `within_m`, for a front foot `stepper`: if that drop is an edge across the front, the foot
+    /// there is already over it.
+    pub fn beyond_front_edge(&self, place: [f64; 2], stepper: Stepper, within_m: f32) -> bool {
+        stepper.front
+            && self.holes.iter().filter(|h| h.by_front_foot).any(|h| {
+                let ahead = (place[0] - h.place[0]) * stepper.heading[0] + (place[1] - h.place[1]) * stepper.heading[1];
+                ahead > 0.0 && ahead < within_m as f64
+            })
+    }
+
     /// True if `place` is at least `keep_out_m` from every known hole, for the foot `stepper`.
     pub fn is_clear(&self, place: [f64; 2], stepper: Stepper, keep_out_m: f32) -> bool {
         self.clearance(place, stepper) >= keep_out_m as f64
@@ -158,6 +169,22 @@ mod tests {
         let mut holes = KnownHoles::default();
         holes.remember([1.01, -0.18], false);
         assert_eq!(holes.foothold_offset(FRONT, 0.045, &OFFSETS, landing), 0.0);
+    }
+
+    #[test]
+    fn a_front_foot_ahead_of_a_drop_a_front_foot_found_is_beyond_its_edge() {
+        let mut holes = KnownHoles::default();
+        holes.remember([1.01, -0.18], true);
+        // On the other track, ahead of the drop's line: over it if it is an edge.
+        assert!(holes.beyond_front_edge([1.04, 0.18], FRONT, 0.045));
+        // Behind the line, or far past it (that ground was walked on), or a middle foot: not.
+        assert!(!holes.beyond_front_edge([0.99, 0.18], FRONT, 0.045));
+        assert!(!holes.beyond_front_edge([1.2, 0.18], FRONT, 0.045));
+        assert!(!holes.beyond_front_edge([1.04, 0.18], MIDDLE, 0.045));
+        // A hole a middle foot found is no edge.
+        let mut holes = KnownHoles::default();
+        holes.remember([1.01, -0.18], false);
+        assert!(!holes.beyond_front_edge([1.04, 0.18], FRONT, 0.045));
     }
 
     #[test]

@@ -150,13 +150,22 @@ fn main() {
         .filter(|(_, o, _, _)| o.walker.state() == ipc_types::WalkState::StoppedAtCliff)
         .count();
     let false_total: usize = r.iter().map(|(_, o, _, _)| o.false_findings().count()).sum();
+    // A robot that fell (on its side, its feet in the air) goes on finding holes about it.
+    let false_after_fall: usize = r
+        .iter()
+        .filter_map(|(_, o, _, _)| {
+            o.truth
+                .fell_at_s
+                .map(|t| o.false_findings().filter(|f| f.sim_s > t).count())
+        })
+        .sum();
     let pauses: u64 = r.iter().map(|(_, o, _, _)| o.walker.pauses).sum();
     let cycles: u64 = r.iter().map(|(_, o, _, _)| o.walker.step_cycles).sum();
     let given_way: u32 = r.iter().map(|(_, o, _, _)| o.walker.legs_given_way).sum();
     let with_verdicts = r.iter().filter(|(_, _, v, _)| *v).count();
     let lesioned = r.iter().filter(|(_, o, _, _)| !o.lesion_events.is_empty()).count();
     println!(
-        "{n} runs: {fell} fell, {cliff} stopped at the cliff, {false_total} false findings ({:.2} a run), {pauses} pauses in {cycles} step cycles, {given_way} holds for a leg giving way, {with_verdicts} with a sensor declared broken, {lesioned} with a leg lesioned",
+        "{n} runs: {fell} fell, {cliff} stopped at the cliff, {false_total} false findings ({:.2} a run, {false_after_fall} of them after a fall), {pauses} pauses in {cycles} step cycles, {given_way} holds for a leg giving way, {with_verdicts} with a sensor declared broken, {lesioned} with a leg lesioned",
         false_total as f64 / n as f64
     );
     if fell > 0 {

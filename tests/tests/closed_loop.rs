@@ -70,6 +70,20 @@ fn the_default_world_at_twice_the_default_noise_holds_on_the_first_seeds() {
     the_default_world_holds_on_the_first_seeds(2.0 * StackConfig::default().sensors.noise_counts);
 }
 
+/// Seed 14 at twice the default noise: L1 slides off the cliff's edge while R1 steps down beyond
+/// it, already below the ground. Sent back to its safe spot, R1 met the edge's wall from below,
+/// hung on the rim and slid off, and the robot fell over the cliff at 31 s. Now it comes straight
+/// down, finds no ground, and the robot backs off from the cliff.
+#[test]
+fn a_front_foot_caught_in_the_drop_beyond_the_cliff_edge_finds_the_cliff_instead_of_hanging_on_its_rim() {
+    let world = World::parse(include_str!("../../worlds/default.toml"), "default.toml").unwrap();
+    let mut config = StackConfig::default();
+    config.sensors.noise_counts *= 2.0;
+    let o = walk(&world, &config, 40.0, 14);
+    assert!(!o.truth.fell, "fell at {:?}", o.truth.fell_at_s);
+    assert_eq!(o.walker.state(), ipc_types::WalkState::StoppedAtCliff);
+}
+
 /// The short version of the flat-ground walk (paper Fig 8, first row: 3 pauses in 200 trials with
 /// every sensor working): four seeds, 60 s each, at most 3 pauses per 200 step cycles and no false
 /// finding.

@@ -66,14 +66,15 @@ impl Walker {
     }
 
     /// Front foot `i`, which found no ground, is held up and the robot backs off from the edge.
-    /// With no middle leg beside it, nothing else carries its corner: held up, it would leave the
-    /// body to tip towards it (over the edge) while the others come down for the weight shift. So
-    /// it goes down at once, as far back as it reaches (ground it stood on), and the weight shift
-    /// follows once it is down.
+    /// With no middle leg beside it, or with the other front foot not down (being re-placed after
+    /// it slipped off the edge, or caught and still landing), nothing else carries its corner, or
+    /// the front: held up, it would leave the body to tip over the edge while the others come
+    /// down for the weight shift. So it goes down at once, as far back as it reaches (ground it
+    /// stood on), and the weight shift follows once it is down.
     fn hold_up_and_back_off(&mut self, i: usize, now_s: f64) {
         self.landing_late = [None; LEG_COUNT];
         self.state = WalkState::BackingOff;
-        if self.front_corner_alone(i) {
+        if self.front_corner_alone(i) || self.other_front_foot_up(i) {
             self.replace_at(i, now_s, None, self.farthest_back_dx());
         } else {
             self.footholds.replacing[i] = None;
@@ -160,6 +161,17 @@ impl Walker {
     /// Leg `i` is a front leg whose side has lost its middle leg ([`Walker::step_back_from_hole`]).
     pub(super) fn front_corner_alone(&self, i: usize) -> bool {
         self.front_neighbour_lost(i, Leg::L2, Leg::R2)
+    }
+
+    /// Leg `i` is a front leg, and the other front foot does not carry the front: it is being
+    /// re-placed, or caught and not yet down.
+    fn other_front_foot_up(&self, i: usize) -> bool {
+        let other = match Leg::ALL[i] {
+            Leg::L1 => Leg::R1.index(),
+            Leg::R1 => Leg::L1.index(),
+            _ => return false,
+        };
+        self.footholds.replacing[other].is_some() || self.support.catching[other] == Some(false)
     }
 
     /// Leg `i` is a front leg, and its neighbour (`of_l1` for L1, `of_r1` for R1) is out of the

@@ -196,6 +196,9 @@ pub(super) struct Support {
     pub(super) stance_height: [Option<StanceHeight>; LEG_COUNT],
     /// Per leg being caught: the foothold it steps down at, if not where it is (m).
     pub(super) catch_dx: [Option<f32>; LEG_COUNT],
+    /// Per leg being caught: a front foot come straight down beyond an edge a front foot found,
+    /// probing the drop there (finding no ground makes it a hole).
+    pub(super) catch_probes_drop: [bool; LEG_COUNT],
     /// Per leg: its leg-proc was heard from on the last tick.
     pub(super) heard: [bool; LEG_COUNT],
     /// Per leg: its leg-proc fell silent while the leg was in the walk, and the walk holds
@@ -228,6 +231,7 @@ impl Support {
             sunk_frames: [0; LEG_COUNT],
             stance_height: [None; LEG_COUNT],
             catch_dx: [None; LEG_COUNT],
+            catch_probes_drop: [false; LEG_COUNT],
             heard: [false; LEG_COUNT],
             silent_in_walk: [false; LEG_COUNT],
             lowest_in_stance: [None; LEG_COUNT],
@@ -530,13 +534,23 @@ impl Walker {
 
     /// The body is about to tip over the lost support of leg `lost`: every foot in the air comes
     /// straight down to catch it, unless that is near a known hole (the edge a foot slipped off,
-    /// for the other front foot): then down at its safe spot.
+    /// for the other front foot): then down at its safe spot. A front foot already ahead of an
+    /// edge a front foot found is over the drop if the edge runs across the front: it comes
+    /// straight down too and probes there (finding the cliff, or the ground), for on its way back
+    /// to its safe spot it would sweep into the edge's wall and hang on the rim.
     fn catch_feet_in_the_air(
         &mut self,
         lost: usize,
         supporting: &[bool; LEG_COUNT],
         legs: &[LegObservation; LEG_COUNT],
     ) {
+        // The ground in the level frame: the mean height of the feet that still stand.
+        let standing: Vec<f32> = (0..LEG_COUNT)
+            .filter(|&k| k != lost && supporting[k])
+            .map(|k| legs[k].foot_z_level)
+            .collect();
+        let ground = (!standing.is_empty()).then(|| standing.iter().sum::<f32>() / standing.len() as f32);
+        let below_ground: [bool; LEG_COUNT] = std::array::from_fn(|j| ground.is_some_and(|g| legs[j].foot_z_level < g));
         for j in (0..LEG_COUNT).filter(|&j| j != lost && !supporting[j] && legs[j].alive) {
             if self.footholds.replacing[j].is_none()
                 && self.cliff.held_up != Some(j)
@@ -544,12 +558,17 @@ impl Walker {
             {
                 self.support.catching[j] = Some(false);
                 self.landing_late[j] = None;
+                self.waiting_since[j] = None;
                 let here = self.odometry.pose().to_ground([legs[j].foot[0], legs[j].foot[1]]);
-                let clear =
-                    self.footholds
-                        .known_holes
-                        .is_clear(here, self.stepper(j), self.params.known_hole_keep_out_m);
-                self.support.catch_dx[j] = (!clear).then(|| self.safe_foothold(j));
+                let (holes, stepper, keep_out) = (
+                    &self.footholds.known_holes,
+                    self.stepper(j),
+                    self.params.known_hole_keep_out_m,
+                );
+                let in_drop = holes.beyond_front_edge(here, stepper, keep_out) && below_ground[j];
+                let to_safe_spot = !holes.is_clear(here, stepper, keep_out) && !in_drop;
+                self.support.catch_dx[j] = to_safe_spot.then(|| self.safe_foothold(j));
+                self.support.catch_probes_drop[j] = in_drop;
             }
         }
     }
@@ -673,6 +692,23 @@ impl Walker {
             && matches!(self.prev_phase[i], StepPhase::Stance | StepPhase::StepDown)
     }
 
+    /// A front foot caught while probing the drop beyond an edge that finds no ground there (its
+    /// step-in-hole sensor, or the step-down timeout) has found the edge: the other front foot's
+    /// drop, found just before, makes it a cliff. (Any other caught foot that bottoms out its
+    /// probe waits for the ground: the body tipping over a lost support can lift a foot's side
+    /// off the ground for a moment, and it settles back onto it.)
+    pub(super) fn check_caught_feet(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
+        for i in 0..LEG_COUNT {
+            let probing = self.support.catching[i] == Some(false) && self.support.catch_probes_drop[i];
+            if probing && !legs[i].contact() && self.found_no_ground(i, now_s, legs) {
+                self.support.catching[i] = None;
+                self.support.catch_dx[i] = None;
+                self.support.catch_probes_drop[i] = false;
+                self.on_hole(i, now_s, Finding::Hole);
+            }
+        }
+    }
+
     /// The catch after a slip: a foot stepping straight down stands once it has contact, and the
     /// catch ends once every caught foot is down and no foot is being re-placed. True while a
     /// foot is being re-placed or caught (the clock then waits).
@@ -689,6 +725,7 @@ impl Walker {
         if caught_feet_down && self.footholds.replacing.iter().all(Option::is_none) && !held {
             self.support.catching = [None; LEG_COUNT];
             self.support.catch_dx = [None; LEG_COUNT];
+            self.support.catch_probes_drop = [false; LEG_COUNT];
         }
         self.footholds.replacing.iter().any(Option::is_some) || self.support.catching.iter().any(Option::is_some)
     }
@@ -1115,6 +1152,77 @@ mod tests {
             t += DT;
         }
         panic!("R1 never swung while L1 stood");
+    }
+
+    /// Walks on flat ground until R1 steps down while L1 stands, then has L1 slide off an edge
+    /// (3 cm down) with R1 `r1_ahead_m` ahead of it and `r1_low_m` below the ground, its
+    /// tripod still without contact; returns the walker just after the slip, the observations and the time.
+    fn l1_slips_while_r1_steps_down(r1_ahead_m: f32, r1_low_m: f32) -> (Walker, [LegObservation; LEG_COUNT], f64) {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let (l1, r1) = (Leg::L1.index(), Leg::R1.index());
+        let mut t = 0.0;
+        while t < 4.0 {
+            let cmds = w.tick(t, &obs);
+            contact_where_commanded(&mut obs, &cmds);
+            if t > 2.0 && phase(&cmds[r1]) == StepPhase::StepDown && phase(&cmds[l1]) == StepPhase::Stance {
+                // R1's tripod is still landing: no contact yet.
+                for i in (0..LEG_COUNT).filter(|&i| phase(&cmds[i]) == StepPhase::StepDown) {
+                    obs[i].ground_contact = false;
+                }
+                obs[r1].foot[0] += r1_ahead_m;
+                obs[r1].foot_z_level -= r1_low_m;
+                obs[l1].foot_z_level -= 0.03;
+                obs[l1].foot[2] -= 0.03;
+                for _ in 1..=params.slip_frames {
+                    t += DT;
+                    w.tick(t, &obs);
+                }
+                assert!(w.findings().contains(&(Finding::Slip, Leg::L1)));
+                return (w, obs, t);
+            }
+            t += DT;
+        }
+        panic!("R1 never stepped down while L1 stood");
+    }
+
+    #[test]
+    fn a_front_foot_caught_already_in_the_drop_beyond_an_edge_comes_straight_down_and_finds_the_cliff() {
+        let r1 = Leg::R1.index();
+        // R1 is 3 cm past the line where L1 slid off, and 1 cm below the ground the others
+        // stand on: moving back to its safe spot it would sweep into the edge's wall.
+        let (mut w, mut obs, t) = l1_slips_while_r1_steps_down(0.03, 0.01);
+        let cmds = w.tick(t + DT, &obs);
+        assert_eq!(phase(&cmds[r1]), StepPhase::StepDown);
+        assert_eq!(cmds[r1].foothold_dx, w.foothold_where_it_stands(r1, &obs[r1]));
+        // Its probe finds no ground: the edge runs across the front. With L1 being re-placed,
+        // R1 is not held up but goes down as far back as it reaches.
+        obs[r1].step_in_hole = true;
+        w.tick(t + 2.0 * DT, &obs);
+        assert_eq!(w.state(), WalkState::BackingOff);
+        assert!(w.findings().contains(&(Finding::Cliff, Leg::R1)));
+        assert!(w.footholds.replacing[r1].is_some());
+        assert_eq!(w.cliff.held_up, None);
+        // Still above the ground there, it comes down at its safe spot instead.
+        let (mut w, obs, t) = l1_slips_while_r1_steps_down(0.03, -0.005);
+        let cmds = w.tick(t + DT, &obs);
+        assert_eq!(cmds[r1].foothold_dx, w.safe_foothold(r1));
+    }
+
+    #[test]
+    fn a_caught_foot_that_bottoms_out_its_probe_away_from_an_edge_waits_for_the_ground() {
+        let l2 = Leg::L2.index();
+        let (mut w, mut obs, t) = l1_slips_while_r1_steps_down(0.0, 0.0);
+        assert_eq!(w.support.catching[l2], Some(false));
+        // The body tipping towards L1 lifts L2's side: its probe ends above the ground.
+        obs[l2].ground_contact = false;
+        obs[l2].step_in_hole = true;
+        let replaced_before = w.hole_replacements;
+        w.tick(t + DT, &obs);
+        assert_eq!(w.support.catching[l2], Some(false));
+        assert!(w.footholds.replacing[l2].is_none());
+        assert_eq!(w.hole_replacements, replaced_before);
     }
 
     /// Ground contact for every foot its command has stepping down or standing (flat ground).
