@@ -24,7 +24,6 @@ use ipc_types::{Channel, Finding, LEG_COUNT, Leg, LesionEvent, Namespace, Topic,
 use serde::Serialize;
 
 use crate::placement::Placement;
-use crate::procfs;
 use crate::signal::signal_of;
 use robot_model::config::RestartParams;
 use robot_model::schedule::ScheduledSignal;
@@ -147,8 +146,10 @@ pub struct ChildProcess {
     pub pid: i32,
     pub restarts: u32,
     pub exit: Option<ExitInfo>,
-    /// Last seen stopped (SIGSTOP, `hannibal stop`).
+    /// Last recorded as stopped (SIGSTOP, `hannibal stop`): a `process-stopped` event.
     stopped: bool,
+    /// Stopped, as `waitpid` last reported it.
+    reported_stopped: bool,
     /// Asked to stop so that it is started again (`hannibal restart`, a timeline's restart), at
     /// this time: past [`STOP_GRACE`] it gets SIGKILL.
     restart_requested: Option<Instant>,
@@ -180,6 +181,7 @@ impl ChildProcess {
         self.process = Some(child);
         self.exit = None;
         self.stopped = false;
+        self.reported_stopped = false;
         self.restart_requested = None;
         self.respawn_at = None;
         self.spawned_at = Instant::now();
@@ -201,12 +203,38 @@ impl ChildProcess {
         }
     }
 
-    /// Reaps the child if it has exited.
+    /// Takes what `waitpid` reports of the child since the last look: a stop or a continue
+    /// (kept in `reported_stopped`), and its exit, which reaps it. (The parent is told of each
+    /// change; reading the state from /proc at every poll cost the launcher about 1 % of a core.)
     fn reap(&mut self, died_during_run: bool) -> Option<&ExitInfo> {
-        let status = self.process.as_mut()?.try_wait().ok()??;
-        self.process = None;
-        self.exit = Some(ExitInfo::from_status(status, died_during_run));
-        self.exit.as_ref()
+        self.process.as_ref()?;
+        loop {
+            let mut status = 0;
+            // SAFETY: waitpid(2) on our own child, which nothing else reaps (its `Child` is held
+            // until here, and std waits for a child only when asked).
+            let r = unsafe {
+                libc::waitpid(
+                    self.pid,
+                    &mut status,
+                    libc::WNOHANG | libc::WUNTRACED | libc::WCONTINUED,
+                )
+            };
+            if r != self.pid {
+                return None;
+            }
+            if libc::WIFSTOPPED(status) {
+                self.reported_stopped = true;
+            } else if libc::WIFCONTINUED(status) {
+                self.reported_stopped = false;
+            } else {
+                self.process = None;
+                self.exit = Some(ExitInfo::from_status(
+                    std::process::ExitStatus::from_raw(status),
+                    died_during_run,
+                ));
+                return self.exit.as_ref();
+            }
+        }
     }
 }
 
@@ -517,6 +545,7 @@ impl Stack {
                 restarts: 0,
                 exit: None,
                 stopped: false,
+                reported_stopped: false,
                 restart_requested: None,
                 respawn_at: None,
                 spawned_at: Instant::now(),
@@ -708,7 +737,7 @@ impl Stack {
             .iter_mut()
             .filter(|c| c.is_running() && c.killed_hung.is_none())
         {
-            let stopped = procfs::state(child.pid) == "stopped";
+            let stopped = child.reported_stopped;
             if stopped != child.stopped {
                 child.stopped = stopped;
                 let (kind, detail) = if stopped {
@@ -913,5 +942,54 @@ impl Drop for Stack {
         if self.bus.is_some() {
             self.stop();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Reaps `child` until `done` says what it reported is in, or panics after 10 s.
+    fn reap_until(child: &mut ChildProcess, done: impl Fn(&ChildProcess) -> bool) {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !done(child) {
+            assert!(Instant::now() < deadline, "waitpid never reported it");
+            child.reap(true);
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    #[test]
+    fn a_child_stopped_continued_and_killed_is_seen_to_be_each_without_reading_proc() {
+        let dir = std::env::temp_dir().join(format!("hannibal-reap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut child = ChildProcess {
+            name: "sleeper".into(),
+            program: "sleep".into(),
+            args: vec!["30".into()],
+            log: dir.join("sleeper.log"),
+            process: None,
+            pid: 0,
+            restarts: 0,
+            exit: None,
+            stopped: false,
+            reported_stopped: false,
+            restart_requested: None,
+            respawn_at: None,
+            spawned_at: Instant::now(),
+            killed_hung: None,
+        };
+        child.spawn(&Placement::default()).unwrap();
+        assert!(child.reap(true).is_none());
+        child.signal(libc::SIGSTOP);
+        reap_until(&mut child, |c| c.reported_stopped);
+        child.signal(libc::SIGCONT);
+        reap_until(&mut child, |c| !c.reported_stopped);
+        assert!(child.is_running());
+        child.signal(libc::SIGKILL);
+        reap_until(&mut child, |c| !c.is_running());
+        let exit = child.exit.as_ref().unwrap();
+        assert_eq!((exit.code, exit.signal), (None, Some(libc::SIGKILL)));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

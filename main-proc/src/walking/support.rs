@@ -535,9 +535,10 @@ impl Walker {
     /// The body is about to tip over the lost support of leg `lost`: every foot in the air comes
     /// straight down to catch it, unless that is near a known hole (the edge a foot slipped off,
     /// for the other front foot): then down at its safe spot. A front foot already ahead of an
-    /// edge a front foot found is over the drop if the edge runs across the front: it comes
-    /// straight down too and probes there (finding the cliff, or the ground), for on its way back
-    /// to its safe spot it would sweep into the edge's wall and hang on the rim.
+    /// edge a front foot found, and below the ground the others stand on, is in the drop if the
+    /// edge runs across the front: it comes straight down too and probes there (finding the
+    /// cliff, or the ground), for on its way back to its safe spot it would sweep into the edge's
+    /// wall and hang on the rim.
     fn catch_feet_in_the_air(
         &mut self,
         lost: usize,
