@@ -162,6 +162,26 @@ pub struct ChildProcess {
 }
 
 impl ChildProcess {
+    /// The process `name` of the set, not started yet: `program` with `args`, logging to `log`.
+    fn new(name: String, program: PathBuf, args: Vec<String>, log: PathBuf) -> Self {
+        ChildProcess {
+            name,
+            program,
+            args,
+            log,
+            process: None,
+            pid: 0,
+            restarts: 0,
+            exit: None,
+            stopped: false,
+            reported_stopped: false,
+            restart_requested: None,
+            respawn_at: None,
+            spawned_at: Instant::now(),
+            killed_hung: None,
+        }
+    }
+
     /// Starts the process and places it as `placement` says.
     fn spawn(&mut self, placement: &Placement) -> Result<()> {
         let log = File::options()
@@ -535,22 +555,8 @@ impl Stack {
             options,
         };
         for (name, program, args) in specs {
-            let mut child = ChildProcess {
-                log: stack.options.run_dir.join(format!("{name}.log")),
-                name,
-                program: bins.join(program),
-                args,
-                process: None,
-                pid: 0,
-                restarts: 0,
-                exit: None,
-                stopped: false,
-                reported_stopped: false,
-                restart_requested: None,
-                respawn_at: None,
-                spawned_at: Instant::now(),
-                killed_hung: None,
-            };
+            let log = stack.options.run_dir.join(format!("{name}.log"));
+            let mut child = ChildProcess::new(name, bins.join(program), args, log);
             if let Err(e) = child.spawn(&stack.options.placement) {
                 stack.children.push(child);
                 stack.stop_processes();
@@ -963,22 +969,12 @@ mod tests {
     fn a_child_stopped_continued_and_killed_is_seen_to_be_each_without_reading_proc() {
         let dir = std::env::temp_dir().join(format!("hannibal-reap-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let mut child = ChildProcess {
-            name: "sleeper".into(),
-            program: "sleep".into(),
-            args: vec!["30".into()],
-            log: dir.join("sleeper.log"),
-            process: None,
-            pid: 0,
-            restarts: 0,
-            exit: None,
-            stopped: false,
-            reported_stopped: false,
-            restart_requested: None,
-            respawn_at: None,
-            spawned_at: Instant::now(),
-            killed_hung: None,
-        };
+        let mut child = ChildProcess::new(
+            "sleeper".into(),
+            "sleep".into(),
+            vec!["30".into()],
+            dir.join("sleeper.log"),
+        );
         child.spawn(&Placement::default()).unwrap();
         assert!(child.reap(true).is_none());
         child.signal(libc::SIGSTOP);
