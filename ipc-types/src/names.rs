@@ -70,6 +70,18 @@ impl Leg {
     pub const fn is_front(self) -> bool {
         matches!(self, Leg::L1 | Leg::R1)
     }
+
+    /// The leg's mirror image across the body's centre line (L1 and R1, L2 and R2, L3 and R3).
+    pub const fn mirrored(self) -> Leg {
+        match self {
+            Leg::L1 => Leg::R1,
+            Leg::L2 => Leg::R2,
+            Leg::L3 => Leg::R3,
+            Leg::R1 => Leg::L1,
+            Leg::R2 => Leg::L2,
+            Leg::R3 => Leg::L3,
+        }
+    }
 }
 
 named_enum!(
@@ -217,6 +229,17 @@ mod tests {
         assert!(err.contains("L4") && err.contains("L1 L2 L3 R1 R2 R3"), "{err}");
         let err = "elbow-pos".parse::<Channel>().unwrap_err().to_string();
         assert!(err.contains("elbow-pos") && err.contains("ankle"), "{err}");
+    }
+
+    #[test]
+    fn a_legs_mirror_is_on_the_other_side_at_the_same_place_along_the_body() {
+        for leg in Leg::ALL {
+            let m = leg.mirrored();
+            assert_ne!(m.is_left(), leg.is_left());
+            assert_eq!(m.is_front(), leg.is_front());
+            assert_eq!(&m.name()[1..], &leg.name()[1..]);
+            assert_eq!(m.mirrored(), *leg);
+        }
     }
 
     #[test]

@@ -34,8 +34,6 @@ use ipc_types::bus::{
 };
 use ipc_types::msg::{SensorFrame, Stamp};
 use ipc_types::process::parse_namespace;
-
-use crate::placement::Placement;
 use ipc_types::semaphore::SemIpc;
 use ipc_types::service::MAX_NODES_PER_SERVICE;
 use ipc_types::transport::{DatagramSocket, PeerAddress, Readiness, Sent};
@@ -44,6 +42,7 @@ use ipc_types::{Leg, Namespace, Topic, Transport, monotonic_ns};
 use serde::Serialize;
 
 use crate::figures::LatencyFigures;
+use crate::placement::Placement;
 
 /// Round trips sent before the counted ones (first-touch of caches and pages).
 pub const FLOOR_WARM_UP_SAMPLES: u64 = 20;

@@ -209,7 +209,7 @@ impl Gait {
 
 /// Each leg's mirror image across the body's centre line (L1 and R1, L2 and R2, L3 and R3).
 fn mirror<T: Copy>(per_leg: [T; LEG_COUNT]) -> [T; LEG_COUNT] {
-    std::array::from_fn(|i| per_leg[(i + LEG_COUNT / 2) % LEG_COUNT])
+    std::array::from_fn(|i| per_leg[Leg::ALL[i].mirrored().index()])
 }
 
 /// The legs of a set as bits, leg i at bit i.

@@ -36,6 +36,13 @@ pub struct Stepper {
     pub heading: [f64; 2],
 }
 
+impl Stepper {
+    /// How far `place` lies ahead of `from` along the walk (m; negative behind it).
+    fn ahead_of(&self, from: [f64; 2], place: [f64; 2]) -> f64 {
+        (place[0] - from[0]) * self.heading[0] + (place[1] - from[1]) * self.heading[1]
+    }
+}
+
 impl KnownHoles {
     /// Remembers a place where a foot (a front foot if `by_front_foot`) found the ground gone.
     pub fn remember(&mut self, place: [f64; 2], by_front_foot: bool) {
@@ -60,11 +67,10 @@ impl KnownHoles {
         self.holes
             .iter()
             .map(|h| {
-                let (dx, dy) = (h.place[0] - place[0], h.place[1] - place[1]);
                 if stepper.front && h.by_front_foot {
-                    (dx * stepper.heading[0] + dy * stepper.heading[1]).abs()
+                    stepper.ahead_of(h.place, place).abs()
                 } else {
-                    dx.hypot(dy)
+                    (h.place[0] - place[0]).hypot(h.place[1] - place[1])
                 }
             })
             .fold(f64::INFINITY, f64::min)
@@ -76,7 +82,7 @@ impl KnownHoles {
     pub fn beyond_front_edge(&self, place: [f64; 2], stepper: Stepper, within_m: f32) -> bool {
         stepper.front
             && self.holes.iter().filter(|h| h.by_front_foot).any(|h| {
-                let ahead = (place[0] - h.place[0]) * stepper.heading[0] + (place[1] - h.place[1]) * stepper.heading[1];
+                let ahead = stepper.ahead_of(h.place, place);
                 ahead > 0.0 && ahead < within_m as f64
             })
     }

@@ -166,12 +166,9 @@ impl Walker {
     /// Leg `i` is a front leg, and the other front foot does not carry the front: it is being
     /// re-placed, or caught and not yet down.
     fn other_front_foot_up(&self, i: usize) -> bool {
-        let other = match Leg::ALL[i] {
-            Leg::L1 => Leg::R1.index(),
-            Leg::R1 => Leg::L1.index(),
-            _ => return false,
-        };
-        self.footholds.replacing[other].is_some() || self.support.catching[other] == Some(false)
+        let leg = Leg::ALL[i];
+        let other = leg.mirrored().index();
+        leg.is_front() && (self.footholds.replacing[other].is_some() || self.support.catching[other] == Some(false))
     }
 
     /// Leg `i` is a front leg, and its neighbour (`of_l1` for L1, `of_r1` for R1) is out of the

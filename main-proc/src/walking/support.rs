@@ -546,12 +546,10 @@ impl Walker {
         legs: &[LegObservation; LEG_COUNT],
     ) {
         // The ground in the level frame: the mean height of the feet that still stand.
-        let standing: Vec<f32> = (0..LEG_COUNT)
+        let (sum, standing) = (0..LEG_COUNT)
             .filter(|&k| k != lost && supporting[k])
-            .map(|k| legs[k].foot_z_level)
-            .collect();
-        let ground = (!standing.is_empty()).then(|| standing.iter().sum::<f32>() / standing.len() as f32);
-        let below_ground: [bool; LEG_COUNT] = std::array::from_fn(|j| ground.is_some_and(|g| legs[j].foot_z_level < g));
+            .fold((0.0, 0), |(sum, n), k| (sum + legs[k].foot_z_level, n + 1));
+        let ground = (standing > 0).then(|| sum / standing as f32);
         for j in (0..LEG_COUNT).filter(|&j| j != lost && !supporting[j] && legs[j].alive) {
             if self.footholds.replacing[j].is_none()
                 && self.cliff.held_up != Some(j)
@@ -566,7 +564,8 @@ impl Walker {
                     self.stepper(j),
                     self.params.known_hole_keep_out_m,
                 );
-                let in_drop = holes.beyond_front_edge(here, stepper, keep_out) && below_ground[j];
+                let below_ground = ground.is_some_and(|g| legs[j].foot_z_level < g);
+                let in_drop = below_ground && holes.beyond_front_edge(here, stepper, keep_out);
                 let to_safe_spot = !holes.is_clear(here, stepper, keep_out) && !in_drop;
                 self.support.catch_dx[j] = to_safe_spot.then(|| self.safe_foothold(j));
                 self.support.catch_probes_drop[j] = in_drop;
