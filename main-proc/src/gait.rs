@@ -37,6 +37,15 @@ pub struct Gait {
     pub stability_margin_m: f32,
 }
 
+/// One leg's foothold offset from the gait's, for the stability margin of a step clear of a
+/// known hole.
+#[derive(Debug, Clone, Copy)]
+struct SteppedFoot {
+    leg: usize,
+    foothold_dx: f32,
+    reach_m: f32,
+}
+
 /// Samples of the cycle the stability margin is judged at.
 const MARGIN_SAMPLES: usize = 40;
 /// Grid step of the body shifts tried (m).
@@ -180,8 +189,10 @@ impl Gait {
         1.0 - self.duty_factor
     }
 
-    /// The nominal places of the feet in stance at cycle clock `clock`.
-    fn stance_feet(&self, neutral: &[Point; LEG_COUNT], clock: f64) -> Vec<Point> {
+    /// The nominal places of the feet in stance at cycle clock `clock`; with `stepped`, the
+    /// foothold of one leg is offset fore-aft (its leg, the offset, and the reach about its
+    /// neutral place that its stance is held within, all in m).
+    fn stance_feet(&self, neutral: &[Point; LEG_COUNT], clock: f64, stepped: Option<SteppedFoot>) -> Vec<Point> {
         let s = self.swing_fraction();
         (0..LEG_COUNT)
             .filter(|&i| self.usable[i])
@@ -189,10 +200,12 @@ impl Gait {
                 let u = self.leg_phase(i, clock);
                 (u >= s).then(|| {
                     let progress = (u - s) / self.duty_factor;
-                    [
-                        neutral[i][0] + self.foot_shift_m[0] + self.stride_m * (0.5 - progress),
-                        neutral[i][1] + self.foot_shift_m[1],
-                    ]
+                    let x = self.foot_shift_m[0] + self.stride_m * (0.5 - progress);
+                    let x = match stepped {
+                        Some(f) if f.leg == i => (x + f.foothold_dx).clamp(-f.reach_m, f.reach_m),
+                        _ => x,
+                    };
+                    [neutral[i][0] + x, neutral[i][1] + self.foot_shift_m[1]]
                 })
             })
             .collect()
@@ -201,8 +214,31 @@ impl Gait {
     /// The smallest static stability margin over the cycle (m; negative: the body's centre
     /// leaves the support polygon).
     pub fn stability_margin(&self, neutral: &[Point; LEG_COUNT]) -> f32 {
+        self.margin_over_cycle(neutral, None)
+    }
+
+    /// The smallest static stability margin over the cycle with leg `leg`'s foothold offset
+    /// fore-aft by `foothold_dx` (a step clear of a known hole), its stance held within
+    /// `reach_m` of its neutral place as the leg holds it: a foot put down farther forward
+    /// shrinks the support polygon behind it, one put down at the back of its reach stays there.
+    pub fn stability_margin_stepping(
+        &self,
+        neutral: &[Point; LEG_COUNT],
+        leg: usize,
+        foothold_dx: f32,
+        reach_m: f32,
+    ) -> f32 {
+        let stepped = SteppedFoot {
+            leg,
+            foothold_dx,
+            reach_m,
+        };
+        self.margin_over_cycle(neutral, Some(stepped))
+    }
+
+    fn margin_over_cycle(&self, neutral: &[Point; LEG_COUNT], stepped: Option<SteppedFoot>) -> f32 {
         (0..MARGIN_SAMPLES)
-            .map(|k| support_margin(&self.stance_feet(neutral, k as f64 / MARGIN_SAMPLES as f64)))
+            .map(|k| support_margin(&self.stance_feet(neutral, k as f64 / MARGIN_SAMPLES as f64, stepped)))
             .fold(f32::INFINITY, f32::min)
     }
 }
@@ -325,6 +361,33 @@ mod tests {
         assert_eq!(g.phase_offset[Leg::L1.index()], g.phase_offset[Leg::L3.index()]);
         assert_ne!(g.phase_offset[Leg::L1.index()], g.phase_offset[Leg::R1.index()]);
         assert!(g.stability_margin_m > 0.02, "{}", g.stability_margin_m);
+    }
+
+    #[test]
+    fn a_rear_foot_stepping_long_with_the_other_rear_leg_lost_moves_the_back_of_the_support_polygon_forward() {
+        let params = GaitParams::default();
+        let (l3, reach) = (Leg::L3.index(), params.max_foot_dx_m);
+        let mut usable = [true; LEG_COUNT];
+        usable[Leg::R3.index()] = false;
+        let g = Gait::for_legs(usable, &params, &neutral()).unwrap();
+        assert_eq!(
+            g.stability_margin_stepping(&neutral(), l3, 0.0, reach),
+            g.stability_margin(&neutral())
+        );
+        let long = g.stability_margin_stepping(&neutral(), l3, 0.045, reach);
+        let short = g.stability_margin_stepping(&neutral(), l3, -0.045, reach);
+        assert!(long < 0.0, "L3 stepped 45 mm long keeps {long} m");
+        // Stepped short, its stance is held at the back of its reach: the polygon only grows.
+        assert!(
+            short >= g.stability_margin(&neutral()) - 1e-4,
+            "L3 stepped short keeps {short} m"
+        );
+        // A front foot stepping long changes nothing behind.
+        let l1_long = g.stability_margin_stepping(&neutral(), Leg::L1.index(), 0.045, reach);
+        assert!(
+            l1_long >= params.min_stability_margin_m,
+            "L1 stepped long keeps {l1_long} m"
+        );
     }
 
     #[test]

@@ -54,7 +54,7 @@ fn a_broken_potentiometer_lesions_its_leg_and_a_repaired_one_is_retried_and_rein
             runs.push((leg, FaultTarget::Channel(channel), FaultMode::Disconnect, seed));
         }
     }
-    lesioned_and_reintegrated(runs, 0.5);
+    lesioned_and_reintegrated(runs);
 }
 
 /// An actuator lost (paper §7.5.1): a shoulder's motor cut (`motor-off`, only the gearbox drags)
@@ -71,23 +71,26 @@ fn a_lost_shoulder_actuator_lesions_its_leg_and_a_repaired_one_is_reintegrated()
             runs.push((leg, FaultTarget::Joint(Joint::Shoulder), mode, seed));
         }
     }
-    lesioned_and_reintegrated(runs, 0.5);
+    lesioned_and_reintegrated(runs);
 }
 
 /// A rear leg's shoulder actuator lost just before its swing (R3 at 6 s): its foot does not lift,
 /// so it steps again while every other foot stands, and its network finds the shoulder left below
 /// the lift in the swings before the body is put on the leg; the leg is lesioned without a fall
-/// and reintegrated after the repair. On five legs without a rear leg the walk keeps only 46 %
-/// (motor off) and 50 % (shaft sheared) of its six-legged speed here (57 % with a potentiometer
-/// lost: the gait has four slots, and a retry while the actuator is still lost costs a gait
-/// change there and back), at or below the floor of half; the test holds it to 40 %. (Lost
-/// while the leg carries the body: the next test.)
+/// and reintegrated after the repair. On five legs without a rear leg (a gait of four slots) the
+/// walk keeps 57 % (motor off) and 58 % (shaft sheared) of its six-legged speed here; the test
+/// holds it to the floor of half. (As the shoulder fails, the body tips and a middle foot's
+/// touch-down is taken for a perch: a known hole on flat ground. Before a step clear of a known
+/// hole had to keep the gait's stability margin, L3, the one rear foot left, stepped 45 mm long
+/// past it, the body tipped over the lost corner when the middle legs lifted, more false perches
+/// followed, and the walk kept 46 % and 50 %.) (Lost while the leg carries the body: the next
+/// test.)
 #[test]
 fn a_rear_shoulder_actuator_lost_before_its_swing_steps_again_and_is_lesioned_without_a_fall() {
     let runs = [FaultMode::MotorOff, FaultMode::ShaftShear]
         .map(|mode| (Leg::R3, FaultTarget::Joint(Joint::Shoulder), mode, 4))
         .to_vec();
-    lesioned_and_reintegrated(runs, 0.4);
+    lesioned_and_reintegrated(runs);
 }
 
 /// A rear leg's shoulder actuator lost while its tripod alone carries the body (L3 at 6 s): the
@@ -95,19 +98,19 @@ fn a_rear_shoulder_actuator_lost_before_its_swing_steps_again_and_is_lesioned_wi
 /// foot rising towards the body is seen as the leg giving way: every foot in the air comes down
 /// at once and catches the body, the walk holds for the lesion, and the leg is lesioned without
 /// a fall. (Not on every seed: README, "A leg that gives way". The speed on five legs is held to
-/// 40 %, as above.)
+/// half, as above: 53 and 54 % here.)
 #[test]
 fn a_rear_shoulder_actuator_lost_while_its_leg_carries_the_body_gives_way_and_is_lesioned_without_a_fall() {
     let runs = [FaultMode::MotorOff, FaultMode::ShaftShear]
         .map(|mode| (Leg::L3, FaultTarget::Joint(Joint::Shoulder), mode, 5))
         .to_vec();
-    lesioned_and_reintegrated(runs, 0.4);
+    lesioned_and_reintegrated(runs);
 }
 
 /// Runs each (leg, target, mode, seed): the fault at 6 s, its clear at 16 s, 30 s on flat ground;
-/// checks the bounds of the tests above (the speed on five legs at least `min_speed` of the speed
+/// checks the bounds of the tests above (the speed on five legs at least half the speed
 /// on six) and prints what it measured.
-fn lesioned_and_reintegrated(runs: Vec<(Leg, FaultTarget, FaultMode, u64)>, min_speed: f32) {
+fn lesioned_and_reintegrated(runs: Vec<(Leg, FaultTarget, FaultMode, u64)>) {
     let (inject_s, clear_s, seconds) = (6.0, 16.0, 30.0);
     let results = in_parallel(runs, |(leg, target, mode, seed)| {
         let faults = [
@@ -164,7 +167,7 @@ fn lesioned_and_reintegrated(runs: Vec<(Leg, FaultTarget, FaultMode, u64)>, min_
         );
         assert!(cycles(inject_s, lesioned) <= 2.0, "{name}: lesioned late");
         assert!(cycles(inject_s, on_five) <= 2.0, "{name}: five-legged gait late");
-        assert!(five_speed >= min_speed * six_speed, "{name}: five legs too slow");
+        assert!(five_speed >= 0.5 * six_speed, "{name}: five legs too slow");
         assert!(cycles(retried, reintegrated) <= 2.0, "{name}: reintegrated late");
         assert!(cycles(retried, on_six) <= 2.0, "{name}: six legs late");
         assert!(

@@ -488,9 +488,10 @@ mod tests {
 
     #[test]
     fn on_five_legs_a_lift_with_too_little_margin_after_a_front_hole_backs_off_to_a_stop_every_foot_down() {
-        // R1's foot, re-placed behind its hole, stands 3 cm farther back still; the feet behind it
-        // step clear of the hole it found. A lift then leaves too little margin.
-        let (findings, state, held_up) = five_legs_r1_re_placed_after_a_hole(-0.03);
+        // R1's foot, re-placed behind its hole, stands 8 cm farther back still (it slid back off
+        // the rim). A lift then leaves too little margin. (The feet behind it step clear of the
+        // hole it found only where their stance keeps the gait's margin.)
+        let (findings, state, held_up) = five_legs_r1_re_placed_after_a_hole(-0.08);
         assert!(findings.contains(&(Finding::Hole, Leg::R1)), "{findings:?}");
         assert!(findings.contains(&(Finding::Cliff, Leg::R1)), "{findings:?}");
         assert!(!held_up, "no foot is held up: each carries the body while it backs off");

@@ -68,12 +68,14 @@ impl Walker {
 
     /// The foothold offset for the step leg `i` begins now: where its foot lands is predicted
     /// from where it stands, the stride, and the body's travel over the swing; if that is near
-    /// a known hole, the re-placement offset that keeps it farthest away.
+    /// a known hole, the re-placement offset that keeps it farthest away, of those that keep the
+    /// gait's static stability margin ([`Walker::steps_keeping_the_margin`]).
     pub(super) fn foothold_clear_of_holes(&self, i: usize, leg: &LegObservation) -> f32 {
         if self.footholds.known_holes.is_empty() {
             return 0.0;
         }
         let p = &self.params;
+        let offsets = self.steps_keeping_the_margin(i);
         let stride = self.leg_stride(i);
         let travel = self.walking_stride() * self.gait.swing_fraction() / self.gait.duty_factor;
         let pose = self.odometry.pose();
@@ -81,12 +83,42 @@ impl Walker {
             let target_dx = (0.5 * stride + dx).clamp(-p.max_foot_dx_m, p.max_foot_dx_m);
             pose.to_ground([leg.foot[0] + target_dx - leg.foot_dx + travel, leg.foot[1]])
         };
-        self.footholds.known_holes.foothold_offset(
-            self.stepper(i),
-            p.known_hole_keep_out_m,
-            &p.replace_offsets_m,
-            landing,
-        )
+        self.footholds
+            .known_holes
+            .foothold_offset(self.stepper(i), p.known_hole_keep_out_m, &offsets, landing)
+    }
+
+    /// The re-placement offsets of leg `i`'s foothold whose stance keeps the gait's static
+    /// stability margin (`gait.min_stability_margin_m`), or, if none does, the one that keeps the
+    /// most. With a rear leg lost, the other rear foot stepping long past a hole moved the back
+    /// of the support polygon forward by as much, and the body tipped over the lost corner when
+    /// the middle legs lifted. On six legs every offset is taken: a middle or rear foot stepping
+    /// long leaves the tripod 9 mm, and the walk holds on it (keeping 12 mm there, by stepping
+    /// short, made more falls at the holes).
+    pub(super) fn steps_keeping_the_margin(&self, i: usize) -> Vec<f32> {
+        let p = &self.params;
+        if self.gait.usable.iter().all(|u| *u) {
+            return p.replace_offsets_m.clone();
+        }
+        let margin = |dx: f32| {
+            self.gait
+                .stability_margin_stepping(&self.neutral, i, dx, p.max_foot_dx_m)
+        };
+        let keeping: Vec<f32> = p
+            .replace_offsets_m
+            .iter()
+            .copied()
+            .filter(|&dx| margin(dx) >= p.min_stability_margin_m)
+            .collect();
+        if !keeping.is_empty() {
+            return keeping;
+        }
+        p.replace_offsets_m
+            .iter()
+            .copied()
+            .max_by(|a, b| margin(*a).total_cmp(&margin(*b)))
+            .into_iter()
+            .collect()
     }
 
     /// Leg `i`'s safe spot as a foothold offset: ground it has stood on.
@@ -325,6 +357,33 @@ mod tests {
         );
         let (again, _) = walk_with_r3_rising(GaitParams::default().swing_end_height_m);
         assert_eq!(again, None, "R3 lifted and stepped again all the same");
+    }
+
+    #[test]
+    fn with_a_rear_leg_lost_the_other_rear_foot_steps_short_of_a_known_hole_never_long() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+        let (l3, l1) = (Leg::L3.index(), Leg::L1.index());
+        assert_eq!(
+            w.steps_keeping_the_margin(l3),
+            params.replace_offsets_m,
+            "six legs: either way"
+        );
+        let mut usable = [true; LEG_COUNT];
+        usable[Leg::R3.index()] = false;
+        w.gait = Gait::for_legs(usable, &params, &w.neutral).unwrap();
+        let short: Vec<f32> = params
+            .replace_offsets_m
+            .iter()
+            .copied()
+            .filter(|dx| *dx < 0.0)
+            .collect();
+        assert_eq!(w.steps_keeping_the_margin(l3), short);
+        assert_eq!(
+            w.steps_keeping_the_margin(l1),
+            params.replace_offsets_m,
+            "a front foot: either way"
+        );
     }
 
     #[test]
