@@ -78,13 +78,13 @@ fn a_lost_shoulder_actuator_lesions_its_leg_and_a_repaired_one_is_reintegrated()
 /// so it steps again while every other foot stands, and its network finds the shoulder left below
 /// the lift in the swings before the body is put on the leg; the leg is lesioned without a fall
 /// and reintegrated after the repair. On five legs without a rear leg (a gait of four slots) the
-/// walk keeps 57 % (motor off) and 58 % (shaft sheared) of its six-legged speed here; the test
-/// holds it to the floor of half. (As the shoulder fails, the body tips and a middle foot's
-/// touch-down is taken for a perch: a known hole on flat ground. Before a step clear of a known
-/// hole had to keep the gait's stability margin, L3, the one rear foot left, stepped 45 mm long
-/// past it, the body tipped over the lost corner when the middle legs lifted, more false perches
-/// followed, and the walk kept 46 % and 50 %.) (Lost while the leg carries the body: the next
-/// test.)
+/// walk keeps 57 % of its six-legged speed here (motor off or shaft sheared); the test
+/// holds it to the floor of half. (As the shoulder failed, the body tipped and a middle foot's
+/// touch-down was taken for a perch, a known hole on flat ground; L3, the one rear foot left,
+/// stepped 45 mm long past it, the body tipped over the lost corner when the middle legs lifted,
+/// more false perches followed, and the walk kept 46 % and 50 %. A touch-down while a leg leaves
+/// the walk is no longer judged, and a step clear of a known hole keeps the gait's margin.) (Lost
+/// while the leg carries the body: the next test.)
 #[test]
 fn a_rear_shoulder_actuator_lost_before_its_swing_steps_again_and_is_lesioned_without_a_fall() {
     let runs = [FaultMode::MotorOff, FaultMode::ShaftShear]

@@ -66,6 +66,17 @@ impl Walker {
         matches!(self.change, Some(GaitChange { stage: Stage::ToSafeMoment { stop_at }, .. }) if self.clock >= stop_at - 1e-9)
     }
 
+    /// A leg has left the walk and the gait it walked is still the one without it gone: the
+    /// change waits for its safe moment. The leg took its share of the body off its corner at
+    /// once (a lost actuator folding or lifted again, a limp leg), the loaded legs give, the body
+    /// tips towards that corner and the foot diagonally opposite rises off the ground, so the
+    /// plane of the feet down is no ground to judge a touch-down by: it is taken as it is (R3's
+    /// shoulder motor cut at 6 s, flat ground: the middle foot that landed then was taken for a
+    /// perch on every seed, 1-8).
+    pub(super) fn a_leg_leaves_the_walk(&self) -> bool {
+        (0..LEG_COUNT).any(|j| self.gait.usable[j] && !self.legs_in_use[j])
+    }
+
     /// A gait change holds the walk: a leg is being put down, or the body shifts.
     pub(super) fn holding_for_change(&self) -> bool {
         self.change
@@ -334,13 +345,20 @@ impl Walker {
                             awaited = true;
                         }
                         self.waiting_since[i] = None;
-                    } else if !retreating && !self.footholds.touch_down_accepted[i] && self.awaits_second_look(i, legs)
+                    } else if !retreating
+                        && !self.footholds.touch_down_accepted[i]
+                        && !self.a_leg_leaves_the_walk()
+                        && self.awaits_second_look(i, legs)
                     {
                         // Looks perched on the mean of its first frames: it goes on landing
                         // until its place is the mean of later ones.
                         self.landing_late[i].get_or_insert(now_s);
                         self.waiting_since[i] = None;
-                    } else if !retreating && !self.footholds.touch_down_accepted[i] && self.perched(i, legs) {
+                    } else if !retreating
+                        && !self.footholds.touch_down_accepted[i]
+                        && !self.a_leg_leaves_the_walk()
+                        && self.perched(i, legs)
+                    {
                         // (Walking backwards from a cliff, each foot comes down where it stood a
                         // step before: known ground, and a touch-down at the back of the leg's
                         // reach, whose height the forward walk has not taught.)

@@ -735,6 +735,7 @@ impl Walker {
 mod tests {
     use super::super::testing::*;
     use super::*;
+    use crate::gait_change::Stage;
 
     #[test]
     fn the_support_plane_gives_a_foots_height_above_the_ground_under_the_others() {
@@ -829,6 +830,52 @@ mod tests {
         }
         assert_eq!(w.hole_replacements, 1, "the perched foot is re-placed");
         assert!(t > 4.0, "no false alarm on flat ground");
+    }
+
+    /// Walks flat ground; L1's first step-down after 4 s finds the ground 40 ms late, 6 mm low,
+    /// and, if `r3_leaves`, R3 leaves the walk (its potentiometer declared broken) while L1 is
+    /// still landing. Returns the re-placements made by 7 s.
+    fn l1_lands_low_as_r3_leaves(r3_leaves: bool) -> u32 {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let l1 = Leg::L1.index();
+        let (mut t, mut lifted, mut found, mut leaving) = (0.0, false, false, false);
+        while t < 7.0 {
+            let late_s = w.landing_late[l1].map(|since| t - since);
+            if r3_leaves && late_s.is_some() {
+                let mut in_use = [true; LEG_COUNT];
+                in_use[Leg::R3.index()] = false;
+                w.set_legs_in_use(in_use);
+            }
+            let cmds = w.tick(t, &obs);
+            lifted |= t > 4.0 && phase(&cmds[l1]) == StepPhase::Swing;
+            // Its first step-down after 4 s: no ground until 40 ms late, then 6 mm low there.
+            let landing = lifted && phase(&cmds[l1]) == StepPhase::StepDown && late_s.is_none_or(|s| s <= 0.04);
+            if landing && !found {
+                obs[l1].ground_contact = false;
+            } else if lifted && !found && late_s.is_some() {
+                found = true;
+                leaving = matches!(w.change.map(|c| c.stage), Some(Stage::ToSafeMoment { .. }));
+                obs[l1].ground_contact = true;
+                obs[l1].foot[2] -= 0.006;
+            } else if found && phase(&cmds[l1]) == StepPhase::Lift {
+                obs[l1].foot[2] = standing_on_flat_ground()[l1].foot[2];
+            }
+            t += DT;
+        }
+        assert!(found, "L1 stepped after 4 s and landed late");
+        assert_eq!(leaving, r3_leaves, "L1 found the ground while R3 left the walk");
+        w.hole_replacements
+    }
+
+    #[test]
+    fn a_touch_down_while_a_leg_leaves_the_walk_is_not_taken_for_a_perch() {
+        assert!(l1_lands_low_as_r3_leaves(false) >= 1, "6 mm low is a perch on six legs");
+        assert_eq!(
+            l1_lands_low_as_r3_leaves(true),
+            0,
+            "the body tipping over the corner R3 left is no perch"
+        );
     }
 
     #[test]
