@@ -66,8 +66,8 @@ impl Walker {
         matches!(self.change, Some(GaitChange { stage: Stage::ToSafeMoment { stop_at }, .. }) if self.clock >= stop_at - 1e-9)
     }
 
-    /// A leg has left the walk and the gait it walked is still the one without it gone: the
-    /// change waits for its safe moment. The leg took its share of the body off its corner at
+    /// A leg has left the walk while the gait is still one with it in (the change to a gait
+    /// without it waits for its safe moment). The leg took its share of the body off its corner at
     /// once (a lost actuator folding or lifted again, a limp leg), the loaded legs give, the body
     /// tips towards that corner and the foot diagonally opposite rises off the ground, so the
     /// plane of the feet down is no ground to judge a touch-down by: it is taken as it is (R3's
