@@ -61,8 +61,9 @@ fn a_broken_potentiometer_lesions_its_leg_and_a_repaired_one_is_retried_and_rein
 /// or its output shaft sheared (`shaft-shear`, the joint swings free), on a front leg and on a
 /// middle leg of either side. The failure is inferred from the potentiometer's: the joint does
 /// not follow its command, and the leg is lesioned as for a broken potentiometer, with the same
-/// bounds. A retry while the actuator is still lost puts the leg down for one step, which finds
-/// it again; after the repair the retried leg follows its command and is reintegrated.
+/// bounds. A retry while the actuator is still lost leaves the leg in the air (held up, its
+/// shoulder does not follow, and its potentiometer stays declared broken), and it is lesioned
+/// again; after the repair the retried leg follows its command and is reintegrated.
 #[test]
 fn a_lost_shoulder_actuator_lesions_its_leg_and_a_repaired_one_is_reintegrated() {
     let mut runs = Vec::new();
