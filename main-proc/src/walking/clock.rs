@@ -310,6 +310,11 @@ impl Walker {
                 let s = self.gait.swing_fraction();
                 let mut blocked = None;
                 let mut awaited = false;
+                // Walking backwards from a cliff, each foot comes down where it stood a step
+                // before: known ground, and a touch-down at the back of the leg's reach, whose
+                // height the forward walk has not taught. Nor is a touch-down judged while a leg
+                // leaves the walk ([`Walker::a_leg_leaves_the_walk`]).
+                let landings_judged = !retreating && !self.a_leg_leaves_the_walk();
                 for i in 0..LEG_COUNT {
                     if !self.gait.usable[i] {
                         continue;
@@ -345,23 +350,15 @@ impl Walker {
                             awaited = true;
                         }
                         self.waiting_since[i] = None;
-                    } else if !retreating
+                    } else if landings_judged
                         && !self.footholds.touch_down_accepted[i]
-                        && !self.a_leg_leaves_the_walk()
                         && self.awaits_second_look(i, legs)
                     {
                         // Looks perched on the mean of its first frames: it goes on landing
                         // until its place is the mean of later ones.
                         self.landing_late[i].get_or_insert(now_s);
                         self.waiting_since[i] = None;
-                    } else if !retreating
-                        && !self.footholds.touch_down_accepted[i]
-                        && !self.a_leg_leaves_the_walk()
-                        && self.perched(i, legs)
-                    {
-                        // (Walking backwards from a cliff, each foot comes down where it stood a
-                        // step before: known ground, and a touch-down at the back of the leg's
-                        // reach, whose height the forward walk has not taught.)
+                    } else if landings_judged && !self.footholds.touch_down_accepted[i] && self.perched(i, legs) {
                         tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, "foot is perched on an edge");
                         blocked = Some(i);
                         self.waiting_since[i] = None;

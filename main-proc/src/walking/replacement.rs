@@ -100,23 +100,29 @@ impl Walker {
         if self.gait.usable.iter().all(|u| *u) {
             return p.replace_offsets_m.clone();
         }
-        let margin = |dx: f32| {
-            self.gait
-                .stability_margin_stepping(&self.neutral, i, dx, p.max_foot_dx_m)
-        };
-        let keeping: Vec<f32> = p
+        let scored: Vec<(f32, f32)> = p
             .replace_offsets_m
             .iter()
-            .copied()
-            .filter(|&dx| margin(dx) >= p.min_stability_margin_m)
+            .map(|&dx| {
+                (
+                    dx,
+                    self.gait
+                        .stability_margin_stepping(&self.neutral, i, dx, p.max_foot_dx_m),
+                )
+            })
+            .collect();
+        let keeping: Vec<f32> = scored
+            .iter()
+            .filter(|(_, margin)| *margin >= p.min_stability_margin_m)
+            .map(|(dx, _)| *dx)
             .collect();
         if !keeping.is_empty() {
             return keeping;
         }
-        p.replace_offsets_m
+        scored
             .iter()
-            .copied()
-            .max_by(|a, b| margin(*a).total_cmp(&margin(*b)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(dx, _)| *dx)
             .into_iter()
             .collect()
     }
