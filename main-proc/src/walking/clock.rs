@@ -370,21 +370,30 @@ impl Walker {
                         self.waiting_since[i] = None;
                     }
                 }
-                // Walking the tripod with all six feet down, a tripod lifts only once the feet
+                // With every usable foot down, the legs about to lift do so only once the feet
                 // that stay down are seen standing as high as they usually do then: one put down
                 // on the rim of a hole slides in as it takes its share of the load, and is
-                // re-placed while every other foot still stands. (On fewer legs the body shifts
-                // over the feet from slot to slot, which moves their heights by as much as the
-                // check looks for, and fewer feet down could not always spare one.)
-                let all_down = (0..LEG_COUNT).all(|i| self.gait.usable[i] && self.supports(i, legs));
+                // re-placed while every other foot still stands. On fewer legs it is the lone
+                // rear foot (or middle foot) the body leans on, and a front foot is not judged:
+                // there the body's shift from slot to slot moves the feet's heights nearly as much
+                // as the check looks for, and a front foot's perch counts towards a cliff
+                // (judging the front feet too stopped the five-legged walk at false cliffs more
+                // often than it saved a fall).
+                let six_legs = self.gait.usable.iter().all(|u| *u);
+                let all_down = (0..LEG_COUNT)
+                    .filter(|&i| self.gait.usable[i])
+                    .all(|i| self.supports(i, legs));
                 if blocked.is_none()
                     && !awaited
                     && all_down
                     && !retreating
                     && self.state != WalkState::BackingOff
                     && (0..LEG_COUNT).any(|i| self.lifts_now(i, dc))
-                    && let Some(k) =
-                        (0..LEG_COUNT).find(|&k| !self.lifts_now(k, dc) && self.sinking_before_lift(k, legs))
+                    && let Some(k) = (0..LEG_COUNT).find(|&k| {
+                        !self.lifts_now(k, dc)
+                            && (six_legs || !Leg::ALL[k].is_front())
+                            && self.sinking_before_lift(k, legs)
+                    })
                 {
                     tracing::info!(leg = %Leg::ALL[k], sim_s = now_s, "supporting foot sinks on an edge before the others lift");
                     blocked = Some(k);

@@ -902,6 +902,30 @@ mod tests {
         assert!(w.step_cycles > 6, "the walk went on");
     }
 
+    /// How far below the ground a foot put down on a rim stands (m): `landed_m` from its
+    /// step-down through its first 10 frames of stance (`stance_frames` counts them), then
+    /// `sunk_m` as it takes its share of the load; on the ground while not `on_the_rim`, or in
+    /// the air.
+    fn sinking_on_a_rim(
+        stance_frames: &mut u32,
+        on_the_rim: bool,
+        phase: StepPhase,
+        landed_m: f32,
+        sunk_m: f32,
+    ) -> f32 {
+        let down = on_the_rim && matches!(phase, StepPhase::StepDown | StepPhase::Stance);
+        *stance_frames = if down && phase == StepPhase::Stance {
+            *stance_frames + 1
+        } else {
+            0
+        };
+        match *stance_frames {
+            _ if !down => 0.0,
+            0..=10 => landed_m,
+            _ => sunk_m,
+        }
+    }
+
     #[test]
     fn a_foot_that_sinks_on_a_rim_after_it_landed_is_re_placed_before_the_other_legs_lift() {
         let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
@@ -918,17 +942,7 @@ mod tests {
                 found = Some((*f, [Leg::L2, Leg::R1, Leg::R3].map(|l| phase(&cmds[l.index()]))));
                 break;
             }
-            let stepping = t > 4.0 && matches!(phase(&cmds[l1]), StepPhase::StepDown | StepPhase::Stance);
-            stance_frames = if stepping && phase(&cmds[l1]) == StepPhase::Stance {
-                stance_frames + 1
-            } else {
-                0
-            };
-            let low = match stance_frames {
-                _ if !stepping => 0.0,
-                0..=10 => 0.003,
-                _ => 0.006,
-            };
+            let low = sinking_on_a_rim(&mut stance_frames, t > 4.0, phase(&cmds[l1]), 0.003, 0.006);
             obs[l1].foot[2] = ground - low;
             t += DT;
         }
@@ -937,6 +951,52 @@ mod tests {
         assert_eq!(finding, (Finding::Perch, Leg::L1));
         assert_eq!(others, [StepPhase::Stance; 3], "the other tripod still stands");
         assert_eq!(w.hole_replacements, 1, "the sinking foot is re-placed");
+    }
+
+    /// Walks flat ground on six legs for 4 s; then R3 leaves the walk. From 10 s on the
+    /// five-legged gait, L3's foot, the only rear foot left, comes down `landed_m` low and
+    /// slides to `sunk_m` low after 50 ms of stance, as on the rim of a hole nobody found. Returns
+    /// the first finding after 10 s, the phases of L1, L2, R1 and R2 when it came, and the
+    /// re-placements made.
+    fn lone_rear_foot_sinking_on_five_legs(
+        landed_m: f32,
+        sunk_m: f32,
+    ) -> (Option<(Finding, Leg)>, [StepPhase; 4], u32) {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let (l3, r3) = (Leg::L3.index(), Leg::R3.index());
+        let ground = obs[l3].foot[2];
+        let (mut t, mut stance_frames) = (0.0, 0);
+        let others = [Leg::L1, Leg::L2, Leg::R1, Leg::R2];
+        let mut phases = [StepPhase::Stance; 4];
+        while t < 16.0 {
+            if t >= 4.0 && w.gait().usable[r3] && w.state() == WalkState::Walking {
+                let mut in_use = [true; LEG_COUNT];
+                in_use[r3] = false;
+                w.set_legs_in_use(in_use);
+            }
+            let cmds = w.tick(t, &obs);
+            if t > 10.0 && !w.findings().is_empty() {
+                phases = others.map(|l| phase(&cmds[l.index()]));
+                return (w.findings().first().copied(), phases, w.hole_replacements);
+            }
+            contact_where_commanded(&mut obs, &cmds);
+            let low = sinking_on_a_rim(&mut stance_frames, t > 10.0, phase(&cmds[l3]), landed_m, sunk_m);
+            obs[l3].foot[2] = ground - low;
+            t += DT;
+        }
+        (None, phases, w.hole_replacements)
+    }
+
+    #[test]
+    fn on_five_legs_the_lone_rear_foot_sinking_on_a_rim_is_re_placed_before_the_middle_legs_lift() {
+        let (finding, others, replacements) = lone_rear_foot_sinking_on_five_legs(0.003, 0.007);
+        assert_eq!(finding, Some((Finding::Perch, Leg::L3)));
+        assert_eq!(others, [StepPhase::Stance; 4], "every other foot still stands");
+        assert_eq!(replacements, 1, "the sinking foot is re-placed");
+        // A foot that lands as high as usual and stands a little low is not judged a rim.
+        let (finding, _, _) = lone_rear_foot_sinking_on_five_legs(0.0, 0.003);
+        assert_eq!(finding, None);
     }
 
     /// Walks flat ground on six legs for 4 s; then R3 leaves the walk (lesioned), and L1's foot
