@@ -373,12 +373,12 @@ impl Walker {
                 // With every usable foot down, the legs about to lift do so only once the feet
                 // that stay down are seen standing as high as they usually do then: one put down
                 // on the rim of a hole slides in as it takes its share of the load, and is
-                // re-placed while every other foot still stands. On fewer legs it is the lone
-                // rear foot (or middle foot) the body leans on, and a front foot is not judged:
-                // there the body's shift from slot to slot moves the feet's heights nearly as much
-                // as the check looks for, and a front foot's perch counts towards a cliff
-                // (judging the front feet too stopped the five-legged walk at false cliffs more
-                // often than it saved a fall).
+                // re-placed while every other foot still stands. On fewer legs a front foot is
+                // judged only if it is the one front foot left: there the body's shift from slot
+                // to slot moves the feet's heights nearly as much as the check looks for, and
+                // with both front legs walking a front foot's perch counts towards a cliff
+                // (judging those too stopped the five-legged walk at false cliffs more often than
+                // it saved a fall).
                 let six_legs = self.gait.usable.iter().all(|u| *u);
                 let all_down = (0..LEG_COUNT)
                     .filter(|&i| self.gait.usable[i])
@@ -391,7 +391,7 @@ impl Walker {
                     && (0..LEG_COUNT).any(|i| self.lifts_now(i, dc))
                     && let Some(k) = (0..LEG_COUNT).find(|&k| {
                         !self.lifts_now(k, dc)
-                            && (six_legs || !Leg::ALL[k].is_front())
+                            && (six_legs || !Leg::ALL[k].is_front() || self.only_front_leg(k))
                             && self.sinking_before_lift(k, legs)
                     })
                 {

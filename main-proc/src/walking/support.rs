@@ -953,26 +953,28 @@ mod tests {
         assert_eq!(w.hole_replacements, 1, "the sinking foot is re-placed");
     }
 
-    /// Walks flat ground on six legs for 4 s; then R3 leaves the walk. From 10 s on the
-    /// five-legged gait, L3's foot, the only rear foot left, comes down `landed_m` low and
-    /// slides to `sunk_m` low after 50 ms of stance, as on the rim of a hole nobody found. Returns
-    /// the first finding after 10 s, the phases of L1, L2, R1 and R2 when it came, and the
-    /// re-placements made.
-    fn lone_rear_foot_sinking_on_five_legs(
+    /// Walks flat ground on six legs for 4 s; then `lost` leaves the walk. From 10 s on the
+    /// five-legged gait, the foot of `sinking` comes down `landed_m` low and slides to `sunk_m`
+    /// low after 50 ms of stance, as on the rim of a hole nobody found. Returns the first finding
+    /// after 10 s, the phases of the four other legs when it came, and the re-placements made.
+    fn foot_sinking_on_five_legs(
+        lost: Leg,
+        sinking: Leg,
         landed_m: f32,
         sunk_m: f32,
     ) -> (Option<(Finding, Leg)>, [StepPhase; 4], u32) {
         let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut obs = standing_on_flat_ground();
-        let (l3, r3) = (Leg::L3.index(), Leg::R3.index());
-        let ground = obs[l3].foot[2];
+        let (k, gone) = (sinking.index(), lost.index());
+        let ground = obs[k].foot[2];
         let (mut t, mut stance_frames) = (0.0, 0);
-        let others = [Leg::L1, Leg::L2, Leg::R1, Leg::R2];
+        let mut others = Leg::ALL.iter().copied().filter(|l| *l != lost && *l != sinking);
+        let others: [Leg; 4] = std::array::from_fn(|_| others.next().unwrap());
         let mut phases = [StepPhase::Stance; 4];
         while t < 16.0 {
-            if t >= 4.0 && w.gait().usable[r3] && w.state() == WalkState::Walking {
+            if t >= 4.0 && w.gait().usable[gone] && w.state() == WalkState::Walking {
                 let mut in_use = [true; LEG_COUNT];
-                in_use[r3] = false;
+                in_use[gone] = false;
                 w.set_legs_in_use(in_use);
             }
             let cmds = w.tick(t, &obs);
@@ -981,8 +983,8 @@ mod tests {
                 return (w.findings().first().copied(), phases, w.hole_replacements);
             }
             contact_where_commanded(&mut obs, &cmds);
-            let low = sinking_on_a_rim(&mut stance_frames, t > 10.0, phase(&cmds[l3]), landed_m, sunk_m);
-            obs[l3].foot[2] = ground - low;
+            let low = sinking_on_a_rim(&mut stance_frames, t > 10.0, phase(&cmds[k]), landed_m, sunk_m);
+            obs[k].foot[2] = ground - low;
             t += DT;
         }
         (None, phases, w.hole_replacements)
@@ -990,13 +992,28 @@ mod tests {
 
     #[test]
     fn on_five_legs_the_lone_rear_foot_sinking_on_a_rim_is_re_placed_before_the_middle_legs_lift() {
-        let (finding, others, replacements) = lone_rear_foot_sinking_on_five_legs(0.003, 0.007);
+        let (finding, others, replacements) = foot_sinking_on_five_legs(Leg::R3, Leg::L3, 0.003, 0.007);
         assert_eq!(finding, Some((Finding::Perch, Leg::L3)));
         assert_eq!(others, [StepPhase::Stance; 4], "every other foot still stands");
         assert_eq!(replacements, 1, "the sinking foot is re-placed");
         // A foot that lands as high as usual and stands a little low is not judged a rim.
-        let (finding, _, _) = lone_rear_foot_sinking_on_five_legs(0.0, 0.003);
+        let (finding, _, _) = foot_sinking_on_five_legs(Leg::R3, Leg::L3, 0.0, 0.003);
         assert_eq!(finding, None);
+    }
+
+    #[test]
+    fn on_five_legs_a_front_foot_sinking_on_a_rim_is_judged_before_a_lift_only_as_the_one_front_foot_left() {
+        // R1 lost: L1 is the one front foot, and is re-placed while every other foot stands.
+        let (finding, others, _) = foot_sinking_on_five_legs(Leg::R1, Leg::L1, 0.003, 0.007);
+        assert_eq!(finding, Some((Finding::Perch, Leg::L1)));
+        assert_eq!(others, [StepPhase::Stance; 4], "every other foot still stands");
+        // R3 lost, both front legs walking: a perch of L1 would count towards a cliff, and the
+        // check is not made for it (the slip check is left to find it once it is loaded).
+        let (finding, others, _) = foot_sinking_on_five_legs(Leg::R3, Leg::L1, 0.003, 0.007);
+        assert!(
+            finding != Some((Finding::Perch, Leg::L1)) || others != [StepPhase::Stance; 4],
+            "{finding:?} with {others:?}"
+        );
     }
 
     /// Walks flat ground on six legs for 4 s; then R3 leaves the walk (lesioned), and L1's foot
