@@ -79,8 +79,12 @@ impl Walker {
         let stride = self.leg_stride(i);
         let travel = self.walking_stride() * self.gait.swing_fraction() / self.gait.duty_factor;
         let pose = self.odometry.pose();
+        // As the leg-proc places the step (`leg-proc/src/trajectory.rs`, `foothold_x`): from the
+        // neutral place, with the gait's shift of the feet (on fewer legs the body stands
+        // elsewhere over them), within the leg's reach.
+        let shift = self.foot_shift[0];
         let landing = |dx: f32| {
-            let target_dx = (0.5 * stride + dx).clamp(-p.max_foot_dx_m, p.max_foot_dx_m);
+            let target_dx = (0.5 * stride + dx + shift).clamp(-p.max_foot_dx_m, p.max_foot_dx_m);
             pose.to_ground([leg.foot[0] + target_dx - leg.foot_dx + travel, leg.foot[1]])
         };
         self.footholds
@@ -390,6 +394,33 @@ mod tests {
             params.replace_offsets_m,
             "a front foot: either way"
         );
+    }
+
+    #[test]
+    fn on_five_legs_a_step_is_judged_against_the_known_holes_where_the_shifted_gait_puts_the_foot() {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+        let mut usable = [true; LEG_COUNT];
+        usable[Leg::R3.index()] = false;
+        w.gait = Gait::for_legs(usable, &params, &w.neutral).unwrap();
+        w.foot_shift = w.gait.foot_shift_m;
+        let shift = w.foot_shift[0];
+        assert!(shift.abs() > 0.02, "the five-legged gait shifts the feet ({shift} m)");
+        let l2 = Leg::L2.index();
+        let mut obs = standing_on_flat_ground()[l2];
+        let neutral = obs.foot[0];
+        // L2 about to step from the back of its stance, as the leg-proc holds it on this gait.
+        obs.foot[0] = neutral + shift - 0.5 * params.stride_m;
+        obs.foot_dx = obs.foot[0] - neutral;
+        // Where the leg-proc puts the step down (`foothold_x`), with the body's travel over the
+        // swing; a hole found 1 cm behind that is in the way.
+        let travel = w.walking_stride() * w.gait.swing_fraction() / w.gait.duty_factor;
+        let reach = params.max_foot_dx_m;
+        let landing = neutral + (0.5 * w.leg_stride(l2) + shift).clamp(-reach, reach) + travel;
+        let hole = w.odometry.pose().to_ground([landing - 0.01, obs.foot[1]]);
+        w.footholds.known_holes.remember(hole, false);
+        let dx = w.foothold_clear_of_holes(l2, &obs);
+        assert!(dx != 0.0, "the step goes clear of the hole");
     }
 
     #[test]
