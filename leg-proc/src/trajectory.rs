@@ -171,9 +171,10 @@ impl FootTrajectory {
     }
 
     fn foothold_x(&self, cmd: &LegCommand) -> f32 {
-        let dx = (0.5 * cmd.stride + cmd.foothold_dx + cmd.foot_shift_m[0])
-            .clamp(-self.params.max_foot_dx_m, self.params.max_foot_dx_m);
-        self.neutral[0] + dx
+        self.neutral[0]
+            + self
+                .params
+                .step_landing_dx(cmd.stride, cmd.foothold_dx, cmd.foot_shift_m[0])
     }
 
     /// The foot's place sideways for a step (body frame).

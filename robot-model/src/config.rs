@@ -783,6 +783,16 @@ pub struct GaitParams {
     pub give_way_hold_s: f32,
 }
 
+impl GaitParams {
+    /// Where a step puts its foot down, fore-aft from the foot's neutral place (m): half a
+    /// stride ahead, moved by the step's foothold offset and the gait's shift of the feet, within
+    /// the leg's reach. The leg-proc places every step there, and the walker judges a step's
+    /// landing by it.
+    pub fn step_landing_dx(&self, stride_m: f32, foothold_dx_m: f32, foot_shift_m: f32) -> f32 {
+        (0.5 * stride_m + foothold_dx_m + foot_shift_m).clamp(-self.max_foot_dx_m, self.max_foot_dx_m)
+    }
+}
+
 impl Default for GaitParams {
     fn default() -> Self {
         GaitParams {

@@ -79,12 +79,10 @@ impl Walker {
         let stride = self.leg_stride(i);
         let travel = self.walking_stride() * self.gait.swing_fraction() / self.gait.duty_factor;
         let pose = self.odometry.pose();
-        // As the leg-proc places the step (`leg-proc/src/trajectory.rs`, `foothold_x`): from the
-        // neutral place, with the gait's shift of the feet (on fewer legs the body stands
-        // elsewhere over them), within the leg's reach.
-        let shift = self.foot_shift[0];
+        // Where the leg-proc puts the step down: with the gait's shift of the feet too (on fewer
+        // legs the body stands elsewhere over them).
         let landing = |dx: f32| {
-            let target_dx = (0.5 * stride + dx + shift).clamp(-p.max_foot_dx_m, p.max_foot_dx_m);
+            let target_dx = p.step_landing_dx(stride, dx, self.foot_shift[0]);
             pose.to_ground([leg.foot[0] + target_dx - leg.foot_dx + travel, leg.foot[1]])
         };
         self.footholds
@@ -412,11 +410,10 @@ mod tests {
         // L2 about to step from the back of its stance, as the leg-proc holds it on this gait.
         obs.foot[0] = neutral + shift - 0.5 * params.stride_m;
         obs.foot_dx = obs.foot[0] - neutral;
-        // Where the leg-proc puts the step down (`foothold_x`), with the body's travel over the
-        // swing; a hole found 1 cm behind that is in the way.
+        // Where the leg-proc puts the step down, with the body's travel over the swing; a hole
+        // found 1 cm behind that is in the way.
         let travel = w.walking_stride() * w.gait.swing_fraction() / w.gait.duty_factor;
-        let reach = params.max_foot_dx_m;
-        let landing = neutral + (0.5 * w.leg_stride(l2) + shift).clamp(-reach, reach) + travel;
+        let landing = neutral + params.step_landing_dx(w.leg_stride(l2), 0.0, shift) + travel;
         let hole = w.odometry.pose().to_ground([landing - 0.01, obs.foot[1]]);
         w.footholds.known_holes.remember(hole, false);
         let dx = w.foothold_clear_of_holes(l2, &obs);
