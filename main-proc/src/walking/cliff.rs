@@ -638,14 +638,12 @@ mod tests {
     fn walking_backwards_on_five_legs_runs_the_gait_in_reverse_and_the_feet_that_landed_last_lift_first() {
         let params = GaitParams::default();
         let mut w = Walker::new(params.clone(), &BodyGeometry::default());
-        let mut usable = [true; LEG_COUNT];
-        usable[Leg::R2.index()] = false;
-        w.gait = Gait::for_legs(usable, &params, &w.neutral).expect("a five-legged gait");
+        walk_on_five_legs(&mut w, Leg::R2);
         let forward = w.gait;
         let (s, beta) = (w.gait.swing_fraction(), w.gait.duty_factor);
         let epoch = w.gait_epoch;
         let at = w.next_touch_down(3.4);
-        let legs: Vec<usize> = (0..LEG_COUNT).filter(|&i| usable[i]).collect();
+        let legs: Vec<usize> = (0..LEG_COUNT).filter(|&i| w.gait.usable[i]).collect();
         let before: Vec<f32> = legs.iter().map(|&i| w.gait.leg_phase(i, at)).collect();
         w.reverse_gait(at);
         assert!(w.clock >= at, "the clock does not run back");

@@ -400,6 +400,23 @@ mod testing {
         StepPhase::from_index(c.phase as usize).unwrap()
     }
 
+    /// Puts `w` on the gait of the five legs other than `lost` at once (no change at a safe moment).
+    pub(super) fn walk_on_five_legs(w: &mut Walker, lost: Leg) {
+        let mut usable = [true; LEG_COUNT];
+        usable[lost.index()] = false;
+        w.gait = Gait::for_legs(usable, &w.params, &w.neutral).expect("a five-legged gait");
+    }
+
+    /// At `t` from 4 s on, while `w` still walks on every leg, takes `leg` out of use (as a
+    /// lesion does); the gait changes at its safe moment.
+    pub(super) fn take_out_of_use_after_4_s(w: &mut Walker, t: f64, leg: Leg) {
+        if t >= 4.0 && w.gait().usable[leg.index()] && w.state() == WalkState::Walking {
+            let mut in_use = [true; LEG_COUNT];
+            in_use[leg.index()] = false;
+            w.set_legs_in_use(in_use);
+        }
+    }
+
     /// Observations of six feet standing on flat ground, at their neutral places in the body frame.
     pub(super) fn standing_on_flat_ground() -> [LegObservation; LEG_COUNT] {
         let body = robot_model::config::BodyGeometry::default();

@@ -377,9 +377,7 @@ mod tests {
             params.replace_offsets_m,
             "six legs: either way"
         );
-        let mut usable = [true; LEG_COUNT];
-        usable[Leg::R3.index()] = false;
-        w.gait = Gait::for_legs(usable, &params, &w.neutral).unwrap();
+        walk_on_five_legs(&mut w, Leg::R3);
         let short: Vec<f32> = params
             .replace_offsets_m
             .iter()
@@ -398,9 +396,7 @@ mod tests {
     fn on_five_legs_a_step_is_judged_against_the_known_holes_where_the_shifted_gait_puts_the_foot() {
         let params = GaitParams::default();
         let mut w = Walker::new(params.clone(), &BodyGeometry::default());
-        let mut usable = [true; LEG_COUNT];
-        usable[Leg::R3.index()] = false;
-        w.gait = Gait::for_legs(usable, &params, &w.neutral).unwrap();
+        walk_on_five_legs(&mut w, Leg::R3);
         w.foot_shift = w.gait.foot_shift_m;
         let shift = w.foot_shift[0];
         assert!(shift.abs() > 0.02, "the five-legged gait shifts the feet ({shift} m)");

@@ -965,18 +965,14 @@ mod tests {
     ) -> (Option<(Finding, Leg)>, [StepPhase; 4], u32) {
         let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut obs = standing_on_flat_ground();
-        let (k, gone) = (sinking.index(), lost.index());
+        let k = sinking.index();
         let ground = obs[k].foot[2];
         let (mut t, mut stance_frames) = (0.0, 0);
         let mut others = Leg::ALL.iter().copied().filter(|l| *l != lost && *l != sinking);
         let others: [Leg; 4] = std::array::from_fn(|_| others.next().unwrap());
         let mut phases = [StepPhase::Stance; 4];
         while t < 16.0 {
-            if t >= 4.0 && w.gait().usable[gone] && w.state() == WalkState::Walking {
-                let mut in_use = [true; LEG_COUNT];
-                in_use[gone] = false;
-                w.set_legs_in_use(in_use);
-            }
+            take_out_of_use_after_4_s(&mut w, t, lost);
             let cmds = w.tick(t, &obs);
             if t > 10.0 && !w.findings().is_empty() {
                 phases = others.map(|l| phase(&cmds[l.index()]));
@@ -1027,11 +1023,7 @@ mod tests {
         let (mut t, mut steps, mut was_stepping_down) = (0.0, 0, false);
         let mut findings = Vec::new();
         while t < 10.0 {
-            if t >= 4.0 && w.gait().usable[r3] && w.state() == WalkState::Walking {
-                let mut in_use = [true; LEG_COUNT];
-                in_use[r3] = false;
-                w.set_legs_in_use(in_use);
-            }
+            take_out_of_use_after_4_s(&mut w, t, Leg::R3);
             let cmds = w.tick(t, &obs);
             findings.extend_from_slice(w.findings());
             contact_where_commanded(&mut obs, &cmds);
