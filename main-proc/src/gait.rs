@@ -52,6 +52,11 @@ const MARGIN_SAMPLES: usize = 40;
 const SHIFT_STEP_M: f32 = 0.005;
 
 impl Gait {
+    /// Every leg takes part (the tripod, or a gait of all six).
+    pub fn on_every_leg(&self) -> bool {
+        self.usable.iter().all(|u| *u)
+    }
+
     /// The six-legged tripod.
     pub fn tripod(params: &GaitParams, neutral: &[Point; LEG_COUNT]) -> Self {
         let mut phase_offset = [0.0; LEG_COUNT];

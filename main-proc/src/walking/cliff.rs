@@ -112,8 +112,8 @@ impl Walker {
             && self.cliff.front_hole_leg.is_some_and(|k| !self.only_front_leg(k));
         // (A gait planned close to the lift margin, with a rear leg lost, leaves nothing to tell a
         // polygon narrowed by a re-placed foot from its own.)
-        let judged = !self.gait.usable.iter().all(|u| *u)
-            && self.gait.stability_margin_m >= self.params.lift_check_min_planned_margin_m;
+        let judged =
+            !self.gait.on_every_leg() && self.gait.stability_margin_m >= self.params.lift_check_min_planned_margin_m;
         if !judged || !near_front_hole {
             return false;
         }

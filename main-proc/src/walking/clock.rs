@@ -287,7 +287,7 @@ impl Walker {
     /// and been judged (the walk's falls on five legs are a foot beside the lost corner meeting
     /// a drop while the body moved on over it).
     fn lands_while_walking(&self, i: usize) -> bool {
-        self.gait.usable.iter().all(|u| *u) || self.only_front_leg(i)
+        self.gait.on_every_leg() || self.only_front_leg(i)
     }
 
     /// The step-cycle clock, advanced by `dt` unless something holds it: a foot being re-placed
@@ -379,7 +379,7 @@ impl Walker {
                 // with both front legs walking a front foot's perch counts towards a cliff
                 // (judging those too stopped the five-legged walk at false cliffs more often than
                 // it saved a fall).
-                let six_legs = self.gait.usable.iter().all(|u| *u);
+                let six_legs = self.gait.on_every_leg();
                 let all_down = (0..LEG_COUNT)
                     .filter(|&i| self.gait.usable[i])
                     .all(|i| self.supports(i, legs));

@@ -99,7 +99,7 @@ impl Walker {
     /// short, made more falls at the holes).
     pub(super) fn steps_keeping_the_margin(&self, i: usize) -> Vec<f32> {
         let p = &self.params;
-        if self.gait.usable.iter().all(|u| *u) {
+        if self.gait.on_every_leg() {
             return p.replace_offsets_m.clone();
         }
         let scored: Vec<(f32, f32)> = p
