@@ -683,6 +683,12 @@ pub struct GaitParams {
     pub cliff_retreat_cycles: f32,
     /// Farthest a foot may be from its neutral place, fore-aft (m).
     pub max_foot_dx_m: f32,
+    /// A front foot put down by a re-placement within `end_of_reach_margin_m` of the back of its
+    /// reach (`max_foot_dx_m` behind its neutral place), with more than `end_of_reach_stance_m`
+    /// of its stance still to go, steps again while the others stand: held there, it would be
+    /// dragged along under the body for the rest of its stance (m).
+    pub end_of_reach_margin_m: f32,
+    pub end_of_reach_stance_m: f32,
     /// A supporting foot that sinks this far below where it stood against the other supporting
     /// feet has slipped off an edge into a hole (m).
     pub support_slip_m: f32,
@@ -821,6 +827,8 @@ impl Default for GaitParams {
             cliff_shift_s: 1.0,
             cliff_retreat_cycles: 2.0,
             max_foot_dx_m: 0.075,
+            end_of_reach_margin_m: 0.003,
+            end_of_reach_stance_m: 0.025,
             support_slip_m: 0.01,
             slip_window_s: 0.25,
             known_hole_keep_out_m: 0.045,

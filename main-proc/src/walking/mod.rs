@@ -251,6 +251,7 @@ impl Walker {
         let holding_for_silent_leg = self.check_silent_legs(now_s, heard, legs);
         let holding_for_leg_giving_way = self.check_legs_giving_way(now_s, legs);
         self.check_caught_feet(now_s, legs);
+        self.step_again_at_end_of_reach(now_s, legs);
         let replacing = self.settle_catches(legs) || holding_for_silent_leg || holding_for_leg_giving_way;
         self.advance_change(now_s, legs);
         self.advance_clock(now_s, dt, legs, replacing);

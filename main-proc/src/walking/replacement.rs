@@ -4,8 +4,9 @@
 //! cliff.
 
 use ipc_types::msg::LegCommand;
-use ipc_types::{Finding, LEG_COUNT, Leg, WalkState};
+use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
 
+use crate::gait::support_margin;
 use crate::known_holes::{KnownHoles, Stepper};
 
 use super::{LegObservation, Walker};
@@ -22,6 +23,9 @@ pub(super) struct Replacement {
     pub(super) started_s: f64,
     /// It began with a supporting foot that slipped.
     pub(super) slipped: bool,
+    /// A step taken again from where the foot stood ([`Walker::step_again_at_end_of_reach`]),
+    /// not a re-placement: a hole it finds counts as a step's.
+    pub(super) steps_again: bool,
 }
 
 /// Feet being re-placed, and where each foot may step.
@@ -177,6 +181,7 @@ impl Walker {
             started_s: now_s,
             step_down_s: None,
             slipped: false,
+            steps_again: false,
         });
     }
 
@@ -192,9 +197,9 @@ impl Walker {
         let next = match self.footholds.replacing[i] {
             // Backing off from a cliff, a foot goes only backwards: to ground it has stood on.
             _ if self.state == WalkState::BackingOff => None,
+            Some(Replacement { steps_again: true, .. }) | None => Some(recent.map_or(0, |a| a + 1)),
             Some(Replacement { attempt: Some(a), .. }) => Some(a + 1),
             Some(Replacement { attempt: None, .. }) => None,
-            None => Some(recent.map_or(0, |a| a + 1)),
         };
         if let Some(a) = next {
             self.footholds.last_attempt[i] = Some((now_s, a));
@@ -247,6 +252,61 @@ impl Walker {
         {
             tracing::warn!(leg = %Leg::ALL[i], sim_s = now_s, rise_mm = rise * 1e3, "the foot did not lift in its swing: it steps again while the others stand");
             self.replace_at(i, now_s, None, self.footholds.foothold_dx[i]);
+        }
+    }
+
+    /// A front foot put down by a re-placement at the back of its reach, with more than
+    /// `gait.end_of_reach_stance_m` of its stance still to go, steps again once it stands within
+    /// `gait.end_of_reach_margin_m` of it: to the foothold a step from there takes, while the
+    /// clock holds and every other foot stands, if those feet keep the lift margin
+    /// (`gait.min_lift_margin_m`). The leg-proc holds a foot at its reach, and the body moving on
+    /// drags it along for the rest of its stance: on five legs, a front foot re-placed at ground
+    /// it stood on, behind an edge it had found, was dragged back over it, and the body tipped
+    /// after it. Stepping again, it finds the edge once more while the others stand, and that is
+    /// the cliff. (The only front foot left is not stepped again: it finds the two rims of a hole
+    /// as often as an edge, and stepping it again made more falls. Stepping the middle and rear
+    /// feet too was no better.)
+    pub(super) fn step_again_at_end_of_reach(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
+        let p = &self.params;
+        let quiet = self.state == WalkState::Walking
+            && !self.holding_for_change()
+            && !self.standing_safe
+            && !self.a_leg_leaves_the_walk()
+            && self.footholds.replacing.iter().all(Option::is_none)
+            && self.support.catching.iter().all(Option::is_none)
+            && self.landing_late.iter().all(Option::is_none);
+        if !quiet {
+            return;
+        }
+        let at_end = (0..LEG_COUNT).find(|&i| {
+            let (phase, progress) = self.nominal(i);
+            let to_go = (1.0 - progress).max(0.0) * self.leg_stride(i);
+            Leg::ALL[i].is_front()
+                && !self.only_front_leg(i)
+                && self.gait.usable[i]
+                && self.footholds.touch_down_accepted[i]
+                && phase == StepPhase::Stance
+                && self.supports(i, legs)
+                && legs[i].foot_dx <= -p.max_foot_dx_m + p.end_of_reach_margin_m
+                && to_go > p.end_of_reach_stance_m
+        });
+        // (Only if the feet that stay down carry the body with the lift margin: a step out of the
+        // gait's time may leave a corner without a foot.)
+        let at_end = at_end.filter(|&i| {
+            let (mut feet, mut n) = ([[0.0f32; 2]; LEG_COUNT], 0);
+            for j in (0..LEG_COUNT).filter(|&j| j != i && self.gait.usable[j] && self.supports(j, legs)) {
+                feet[n] = [legs[j].foot[0], legs[j].foot[1]];
+                n += 1;
+            }
+            support_margin(&feet[..n]) >= p.min_lift_margin_m
+        });
+        if let Some(i) = at_end {
+            let foothold = self.foothold_clear_of_holes(i, &legs[i]);
+            tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, foot_dx = legs[i].foot_dx, "the foot is at the back of its reach: it steps again while the others stand");
+            self.replace_at(i, now_s, None, foothold);
+            if let Some(step) = &mut self.footholds.replacing[i] {
+                step.steps_again = true;
+            }
         }
     }
 
@@ -451,5 +511,79 @@ mod tests {
             dx.abs() >= params.replace_offsets_m[0].abs() - 1e-6,
             "foothold offset {dx}"
         );
+    }
+
+    /// The walker walks on flat ground on five legs once R3 is out of use, each sensed foot's
+    /// fore-aft place following its commands as the leg-proc puts it (each swing takes it to its
+    /// step's landing place, the stance back, held at the back of its reach; the gait's shift
+    /// moves the feet, not the body's centre). If `hole`, L1's first step-down after 8 s finds
+    /// a hole, and it is re-placed. Returns the legs that stepped again, the step cycles the
+    /// clock ran while one did, and how far the body dragged feet held at the back of their
+    /// reach over the run (m).
+    fn five_legs_l1_re_placed_after_a_hole(hole: bool) -> (Vec<Leg>, f64, f32) {
+        let params = GaitParams::default();
+        let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let neutral: [[f32; 3]; LEG_COUNT] = std::array::from_fn(|i| obs[i].foot);
+        let k = Leg::L1.index();
+        let (mut t, mut hole_found, mut stepped_again, mut clock_went, mut dragged) =
+            (0.0, false, Vec::new(), 0.0, 0.0);
+        let mut last_progress = [None::<f32>; LEG_COUNT];
+        while t < 12.0 {
+            take_out_of_use_after_4_s(&mut w, t, Leg::R3);
+            obs[Leg::R3.index()].alive = false;
+            let clock = w.cycle_clock();
+            let cmds = w.tick(t, &obs);
+            for (i, r) in w.footholds.replacing.iter().enumerate() {
+                if r.is_some_and(|r| r.steps_again) {
+                    if !stepped_again.contains(&Leg::ALL[i]) {
+                        stepped_again.push(Leg::ALL[i]);
+                    }
+                    clock_went += w.cycle_clock() - clock;
+                }
+            }
+            hole_found |= w.findings().iter().any(|f| f.1 == Leg::L1);
+            for (i, c) in cmds.iter().enumerate() {
+                let down = matches!(phase(c), StepPhase::StepDown | StepPhase::Stance);
+                let in_hole = hole && i == k && t > 8.0 && !hole_found && phase(c) == StepPhase::StepDown;
+                obs[i].ground_contact = down && !in_hole;
+                obs[i].step_in_hole = in_hole;
+                if phase(c) == StepPhase::Stance {
+                    let step = c.stride * (c.progress - last_progress[i].unwrap_or(c.progress)).max(0.0);
+                    let dx = obs[i].foot_dx - step;
+                    dragged += (-params.max_foot_dx_m - dx).max(0.0);
+                    obs[i].foot_dx = dx.max(-params.max_foot_dx_m);
+                    last_progress[i] = Some(c.progress);
+                } else if phase(c) != StepPhase::StepDown {
+                    obs[i].foot_dx = params.step_landing_dx(c.stride, c.foothold_dx, c.foot_shift_m[0]);
+                    last_progress[i] = None;
+                }
+                obs[i].foot[0] = neutral[i][0] + obs[i].foot_dx;
+                obs[i].foot[1] = neutral[i][1] + c.foot_shift_m[1];
+            }
+            t += DT;
+        }
+        assert_eq!(hole_found, hole, "L1 found the hole");
+        (stepped_again, clock_went, dragged)
+    }
+
+    #[test]
+    fn a_front_foot_re_placed_at_the_back_of_its_reach_steps_again_while_the_others_stand_not_dragged() {
+        // R3 lost, the gait shifts every foot back: L1's safe spot after a hole, ground it stood
+        // on, is at the back of its reach, with most of its stance still to go.
+        let (stepped_again, clock_went, dragged) = five_legs_l1_re_placed_after_a_hole(true);
+        assert_eq!(
+            stepped_again,
+            [Leg::L1],
+            "L1 stands at the back of its reach, and steps again"
+        );
+        assert!(
+            clock_went < 0.02,
+            "the clock ran on while L1 stepped again: {clock_went} cycles"
+        );
+        assert!(dragged < 0.005, "feet dragged {:.1} mm in all", dragged * 1e3);
+        // The gait's own stances end at the back of the reach: no foot steps again for that.
+        let (stepped_again, _, _) = five_legs_l1_re_placed_after_a_hole(false);
+        assert_eq!(stepped_again, [], "feet stepped again without a hole");
     }
 }
