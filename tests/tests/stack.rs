@@ -39,10 +39,44 @@ fn namespace(tag: &str) -> Namespace {
     Namespace::new(&format!("t{}-{tag}", std::process::id())).unwrap()
 }
 
-fn run_dir(ns: &Namespace) -> PathBuf {
+/// A test's run folder (its logs and `summary.json`), emptied before the run. It is removed
+/// when the test ends, and kept when the test fails, for its logs.
+struct RunDir(PathBuf);
+
+impl std::ops::Deref for RunDir {
+    type Target = Path;
+
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for RunDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for RunDir {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("the run folder is kept: {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+fn run_dir(ns: &Namespace) -> RunDir {
     let dir = std::env::temp_dir().join(format!("hannibal-test-{ns}"));
     let _ = std::fs::remove_dir_all(&dir);
-    dir
+    RunDir(dir)
 }
 
 fn hannibal(args: &[&str]) -> Command {
@@ -210,7 +244,6 @@ fn it_walks_over_semaphore_wake_ups_and_unix_and_udp_sockets_and_leaves_nothing_
             assert!(n >= 10 * 200 * 6, "{transport}: {log} has {n} samples");
         }
         assert_clean(&ns);
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }
 
@@ -321,7 +354,6 @@ fn a_stack_placed_on_cpus_walks_as_one_left_to_the_scheduler() {
         let out = run_lockstep_with(&ns, &dir, None, seconds, &["--cpus", cpus]);
         assert!(out.status.success(), "{cpus}: {}", String::from_utf8_lossy(&out.stderr));
         ends.push(summary(&dir)["final_body_position"].clone());
-        let _ = std::fs::remove_dir_all(&dir);
     }
     assert!(ends[0].is_array(), "{ends:?}");
     assert_eq!(
@@ -522,7 +554,6 @@ fn sigterm_ends_a_blocking_semaphore_wait_at_once() {
     // As the launcher does after its processes.
     assert!(remove_namespace_leftovers(&ns));
     assert_clean(&ns);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -812,7 +843,6 @@ target = "hip"
     }
     assert_eq!(s["fell"], Value::Bool(false));
     assert_clean(&ns);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Runs `hannibal ARGS --ns NS`, which must succeed; returns what it printed.
@@ -934,7 +964,6 @@ fn fault_commands_reach_a_running_stack_and_are_recorded() {
     let order: Vec<&str> = all.iter().map(|e| e.3.as_str()).collect();
     assert_eq!(order, ["noise 0.5", "drift -2", "repaired", "it had no fault", "stuck"]);
     assert_clean(&ns);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Waits until ground truth's simulation time passes `sim_s`.
@@ -1040,7 +1069,7 @@ fn a_disconnected_sensor_is_declared_broken_shown_by_status_and_reintegrated_aft
         "{}",
         s["step_cycle_s"]
     );
-    every_process_exited_cleanly(&s, &ns, &dir);
+    every_process_exited_cleanly(&s, &ns);
 }
 
 /// Waits until ground truth shows `leg` driven (1) or limp (0).
@@ -1065,13 +1094,12 @@ fn stop_launcher(launcher: &mut StopOnDrop, dir: &Path) -> Value {
 }
 
 /// Every process of the summary exited with status 0 at the end, and nothing of the namespace is
-/// left; removes the run folder.
-fn every_process_exited_cleanly(s: &Value, ns: &Namespace, dir: &Path) {
+/// left.
+fn every_process_exited_cleanly(s: &Value, ns: &Namespace) {
     for (name, status, _) in processes(s) {
         assert_eq!(status, Some(0), "{name}");
     }
     assert_clean(ns);
-    let _ = std::fs::remove_dir_all(dir);
 }
 
 /// A hung leg-proc (`hannibal stop`) loses its leg's drive and gets it back when continued; the
@@ -1105,7 +1133,6 @@ fn a_stopped_leg_proc_goes_limp_and_walks_on_when_continued() {
         assert!(!died, "{name}");
     }
     assert_clean(&ns);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A timeline's process events: the launcher hangs, continues and kills leg-procs at their times.
@@ -1151,7 +1178,7 @@ fn a_timeline_stops_continues_and_kills_leg_procs_at_their_times() {
         );
     }
     // The restarted leg-L3 ran to the end like the others.
-    every_process_exited_cleanly(&s, &ns, &dir);
+    every_process_exited_cleanly(&s, &ns);
 }
 
 /// A local-processor failure is lesioned like a broken leg and reintegrated once the processor is
@@ -1210,7 +1237,7 @@ fn a_hung_or_killed_leg_proc_is_lesioned_and_reintegrated_once_it_is_back() {
     }
     assert_eq!(s["fell"], false);
     assert_eq!(s["false_alarms"], 0, "{events:?}");
-    every_process_exited_cleanly(&s, &ns, &dir);
+    every_process_exited_cleanly(&s, &ns);
 }
 
 /// `hannibal restart`: a killed leg-proc is started again and its leg is driven again; a running
@@ -1239,7 +1266,7 @@ fn a_killed_leg_proc_restarted_on_request_drives_its_leg_again() {
     };
     assert_eq!(kinds_of("leg-L2"), ["process-died", "process-restarted"]);
     assert_eq!(kinds_of("leg-R1"), ["process-restarted"]);
-    every_process_exited_cleanly(&s, &ns, &dir);
+    every_process_exited_cleanly(&s, &ns);
 }
 
 /// The restart policy: the default respawns a killed leg-proc up to its maximum, a process with a
@@ -1308,7 +1335,6 @@ fn the_restart_policy_respawns_up_to_its_maximum_and_per_process() {
     assert!(r3.len() == 1 && r3[0].contains("respawn is off"), "{r3:?}");
     assert!(details("process-restarted", "leg-R3").is_empty());
     assert_clean(&ns);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -1527,6 +1553,5 @@ fn a_killed_or_hung_main_proc_or_body_sim_is_restarted_or_ends_the_run_cleanly()
             }
         }
         assert_clean(&ns);
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }
