@@ -158,6 +158,8 @@ impl StackConfig {
         }
         let not_negative = [
             ("gait.known_hole_keep_out_m", g.known_hole_keep_out_m),
+            ("gait.end_of_reach_margin_m", g.end_of_reach_margin_m),
+            ("gait.end_of_reach_stance_m", g.end_of_reach_stance_m),
             // 0: the vertical place is never filtered.
             ("servo.stance_still_m_s", self.servo.stance_still_m_s),
             ("servo.stance_still_after_s", self.servo.stance_still_after_s),
