@@ -8,8 +8,8 @@
 use ipc_types::msg::LegCommand;
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
 
+use super::support::margin_of_feet;
 use super::{LegObservation, Walker};
-use crate::gait::support_margin;
 
 /// The body moving back over planted feet, away from a cliff.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -117,21 +117,14 @@ impl Walker {
         if !judged || !near_front_hole {
             return false;
         }
-        let (mut feet, mut n, mut lifting) = ([[0.0f32; 2]; LEG_COUNT], 0, false);
-        for (j, leg) in legs.iter().enumerate() {
-            if self.lifts_now(j, dc) {
-                lifting = true;
-            } else if leg.alive && self.gait.usable[j] && leg.ground_contact {
-                feet[n] = [leg.foot[0], leg.foot[1]];
-                n += 1;
-            }
-        }
-        if !lifting {
+        if !(0..LEG_COUNT).any(|j| self.lifts_now(j, dc)) {
             return false;
         }
+        let staying = (0..LEG_COUNT)
+            .filter(|&j| !self.lifts_now(j, dc) && legs[j].alive && self.gait.usable[j] && legs[j].ground_contact);
         // (Fewer than three of them with contact, a foot's contact chattering, say nothing of
         // where the body stands.)
-        let margin = support_margin(&feet[..n]);
+        let margin = margin_of_feet(legs, staying);
         tracing::debug!(
             sim_s = now_s,
             margin_mm = margin * 1e3,

@@ -6,9 +6,9 @@
 use ipc_types::msg::LegCommand;
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
 
-use crate::gait::support_margin;
 use crate::known_holes::{KnownHoles, Stepper};
 
+use super::support::margin_of_feet;
 use super::{LegObservation, Walker};
 
 /// A foot being re-placed after a hole.
@@ -293,12 +293,8 @@ impl Walker {
         // (Only if the feet that stay down carry the body with the lift margin: a step out of the
         // gait's time may leave a corner without a foot.)
         let at_end = at_end.filter(|&i| {
-            let (mut feet, mut n) = ([[0.0f32; 2]; LEG_COUNT], 0);
-            for j in (0..LEG_COUNT).filter(|&j| j != i && self.gait.usable[j] && self.supports(j, legs)) {
-                feet[n] = [legs[j].foot[0], legs[j].foot[1]];
-                n += 1;
-            }
-            support_margin(&feet[..n]) >= p.min_lift_margin_m
+            let staying = (0..LEG_COUNT).filter(|&j| j != i && self.gait.usable[j] && self.supports(j, legs));
+            margin_of_feet(legs, staying) >= p.min_lift_margin_m
         });
         if let Some(i) = at_end {
             let foothold = self.foothold_clear_of_holes(i, &legs[i]);

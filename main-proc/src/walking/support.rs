@@ -4,7 +4,7 @@
 
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
 
-use crate::gait::leg_bits;
+use crate::gait::{leg_bits, support_margin};
 
 use super::{LegObservation, Walker};
 
@@ -15,6 +15,17 @@ pub(super) const TOUCH_DOWNS_LEARNT: u32 = 3;
 /// to judge a foot against: all on one side of the body (a lost leg and a swinging one leave
 /// that), their few millimetres of sensor error would tilt it by degrees.
 pub(super) const PLANE_MIN_SPREAD_M: f64 = 0.03;
+
+/// How far the body's centre stands inside the support polygon of the sensed feet of `feet`
+/// (leg indices), in the body frame (m): [`support_margin`] of their places.
+pub(super) fn margin_of_feet(legs: &[LegObservation; LEG_COUNT], feet: impl Iterator<Item = usize>) -> f32 {
+    let (mut places, mut n) = ([[0.0f32; 2]; LEG_COUNT], 0);
+    for j in feet {
+        places[n] = [legs[j].foot[0], legs[j].foot[1]];
+        n += 1;
+    }
+    support_margin(&places[..n])
+}
 
 /// The height of `point` above the plane fitted (least squares) through `feet`, all in the body
 /// frame; `None` with fewer than three feet or feet near a line.
