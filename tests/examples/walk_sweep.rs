@@ -6,7 +6,9 @@
 //! network declared broken and every lesion (without `--faults`, each is a false alarm), and,
 //! for a run that fell, what a foot last did at a hole or the cliff in the 1.5 s before
 //! ([`system_tests::fall_witness`]: a landing on a rim, how far past its edge, or a foot going in),
-//! with the totals of those at the end.
+//! with the totals of those at the end. A limp leg's foot (its leg-proc killed or stopped) that
+//! the walk drags into a hole or over the cliff is listed too, and the totals say how the runs
+//! ended where one went into a hole before any fall.
 //!
 //! `--faults FILE` plays a timeline (DESIGN §9.2) in every run: its faults, and its leg-procs'
 //! kill, stop, cont and restart events (the closed loop has no main-proc or body-sim process to
@@ -21,7 +23,7 @@ use std::sync::{Arc, Mutex};
 use ipc_types::{CHANNELS_PER_LEG, Channel, LEG_COUNT};
 use robot_model::schedule::FaultSchedule;
 use robot_model::{StackConfig, World};
-use system_tests::fall_witness::{AtDrop, CAUSE_WINDOW_S, DropEvent, FallWitness};
+use system_tests::fall_witness::{AtDrop, CAUSE_WINDOW_S, DropEvent, DropSite, FallWitness};
 use system_tests::{Outcome, leg_of_process_event, walk_schedule};
 
 /// What a foot last did at a drop before a fall, and the rim landing before it.
@@ -126,6 +128,9 @@ fn main() {
                             println!("    {what} {} {} at {:.2} s, foot {:?}", f.finding, f.leg, f.sim_s, f.foot_world);
                         }
                     }
+                    for limp in &o.limp_feet_in_drops {
+                        println!("    limp foot: {limp}");
+                    }
                     let cause = o.truth.fell_at_s.and_then(|t| witness.cause(t));
                     if let Some(t) = o.truth.fell_at_s {
                         match &cause {
@@ -168,6 +173,27 @@ fn main() {
         "{n} runs: {fell} fell, {cliff} stopped at the cliff, {false_total} false findings ({:.2} a run, {false_after_fall} of them after a fall), {pauses} pauses in {cycles} step cycles, {given_way} holds for a leg giving way, {with_verdicts} with a sensor declared broken, {lesioned} with a leg lesioned",
         false_total as f64 / n as f64
     );
+    // The runs where a limp foot went into a hole before any fall, and how they ended.
+    let caught: Vec<&Run> = r
+        .iter()
+        .filter(|(_, o, _, _)| {
+            o.limp_feet_in_drops
+                .iter()
+                .find(|e| matches!(e.drop, DropSite::Hole(_)))
+                .is_some_and(|e| o.truth.fell_at_s.is_none_or(|t| e.sim_s <= t))
+        })
+        .collect();
+    if !caught.is_empty() {
+        println!(
+            "limp feet: {} runs with a limp foot in a hole before any fall: {} of them fell, {} stopped at the cliff",
+            caught.len(),
+            caught.iter().filter(|(_, o, _, _)| o.truth.fell).count(),
+            caught
+                .iter()
+                .filter(|(_, o, _, _)| !o.truth.fell && o.walker.state() == ipc_types::WalkState::StoppedAtCliff)
+                .count(),
+        );
+    }
     if fell > 0 {
         let causes: Vec<&Cause> = r
             .iter()

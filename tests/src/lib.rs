@@ -4,6 +4,7 @@
 //! from frame N-1). The closed-loop tests and the `walk_sweep` example use it; the system tests in
 //! `tests/` guard the IPC.
 
+use crate::fall_witness::{AtDrop, DropEvent, FallWitness};
 use body_sim::faults::{self, ActuatorFaults};
 use body_sim::hexapod::Hexapod;
 use body_sim::motor::JointDrive;
@@ -54,6 +55,10 @@ pub struct Outcome {
     /// walker's. Against the walker's odometry it measures what the sensors' errors hide; against
     /// the true yaw, what the feet slipping on the ground does.
     pub true_joint_odometry_deg: f64,
+    /// Every time the foot of a limp leg (its leg-proc killed or stopped) went into a hole or
+    /// over the cliff, from ground truth: nothing holds such a leg up, and the walk drags its
+    /// foot along the ground.
+    pub limp_feet_in_drops: Vec<AtDrop>,
 }
 
 impl Outcome {
@@ -197,6 +202,7 @@ pub fn walk_schedule(
     let mut true_joint_odometry = LegOdometry::default();
     let mut actuator_faults = ActuatorFaults::default();
     let mut next_fault = 0;
+    let mut limp_feet = FallWitness::new(world, config.body.foot_radius_m);
     for frame in 0..frames {
         // The time as a frame's stamp carries it (whole nanoseconds of the physics steps).
         let step = frame * steps_per_frame as u64;
@@ -238,6 +244,7 @@ pub fn walk_schedule(
                 drives[i] = std::array::from_fn(|j| actuator_faults.drive(i, j, None));
                 contact[i] = false;
                 obs[i] = observer.observe(i, None);
+                limp_feet.observe(t, *leg, body.foot_world(*leg), body.foot_contact(*leg));
                 continue;
             }
             let out = legs[i].step(&counts[i], t, &commands[i]);
@@ -339,6 +346,12 @@ pub fn walk_schedule(
         early_touch_downs,
         lesion_events,
         true_joint_odometry_deg: true_joint_odometry.pose().heading.to_degrees(),
+        limp_feet_in_drops: limp_feet
+            .events()
+            .iter()
+            .filter(|e| e.event == DropEvent::Into)
+            .copied()
+            .collect(),
     }
 }
 

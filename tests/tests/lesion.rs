@@ -392,6 +392,40 @@ fn two_non_adjacent_legs_lost_one_after_the_other_leave_the_robot_standing_safel
     }
 }
 
+/// A killed leg-proc's leg is limp, and the walk drags its foot along the ground: over the
+/// default world with L3 killed, its foot goes into hole 1, which the closed loop reports from
+/// ground truth (`Outcome::limp_feet_in_drops`), while the feet of the walking legs are not
+/// counted there.
+#[test]
+fn a_limp_legs_foot_dragged_into_a_hole_is_reported_from_truth() {
+    use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledSignal};
+    use system_tests::fall_witness::DropSite;
+    let schedule = FaultSchedule {
+        events: Vec::new(),
+        process_events: vec![ScheduledSignal {
+            at_s: 5.0,
+            action: ProcessAction::Kill,
+            process: "leg-L3".into(),
+            line: 0,
+        }],
+    };
+    let o = system_tests::walk_schedule(
+        &World::builtin_default(),
+        &StackConfig::default(),
+        22.0,
+        9,
+        &schedule,
+        &mut |_| {},
+    );
+    let caught = &o.limp_feet_in_drops;
+    assert!(!caught.is_empty(), "L3's limp foot never went into a drop");
+    assert!(caught.iter().all(|e| e.leg == Leg::L3), "{caught:?}");
+    assert!(
+        caught.iter().any(|e| e.drop == DropSite::Hole(0) && e.sim_s > 15.0),
+        "{caught:?}"
+    );
+}
+
 /// A local-processor failure in the closed loop (`system_tests::walk_schedule` playing a
 /// timeline's process events): a leg-proc killed, or stopped, falls silent, and main-proc's lesion
 /// mechanism lesions its leg within 2 step cycles as all its potentiometers broken; the walk goes
