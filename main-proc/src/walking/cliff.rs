@@ -117,11 +117,12 @@ impl Walker {
         if !judged || !near_front_hole {
             return false;
         }
-        if !(0..LEG_COUNT).any(|j| self.lifts_now(j, dc)) {
+        let lifting: [bool; LEG_COUNT] = std::array::from_fn(|j| self.lifts_now(j, dc));
+        if !lifting.contains(&true) {
             return false;
         }
-        let staying = (0..LEG_COUNT)
-            .filter(|&j| !self.lifts_now(j, dc) && legs[j].alive && self.gait.usable[j] && legs[j].ground_contact);
+        let staying =
+            (0..LEG_COUNT).filter(|&j| !lifting[j] && legs[j].alive && self.gait.usable[j] && legs[j].ground_contact);
         // (Fewer than three of them with contact, a foot's contact chattering, say nothing of
         // where the body stands.)
         let margin = margin_of_feet(legs, staying);
