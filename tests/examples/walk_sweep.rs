@@ -8,7 +8,9 @@
 //! ([`system_tests::fall_witness`]: a landing on a rim, how far past its edge, or a foot going in),
 //! with the totals of those at the end. A limp leg's foot (its leg-proc killed or stopped) that
 //! the walk drags into a hole or over the cliff is listed too, and the totals say how the runs
-//! ended where one went into a hole before any fall.
+//! ended where one went into a hole before any fall. A run that stopped at a cliff is judged by
+//! truth: `cliff real` if the cliff its walker found is the world's and it did not fall, `cliff
+//! false` if the walker stopped at a cliff that is not there.
 //!
 //! `--faults FILE` plays a timeline (DESIGN §9.2) in every run: its faults, and its leg-procs'
 //! kill, stop, cont and restart events (the closed loop has no main-proc or body-sim process to
@@ -31,6 +33,25 @@ type Cause = Option<(AtDrop, Option<AtDrop>)>;
 
 /// One run: its seed, how it went, whether a sensor was declared broken, and the cause of its fall.
 type Run = (u64, Outcome, bool, Cause);
+
+/// How a run that stopped at a cliff stopped, by truth: `Some(true)` at the world's cliff without
+/// a fall, `Some(false)` at a cliff truth says is not there; `None` if it did not stop at one (or
+/// fell there).
+fn stopped_at_real_cliff(o: &Outcome) -> Option<bool> {
+    if o.walker.state() != ipc_types::WalkState::StoppedAtCliff {
+        return None;
+    }
+    let last = o
+        .findings
+        .iter()
+        .rev()
+        .find(|f| f.finding == ipc_types::Finding::Cliff)?;
+    match (last.false_alarm, o.truth.fell) {
+        (true, _) => Some(false),
+        (false, false) => Some(true),
+        (false, true) => None,
+    }
+}
 
 fn main() {
     tracing_subscriber::fmt()
@@ -94,7 +115,7 @@ fn main() {
                     });
                     let false_findings = o.false_findings().count();
                     println!(
-                        "seed {seed:3}: x {:5.2} y {:5.2} yaw {:6.1}° (odometry {:6.1}°, from true joints {:6.1}°) {:>16} fell {:5} cycles {:3} pauses {:3} holes {:2} findings {:2} false {:2} early-contact {}/{} in-hole {:.2} s roll {:.1} pitch {:.1} fell-at {:?} gave-way {}",
+                        "seed {seed:3}: x {:5.2} y {:5.2} yaw {:6.1}° (odometry {:6.1}°, from true joints {:6.1}°) {:>16} fell {:5} cycles {:3} pauses {:3} holes {:2} findings {:2} false {:2} early-contact {}/{} in-hole {:.2} s roll {:.1} pitch {:.1} fell-at {:?} gave-way {} cliff {}",
                         o.body_position[0],
                         o.body_position[1],
                         o.yaw_deg,
@@ -114,6 +135,11 @@ fn main() {
                         o.truth.max_abs_pitch_deg,
                         o.truth.fell_at_s,
                         o.walker.legs_given_way,
+                        match stopped_at_real_cliff(&o) {
+                            Some(true) => "real",
+                            Some(false) => "false",
+                            None => "-",
+                        },
                     );
                     if !verdicts.is_empty() {
                         println!("    sensors declared broken: {}", verdicts.join(", "));
@@ -154,6 +180,14 @@ fn main() {
         .iter()
         .filter(|(_, o, _, _)| o.walker.state() == ipc_types::WalkState::StoppedAtCliff)
         .count();
+    let real_cliff = r
+        .iter()
+        .filter(|(_, o, _, _)| stopped_at_real_cliff(o) == Some(true))
+        .count();
+    let false_cliff = r
+        .iter()
+        .filter(|(_, o, _, _)| stopped_at_real_cliff(o) == Some(false))
+        .count();
     let false_total: usize = r.iter().map(|(_, o, _, _)| o.false_findings().count()).sum();
     // A robot that fell (on its side, its feet in the air) goes on finding holes about it.
     let false_after_fall: usize = r
@@ -170,7 +204,7 @@ fn main() {
     let with_verdicts = r.iter().filter(|(_, _, v, _)| *v).count();
     let lesioned = r.iter().filter(|(_, o, _, _)| !o.lesion_events.is_empty()).count();
     println!(
-        "{n} runs: {fell} fell, {cliff} stopped at the cliff, {false_total} false findings ({:.2} a run, {false_after_fall} of them after a fall), {pauses} pauses in {cycles} step cycles, {given_way} holds for a leg giving way, {with_verdicts} with a sensor declared broken, {lesioned} with a leg lesioned",
+        "{n} runs: {fell} fell, {cliff} stopped at the cliff ({real_cliff} at the real cliff without a fall, {false_cliff} at a false cliff), {false_total} false findings ({:.2} a run, {false_after_fall} of them after a fall), {pauses} pauses in {cycles} step cycles, {given_way} holds for a leg giving way, {with_verdicts} with a sensor declared broken, {lesioned} with a leg lesioned",
         false_total as f64 / n as f64
     );
     // The runs where a limp foot went into a hole before any fall, and how they ended.
@@ -185,12 +219,16 @@ fn main() {
         .collect();
     if !caught.is_empty() {
         println!(
-            "limp feet: {} runs with a limp foot in a hole before any fall: {} of them fell, {} stopped at the cliff",
+            "limp feet: {} runs with a limp foot in a hole before any fall: {} of them fell, {} stopped at the real cliff, {} at a false cliff",
             caught.len(),
             caught.iter().filter(|(_, o, _, _)| o.truth.fell).count(),
             caught
                 .iter()
-                .filter(|(_, o, _, _)| !o.truth.fell && o.walker.state() == ipc_types::WalkState::StoppedAtCliff)
+                .filter(|(_, o, _, _)| stopped_at_real_cliff(o) == Some(true))
+                .count(),
+            caught
+                .iter()
+                .filter(|(_, o, _, _)| stopped_at_real_cliff(o) == Some(false))
                 .count(),
         );
     }
