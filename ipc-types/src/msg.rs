@@ -329,6 +329,10 @@ pub struct LegCommand {
     pub foothold_dx: f32,
     /// Fore-aft travel of a foot during a whole stance (m).
     pub stride: f32,
+    /// The body's sideways travel over the ground during a whole stance (m, body frame, +y to
+    /// the left), as `stride` is fore-aft: a planted foot sweeps that far the other way, and a
+    /// step lands half of it to that side of its place.
+    pub side_stride: f32,
     /// Every foot place of the gait is offset by this (m, fore-aft and sideways, body frame):
     /// the body stands that much the other way over its feet. A change moves planted feet too.
     pub foot_shift_m: [f32; 2],
@@ -877,6 +881,7 @@ crate::plain!(LegCommand {
     progress: f32,
     foothold_dx: f32,
     stride: f32,
+    side_stride: f32,
     foot_shift_m: [f32; 2]
 });
 crate::plain!(GaitCommand {
@@ -1004,8 +1009,8 @@ mod tests {
         assert_eq!(size_of::<InjuryMessage>(), 32);
         assert_eq!(size_of::<SensorInjury>(), 32);
         assert_eq!(size_of::<LegLesion>(), 32);
-        assert_eq!(size_of::<LegCommand>(), 24);
-        assert_eq!(size_of::<GaitCommand>(), 208);
+        assert_eq!(size_of::<LegCommand>(), 28);
+        assert_eq!(size_of::<GaitCommand>(), 232);
         assert_eq!(size_of::<BodyFrame>(), 32);
         assert_eq!(size_of::<GroundTruth>(), 328);
         assert_eq!(size_of::<AppliedFault>(), 72);

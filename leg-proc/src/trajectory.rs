@@ -177,9 +177,9 @@ impl FootTrajectory {
                 .step_landing_dx(cmd.stride, cmd.foothold_dx, cmd.foot_shift_m[0])
     }
 
-    /// The foot's place sideways for a step (body frame).
+    /// The foot's place sideways for a step (body frame): half a side stride to that side.
     fn foothold_y(&self, cmd: &LegCommand) -> f32 {
-        self.neutral[1] + cmd.foot_shift_m[1]
+        self.neutral[1] + cmd.foot_shift_m[1] + 0.5 * cmd.side_stride
     }
 
     /// Advances to `now_s` under command `cmd`; `ground_contact` is the leg's current
@@ -268,10 +268,12 @@ impl FootTrajectory {
                 [x, self.foothold_y(cmd), z]
             }
             StepPhase::Stance => {
-                let step = cmd.stride * (cmd.progress - self.stance_last_progress).max(0.0);
+                let advance = (cmd.progress - self.stance_last_progress).max(0.0);
+                let step = cmd.stride * advance;
                 self.stance_last_progress = cmd.progress;
-                // The body moving over its feet moves each planted foot the same way.
-                self.phase_start[1] += shift[1];
+                // The body moving over its feet moves each planted foot the same way; so does a
+                // side step.
+                self.phase_start[1] += shift[1] - cmd.side_stride * advance;
                 let start = self.phase_start;
                 let x = (self.target[0] - step + shift[0])
                     .clamp(self.neutral[0] - p.max_foot_dx_m, self.neutral[0] + p.max_foot_dx_m);
@@ -382,6 +384,27 @@ mod tests {
         );
         let end = t.update(&cmd(StepPhase::Swing, 1.0), 0.35, false, z(0.0));
         assert!((end[2] - (params.stance_z_m + 0.01)).abs() < 1e-6, "{end:?}");
+    }
+
+    #[test]
+    fn a_side_stride_lands_the_step_half_of_it_to_that_side_and_sweeps_the_planted_foot_back_across() {
+        let params = GaitParams::default();
+        let neutral = [0.13, 0.18, params.stance_z_m];
+        let mut t = FootTrajectory::new(params.clone(), neutral);
+        let side = |phase, progress| LegCommand {
+            side_stride: -0.012,
+            ..cmd(phase, progress)
+        };
+        t.update(&side(StepPhase::Lift, 1.0), 0.1, false, z(0.0));
+        t.update(&side(StepPhase::Swing, 0.0), 0.1, false, z(0.0));
+        let swung = t.update(&side(StepPhase::Swing, 1.0), 0.35, false, z(0.0));
+        assert!((swung[1] - (neutral[1] - 0.006)).abs() < 1e-6, "{swung:?}");
+        let landed = t.update(&side(StepPhase::StepDown, 0.5), 0.40, true, z(0.0));
+        assert!((landed[1] - swung[1]).abs() < 1e-6);
+        t.update(&side(StepPhase::Stance, 0.0), 0.5, true, landed);
+        let end = t.update(&side(StepPhase::Stance, 1.0), 1.0, true, z(0.0));
+        // The body moved 12 mm to the right over it.
+        assert!((end[1] - (neutral[1] + 0.006)).abs() < 1e-5, "{end:?}");
     }
 
     #[test]

@@ -52,6 +52,11 @@ impl KnownHoles {
         self.holes.push(Hole { place, by_front_foot });
     }
 
+    /// Where each known hole was found (odometry frame, m).
+    pub fn places(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
+        self.holes.iter().map(|h| h.place)
+    }
+
     pub fn len(&self) -> usize {
         self.holes.len()
     }

@@ -158,6 +158,10 @@ impl StackConfig {
         }
         let not_negative = [
             ("gait.known_hole_keep_out_m", g.known_hole_keep_out_m),
+            ("gait.limp_foot_track_m", g.limp_foot_track_m),
+            ("gait.limp_hole_ahead_m", g.limp_hole_ahead_m),
+            ("gait.limp_hole_keep_out_m", g.limp_hole_keep_out_m),
+            ("gait.max_side_stride_m", g.max_side_stride_m),
             ("gait.end_of_reach_margin_m", g.end_of_reach_margin_m),
             ("gait.end_of_reach_stance_m", g.end_of_reach_stance_m),
             // 0: the vertical place is never filtered.
@@ -730,6 +734,17 @@ pub struct GaitParams {
     pub heading_gain: f32,
     /// ... by at most this fraction.
     pub heading_max_correction: f32,
+    /// A limp leg (its leg-proc silent: no drive) drags its foot on the ground this far from the
+    /// body's centre line (m; measured on the simulated robot, 0.13 to 0.17 m) ...
+    pub limp_foot_track_m: f32,
+    /// ... and the walk side-steps, while a known hole lies ahead of that foot within this
+    /// distance along the walk (m) ...
+    pub limp_hole_ahead_m: f32,
+    /// ... and nearer its track sideways than this (m: from where a foot found the hole, which
+    /// may be its far side, half a hole's width, a foot's radius and a centimetre to spare) ...
+    pub limp_hole_keep_out_m: f32,
+    /// ... each stance moving the feet at most this far sideways (m).
+    pub max_side_stride_m: f32,
     /// With fewer than six usable legs (a lesion), the stride of the gait (m). The gait keeps the
     /// tripod's swing time, so its step cycle is longer; a longer stride keeps the speed up, a
     /// shorter one leaves room in the legs' reach to move the body over the feet.
@@ -842,6 +857,10 @@ impl Default for GaitParams {
             slip_frames: 3,
             heading_gain: 1.0,
             heading_max_correction: 0.3,
+            limp_foot_track_m: 0.155,
+            limp_hole_ahead_m: 0.2,
+            limp_hole_keep_out_m: 0.08,
+            max_side_stride_m: 0.015,
             fewer_legs_stride_m: 0.06,
             fewer_legs_landing_s: 0.1,
             max_body_shift_m: [0.045, 0.03],

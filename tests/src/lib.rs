@@ -306,6 +306,7 @@ pub fn walk_schedule(
         true_joint_odometry.update(&supporting);
         lesion_events.extend(lesions.frame(t).into_iter().map(|(l, e)| (t, Leg::ALL[l], e)));
         walker.set_legs_in_use(lesions.walkable());
+        walker.set_limp_legs(std::array::from_fn(|i| leg_procs[i] != LegProc::Running));
         commands = walker.tick(t, &obs);
         for &(finding, leg) in walker.findings() {
             let foot_world = body.foot_world(leg);

@@ -392,14 +392,9 @@ fn two_non_adjacent_legs_lost_one_after_the_other_leave_the_robot_standing_safel
     }
 }
 
-/// A killed leg-proc's leg is limp, and the walk drags its foot along the ground: over the
-/// default world with L3 killed, its foot goes into hole 1, which the closed loop reports from
-/// ground truth (`Outcome::limp_feet_in_drops`), while the feet of the walking legs are not
-/// counted there.
-#[test]
-fn a_limp_legs_foot_dragged_into_a_hole_is_reported_from_truth() {
+/// L3's leg-proc killed at 5 s: the timeline of a closed-loop walk on `world` for `seconds`.
+fn walk_with_l3_killed(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> system_tests::Outcome {
     use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledSignal};
-    use system_tests::fall_witness::DropSite;
     let schedule = FaultSchedule {
         events: Vec::new(),
         process_events: vec![ScheduledSignal {
@@ -409,20 +404,63 @@ fn a_limp_legs_foot_dragged_into_a_hole_is_reported_from_truth() {
             line: 0,
         }],
     };
-    let o = system_tests::walk_schedule(
-        &World::builtin_default(),
-        &StackConfig::default(),
-        22.0,
-        9,
-        &schedule,
-        &mut |_| {},
-    );
+    system_tests::walk_schedule(world, config, seconds, seed, &schedule, &mut |_| {})
+}
+
+/// A killed leg-proc's leg is limp, and the walk drags its foot along the ground: on the default
+/// world with hole 1 narrowed and moved in under the track of L3's dragged foot (where no walking
+/// foot steps, so the walk does not know it), with L3 killed, its foot goes into that hole, which
+/// the closed loop reports from ground truth (`Outcome::limp_feet_in_drops`), while the feet of
+/// the walking legs are not counted there.
+#[test]
+fn a_limp_legs_foot_dragged_into_a_hole_is_reported_from_truth() {
+    use system_tests::fall_witness::DropSite;
+    let mut world = World::builtin_default();
+    world.holes[0].y = 0.145;
+    world.holes[0].width = 0.04;
+    world.holes[0].length = 0.05;
+    let o = walk_with_l3_killed(&world, &StackConfig::default(), 24.0, 9);
     let caught = &o.limp_feet_in_drops;
     assert!(!caught.is_empty(), "L3's limp foot never went into a drop");
     assert!(caught.iter().all(|e| e.leg == Leg::L3), "{caught:?}");
     assert!(
         caught.iter().any(|e| e.drop == DropSite::Hole(0) && e.sim_s > 15.0),
         "{caught:?}"
+    );
+}
+
+/// The walk side-steps a limp leg's dragged foot clear of a hole the front feet found: L3 killed
+/// at 5 s, seed 9, the default world. Without the side step (`gait.max_side_stride_m = 0`) its
+/// foot goes into hole 1 some 21 s in, catches on the far wall, and the tipped body stops at a
+/// false cliff before 25 s; with it, the foot passes the hole and the walk goes on.
+#[test]
+fn a_limp_legs_foot_is_side_stepped_clear_of_a_hole_the_front_feet_found() {
+    let world = World::builtin_default();
+    let mut no_side_step = StackConfig::default();
+    no_side_step.gait.max_side_stride_m = 0.0;
+    let runs = in_parallel(vec![StackConfig::default(), no_side_step], |config| {
+        walk_with_l3_killed(&world, &config, 28.0, 9)
+    });
+    let (with, without) = (&runs[0], &runs[1]);
+    for (name, o) in [("side-stepping", with), ("not side-stepping", without)] {
+        println!(
+            "{name}: limp foot in a drop {:?}, walk {}, body at x {:.2} y {:.3}",
+            o.limp_feet_in_drops.iter().map(|e| e.sim_s).collect::<Vec<_>>(),
+            o.walker.state().name(),
+            o.body_position[0],
+            o.body_position[1],
+        );
+    }
+    assert!(
+        !without.limp_feet_in_drops.is_empty(),
+        "without the side step the foot went in"
+    );
+    assert!(with.limp_feet_in_drops.is_empty(), "{:?}", with.limp_feet_in_drops);
+    assert!(!with.truth.fell && with.walker.state() == WalkState::Walking);
+    assert!(
+        with.body_position[0] > 1.0,
+        "walked on past hole 1: x {}",
+        with.body_position[0]
     );
 }
 

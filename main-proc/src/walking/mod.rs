@@ -23,9 +23,13 @@
 //!   then the held foot is put down as far back as it reaches, the robot walks backwards a few
 //!   step cycles, and the walk stops.
 //!
+//! - A limp leg's foot (its leg-proc silent) drags on the ground; while a known hole lies ahead
+//!   of it, near its track, the walk side-steps away from the hole.
+//!
 //! The walker is split by concern: [`clock`] (the step-cycle clock, its gating and pauses, the
 //! gait and its changes), [`replacement`] (holes and re-placed feet), [`support`] (the support
-//! plane, perches, slips and the catch) and [`cliff`]; [`Walker::tick`] calls each in turn.
+//! plane, perches, slips and the catch), [`side_step`] and [`cliff`]; [`Walker::tick`] calls each
+//! in turn.
 
 use ipc_types::msg::LegCommand;
 use ipc_types::{Finding, LEG_COUNT, Leg, StepPhase, WalkState};
@@ -38,6 +42,7 @@ use crate::odometry::{LegOdometry, Pose};
 mod cliff;
 mod clock;
 mod replacement;
+mod side_step;
 mod support;
 
 /// Time the robot stands still at the start, settling on its legs (s).
@@ -131,6 +136,11 @@ pub struct Walker {
     cliff: cliff::Cliff,
     /// The support plane and slips: each foot's usual touch-down heights, the catch.
     support: support::Support,
+    /// Per leg: its leg-proc is silent, so the leg is limp and its foot dragged
+    /// ([`Walker::set_limp_legs`]).
+    limp: [bool; LEG_COUNT],
+    /// The body's sideways travel per stance this tick (`LegCommand::side_stride`, m).
+    side_stride: f32,
 }
 
 impl Walker {
@@ -168,6 +178,8 @@ impl Walker {
             footholds: replacement::Footholds::new(),
             cliff: cliff::Cliff::default(),
             support: support::Support::new(),
+            limp: [false; LEG_COUNT],
+            side_stride: 0.0,
         }
     }
 
@@ -255,6 +267,7 @@ impl Walker {
         let replacing = self.settle_catches(legs) || holding_for_silent_leg || holding_for_leg_giving_way;
         self.advance_change(now_s, legs);
         self.advance_clock(now_s, dt, legs, replacing);
+        self.side_stride = self.side_stride_clear_of_holes();
         let supporting: [Option<[f32; 3]>; LEG_COUNT] =
             std::array::from_fn(|i| self.supports(i, legs).then_some(legs[i].foot));
         self.odometry.update(&supporting);
@@ -318,6 +331,7 @@ impl Walker {
             progress,
             foothold_dx: self.footholds.foothold_dx[i],
             stride: self.leg_stride(i),
+            side_stride: self.side_stride,
             ..Default::default()
         }
     }

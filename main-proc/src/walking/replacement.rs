@@ -66,6 +66,7 @@ impl Walker {
             progress,
             foothold_dx: r.foothold_dx,
             stride: self.leg_stride(i),
+            side_stride: self.side_stride,
             ..Default::default()
         }
     }
@@ -81,13 +82,17 @@ impl Walker {
         let p = &self.params;
         let offsets = self.steps_keeping_the_margin(i);
         let stride = self.leg_stride(i);
-        let travel = self.walking_stride() * self.gait.swing_fraction() / self.gait.duty_factor;
+        let swing_over_stance = self.gait.swing_fraction() / self.gait.duty_factor;
+        let travel = self.walking_stride() * swing_over_stance;
         let pose = self.odometry.pose();
+        // A side step lands the foot a whole side stride from where it lifts (half of it each
+        // side of its place), and the body travels sideways over the swing too.
+        let side = leg.foot[1] + self.side_stride * (1.0 + swing_over_stance);
         // Where the leg-proc puts the step down: with the gait's shift of the feet too (on fewer
         // legs the body stands elsewhere over them).
         let landing = |dx: f32| {
             let target_dx = p.step_landing_dx(stride, dx, self.foot_shift[0]);
-            pose.to_ground([leg.foot[0] + target_dx - leg.foot_dx + travel, leg.foot[1]])
+            pose.to_ground([leg.foot[0] + target_dx - leg.foot_dx + travel, side])
         };
         self.footholds
             .known_holes
@@ -263,7 +268,10 @@ impl Walker {
     /// drags it along for the rest of its stance: on five legs, a front foot re-placed at ground
     /// it stood on, behind an edge it had found, was dragged back over it, and the body tipped
     /// after it. Stepping again, it finds the edge once more while the others stand, and that is
-    /// the cliff. (The only front foot left is not stepped again: it finds the two rims of a hole
+    /// the cliff: a foot that found a hole in the last `gait.cliff_window_cycles` steps to the
+    /// re-placement offset farthest forward, beyond where it found it, since short of there is
+    /// where an edge may be (the foothold farthest from the hole put it down on the cliff's rim,
+    /// a few millimetres past the edge, and it slid off as the body backed away). (The only front foot left is not stepped again: it finds the two rims of a hole
     /// as often as an edge, and stepping it again made more falls. Stepping the middle and rear
     /// feet too was no better.)
     pub(super) fn step_again_at_end_of_reach(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
@@ -297,7 +305,16 @@ impl Walker {
             margin_of_feet(legs, staying) >= p.min_lift_margin_m
         });
         if let Some(i) = at_end {
-            let foothold = self.foothold_clear_of_holes(i, &legs[i]);
+            // A foot that has just found a hole ahead steps to the foothold beyond where it found
+            // it: short of there is where an edge may be.
+            let window = p.cliff_window_cycles as f64 * self.gait.cycle_s as f64;
+            let found_hole =
+                self.cliff.front_hole_leg == Some(i) && self.cliff.front_hole_s.is_some_and(|t| now_s - t <= window);
+            let foothold = if found_hole {
+                p.replace_offsets_m.iter().copied().fold(f32::MIN, f32::max)
+            } else {
+                self.foothold_clear_of_holes(i, &legs[i])
+            };
             tracing::info!(leg = %Leg::ALL[i], sim_s = now_s, foot_dx = legs[i].foot_dx, "the foot is at the back of its reach: it steps again while the others stand");
             self.replace_at(i, now_s, None, foothold);
             if let Some(step) = &mut self.footholds.replacing[i] {
@@ -514,9 +531,9 @@ mod tests {
     /// step's landing place, the stance back, held at the back of its reach; the gait's shift
     /// moves the feet, not the body's centre). If `hole`, L1's first step-down after 8 s finds
     /// a hole, and it is re-placed. Returns the legs that stepped again, the step cycles the
-    /// clock ran while one did, and how far the body dragged feet held at the back of their
-    /// reach over the run (m).
-    fn five_legs_l1_re_placed_after_a_hole(hole: bool) -> (Vec<Leg>, f64, f32) {
+    /// clock ran while one did, how far the body dragged feet held at the back of their reach
+    /// over the run (m), and the foothold offset of each step again.
+    fn five_legs_l1_re_placed_after_a_hole(hole: bool) -> (Vec<Leg>, f64, f32, Vec<f32>) {
         let params = GaitParams::default();
         let mut w = Walker::new(params.clone(), &BodyGeometry::default());
         let mut obs = standing_on_flat_ground();
@@ -524,6 +541,7 @@ mod tests {
         let k = Leg::L1.index();
         let (mut t, mut hole_found, mut stepped_again, mut clock_went, mut dragged) =
             (0.0, false, Vec::new(), 0.0, 0.0);
+        let mut step_again_dx = Vec::new();
         let mut last_progress = [None::<f32>; LEG_COUNT];
         while t < 12.0 {
             take_out_of_use_after_4_s(&mut w, t, Leg::R3);
@@ -531,9 +549,10 @@ mod tests {
             let clock = w.cycle_clock();
             let cmds = w.tick(t, &obs);
             for (i, r) in w.footholds.replacing.iter().enumerate() {
-                if r.is_some_and(|r| r.steps_again) {
+                if let Some(r) = r.filter(|r| r.steps_again) {
                     if !stepped_again.contains(&Leg::ALL[i]) {
                         stepped_again.push(Leg::ALL[i]);
+                        step_again_dx.push(r.foothold_dx);
                     }
                     clock_went += w.cycle_clock() - clock;
                 }
@@ -560,26 +579,33 @@ mod tests {
             t += DT;
         }
         assert_eq!(hole_found, hole, "L1 found the hole");
-        (stepped_again, clock_went, dragged)
+        (stepped_again, clock_went, dragged, step_again_dx)
     }
 
     #[test]
     fn a_front_foot_re_placed_at_the_back_of_its_reach_steps_again_while_the_others_stand_not_dragged() {
         // R3 lost, the gait shifts every foot back: L1's safe spot after a hole, ground it stood
         // on, is at the back of its reach, with most of its stance still to go.
-        let (stepped_again, clock_went, dragged) = five_legs_l1_re_placed_after_a_hole(true);
+        let (stepped_again, clock_went, dragged, step_again_dx) = five_legs_l1_re_placed_after_a_hole(true);
         assert_eq!(
             stepped_again,
             [Leg::L1],
             "L1 stands at the back of its reach, and steps again"
         );
+        // Beyond where it found the hole: short of there is where the edge of a cliff may be.
+        let beyond = GaitParams::default()
+            .replace_offsets_m
+            .iter()
+            .copied()
+            .fold(f32::MIN, f32::max);
+        assert_eq!(step_again_dx, [beyond]);
         assert!(
             clock_went < 0.02,
             "the clock ran on while L1 stepped again: {clock_went} cycles"
         );
         assert!(dragged < 0.005, "feet dragged {:.1} mm in all", dragged * 1e3);
         // The gait's own stances end at the back of the reach: no foot steps again for that.
-        let (stepped_again, _, _) = five_legs_l1_re_placed_after_a_hole(false);
+        let (stepped_again, _, _, _) = five_legs_l1_re_placed_after_a_hole(false);
         assert_eq!(stepped_again, [], "feet stepped again without a hole");
     }
 }
