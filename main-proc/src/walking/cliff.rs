@@ -39,6 +39,21 @@ pub(super) struct Cliff {
 }
 
 impl Walker {
+    /// The cliff window (s, `gait.cliff_window_cycles` step cycles): front holes found within it
+    /// of each other make a cliff, and a foot that finds a hole again within it goes on to its
+    /// next foothold.
+    pub(super) fn cliff_window_s(&self) -> f64 {
+        self.params.cliff_window_cycles as f64 * self.gait.cycle_s as f64
+    }
+
+    /// The front leg that stepped in a hole within the cliff window before `now_s`, if any.
+    pub(super) fn front_hole_lately(&self, now_s: f64) -> Option<usize> {
+        let window = self.cliff_window_s();
+        self.cliff
+            .front_hole_leg
+            .filter(|_| self.cliff.front_hole_s.is_some_and(|t| now_s - t <= window))
+    }
+
     /// A cliff ahead: hold the front leg up and back off; once stopped, a foot that finds no
     /// ground where it can reach stays up.
     pub(super) fn stop_at_cliff(&mut self, i: usize, now_s: f64) {
@@ -105,11 +120,9 @@ impl Walker {
     /// hole stands elsewhere, and the polygon it leaves may be too narrow to carry the body while
     /// two legs are up.
     pub(super) fn lift_unsafe_near_front_hole(&self, now_s: f64, dc: f64, legs: &[LegObservation; LEG_COUNT]) -> bool {
-        let window = self.params.cliff_window_cycles as f64 * self.gait.cycle_s as f64;
         // (A front leg left alone, the other lost, finds holes on one track, and they make no
         // cliff; one found before the gait changed to it is of the same track.)
-        let near_front_hole = self.cliff.front_hole_s.is_some_and(|t| now_s - t <= window)
-            && self.cliff.front_hole_leg.is_some_and(|k| !self.only_front_leg(k));
+        let near_front_hole = self.front_hole_lately(now_s).is_some_and(|k| !self.only_front_leg(k));
         // (A gait planned close to the lift margin, with a rear leg lost, leaves nothing to tell a
         // polygon narrowed by a re-placed foot from its own.)
         let judged =

@@ -195,7 +195,7 @@ impl Walker {
         let leg = Leg::ALL[i];
         self.findings.push((finding, leg));
         // A foot that finds a hole again soon after being re-placed goes on to the next foothold.
-        let window = self.params.cliff_window_cycles as f64 * self.gait.cycle_s as f64;
+        let window = self.cliff_window_s();
         let recent = self.footholds.last_attempt[i]
             .filter(|(t, _)| now_s - t <= window)
             .map(|(_, a)| a);
@@ -307,10 +307,7 @@ impl Walker {
         if let Some(i) = at_end {
             // A foot that has just found a hole ahead steps to the foothold beyond where it found
             // it: short of there is where an edge may be.
-            let window = p.cliff_window_cycles as f64 * self.gait.cycle_s as f64;
-            let found_hole =
-                self.cliff.front_hole_leg == Some(i) && self.cliff.front_hole_s.is_some_and(|t| now_s - t <= window);
-            let foothold = if found_hole {
+            let foothold = if self.front_hole_lately(now_s) == Some(i) {
                 p.replace_offsets_m.iter().copied().fold(f32::MIN, f32::max)
             } else {
                 self.foothold_clear_of_holes(i, &legs[i])
