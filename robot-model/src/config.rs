@@ -811,6 +811,11 @@ impl GaitParams {
     /// stride ahead, moved by the step's foothold offset and the gait's shift of the feet, within
     /// the leg's reach. The leg-proc places every step there, and the walker judges a step's
     /// landing by it.
+    /// The re-placement offset farthest forward (m): the foothold beyond a hole's place.
+    pub fn forward_replace_offset_m(&self) -> f32 {
+        self.replace_offsets_m.iter().copied().fold(f32::MIN, f32::max)
+    }
+
     pub fn step_landing_dx(&self, stride_m: f32, foothold_dx_m: f32, foot_shift_m: f32) -> f32 {
         (0.5 * stride_m + foothold_dx_m + foot_shift_m).clamp(-self.max_foot_dx_m, self.max_foot_dx_m)
     }

@@ -392,7 +392,7 @@ fn two_non_adjacent_legs_lost_one_after_the_other_leave_the_robot_standing_safel
     }
 }
 
-/// L3's leg-proc killed at 5 s: the timeline of a closed-loop walk on `world` for `seconds`.
+/// A closed-loop walk on `world` for `seconds`, L3's leg-proc killed at 5 s.
 fn walk_with_l3_killed(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> system_tests::Outcome {
     use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledSignal};
     let schedule = FaultSchedule {
@@ -431,8 +431,8 @@ fn a_limp_legs_foot_dragged_into_a_hole_is_reported_from_truth() {
 
 /// The walk side-steps a limp leg's dragged foot clear of a hole the front feet found: L3 killed
 /// at 5 s, seed 9, the default world. Without the side step (`gait.max_side_stride_m = 0`) its
-/// foot goes into hole 1 some 21 s in, catches on the far wall, and the tipped body stops at a
-/// false cliff before 25 s; with it, the foot passes the hole and the walk goes on.
+/// foot goes into hole 1 some 21 s in, catches on the far wall, and the tipped body backs off
+/// from a false cliff; with it, the foot passes the hole and the walk goes on.
 #[test]
 fn a_limp_legs_foot_is_side_stepped_clear_of_a_hole_the_front_feet_found() {
     let world = World::builtin_default();

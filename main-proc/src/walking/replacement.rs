@@ -268,12 +268,13 @@ impl Walker {
     /// drags it along for the rest of its stance: on five legs, a front foot re-placed at ground
     /// it stood on, behind an edge it had found, was dragged back over it, and the body tipped
     /// after it. Stepping again, it finds the edge once more while the others stand, and that is
-    /// the cliff: a foot that found a hole in the last `gait.cliff_window_cycles` steps to the
+    /// the cliff. A foot that found a hole in the last `gait.cliff_window_cycles` steps to the
     /// re-placement offset farthest forward, beyond where it found it, since short of there is
     /// where an edge may be (the foothold farthest from the hole put it down on the cliff's rim,
-    /// a few millimetres past the edge, and it slid off as the body backed away). (The only front foot left is not stepped again: it finds the two rims of a hole
-    /// as often as an edge, and stepping it again made more falls. Stepping the middle and rear
-    /// feet too was no better.)
+    /// a few millimetres past the edge, and it slid off as the body backed away). (The only
+    /// front foot left is not stepped again: it finds the two rims of a hole as often as an edge,
+    /// and stepping it again made more falls. Stepping the middle and rear feet too was no
+    /// better.)
     pub(super) fn step_again_at_end_of_reach(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) {
         let p = &self.params;
         let quiet = self.state == WalkState::Walking
@@ -305,10 +306,8 @@ impl Walker {
             margin_of_feet(legs, staying) >= p.min_lift_margin_m
         });
         if let Some(i) = at_end {
-            // A foot that has just found a hole ahead steps to the foothold beyond where it found
-            // it: short of there is where an edge may be.
             let foothold = if self.front_hole_lately(now_s) == Some(i) {
-                p.replace_offsets_m.iter().copied().fold(f32::MIN, f32::max)
+                p.forward_replace_offset_m()
             } else {
                 self.foothold_clear_of_holes(i, &legs[i])
             };
@@ -590,12 +589,7 @@ mod tests {
             "L1 stands at the back of its reach, and steps again"
         );
         // Beyond where it found the hole: short of there is where the edge of a cliff may be.
-        let beyond = GaitParams::default()
-            .replace_offsets_m
-            .iter()
-            .copied()
-            .fold(f32::MIN, f32::max);
-        assert_eq!(step_again_dx, [beyond]);
+        assert_eq!(step_again_dx, [GaitParams::default().forward_replace_offset_m()]);
         assert!(
             clock_went < 0.02,
             "the clock ran on while L1 stepped again: {clock_went} cycles"
