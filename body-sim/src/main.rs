@@ -278,7 +278,7 @@ impl Body {
             stamp,
             roll_counts: counts.roll_counts,
             pitch_counts: counts.pitch_counts,
-            ..Default::default()
+            rate_counts: counts.rate_counts,
         };
         self.last_frames = Some((frames, body));
         self.published_feet = std::array::from_fn(|i| self.hexapod.foot_world(Leg::ALL[i]));

@@ -10,23 +10,30 @@
 //! ([`AnalogDifferentiator`], stepped with the physics), so they lag and carry noise. Injected
 //! faults ([`crate::faults`]) act on this pipeline: an offset or drift on the analog signal, a
 //! disconnected, stuck or noisy channel on the converter's output.
+//!
+//! The body's rate gyro ([`RateGyro`], three axes) is a digital part beside the A/D: it averages
+//! the body's rates of turn over each frame, and adds on each axis the zero-rate offset left by
+//! its calibration, its slow in-run wander and white noise. It draws from its own noise stream,
+//! so the channels above read the same with or without it.
 
 use ipc_types::{CHANNELS_PER_LEG, Channel, JOINTS_PER_LEG, Joint, LEG_COUNT, Leg};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+use rapier3d::glamx::Quat;
 use robot_model::calibration::{ChannelCalibration, FULL_SCALE_COUNTS, InclinometerCalibration, quantise};
 use robot_model::config::{Rates, SensorParams};
 
 use crate::faults::SensorFaults;
 use crate::hexapod::Hexapod;
 
-/// One frame of raw counts: every leg's channels and the inclinometer.
+/// One frame of raw counts: every leg's channels, the inclinometer and the gyro.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FrameCounts {
     pub legs: [[u8; CHANNELS_PER_LEG]; LEG_COUNT],
     pub roll_counts: u8,
     pub pitch_counts: u8,
+    pub rate_counts: [i16; 3],
 }
 
 /// One physical channel: its true calibration.
@@ -73,7 +80,102 @@ impl Wander {
     }
 }
 
-/// Every channel of every leg, plus the inclinometer, with a seeded noise source.
+/// The body's rate gyro: on each axis the mean rate of turn over a frame, with the part's offset,
+/// its wander and noise, as signed 16-bit counts.
+#[derive(Debug, Clone)]
+pub struct RateGyro {
+    rng: ChaCha8Rng,
+    unit: Normal<f32>,
+    /// Per axis, the zero-rate offset left after calibration (°/s).
+    bias_dps: [f32; 3],
+    /// Per axis, its in-run wander (°/s; [`Wander`] in °/s instead of counts).
+    wander: [Wander; 3],
+    /// The body's orientation at the last physics step.
+    last_orientation: Option<Quat>,
+    /// The body's turn about each of its axes since the last reading (rad), and the time it
+    /// took (s).
+    turned_rad: [f32; 3],
+    turned_s: f32,
+}
+
+/// The gyro's noise stream, apart from the channels' (a ChaCha stream number).
+const GYRO_NOISE_STREAM: u64 = 1;
+
+impl RateGyro {
+    pub fn new(params: &SensorParams, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(GYRO_NOISE_STREAM);
+        let unit = Normal::new(0.0f32, 1.0).expect("unit normal");
+        let bias_dps = std::array::from_fn(|_| params.gyro_bias_spread_dps * unit.sample(&mut rng));
+        let wander = std::array::from_fn(|_| Wander {
+            counts: params.gyro_bias_wander_dps * unit.sample(&mut rng),
+        });
+        RateGyro {
+            rng,
+            unit,
+            bias_dps,
+            wander,
+            last_orientation: None,
+            turned_rad: [0.0; 3],
+            turned_s: 0.0,
+        }
+    }
+
+    /// One physics step of `dt` seconds, after which the body's orientation is `orientation`
+    /// (a unit quaternion x, y, z, w). The turn is taken from the orientations, not from the
+    /// solver's angular velocity: the solver also moves the body by its position corrections,
+    /// which no velocity shows.
+    pub fn sense(&mut self, orientation: [f32; 4], dt: f32) {
+        let now = Quat::from_array(orientation);
+        if let Some(last) = self.last_orientation {
+            // The turn from the last orientation to this one, in the body's frame; q and −q are
+            // the same orientation.
+            let mut turn = last.inverse() * now;
+            if turn.w < 0.0 {
+                turn = -turn;
+            }
+            let v = turn.to_scaled_axis();
+            for (turned, v) in self.turned_rad.iter_mut().zip([v.x, v.y, v.z]) {
+                *turned += v;
+            }
+            self.turned_s += dt;
+        }
+        self.last_orientation = Some(now);
+    }
+
+    /// The reading of the frame that ends now (counts per axis), `frame_dt` seconds after the
+    /// last.
+    pub fn read(&mut self, params: &SensorParams, frame_dt: f32) -> [i16; 3] {
+        let span_s = self.turned_s;
+        let turned = std::mem::take(&mut self.turned_rad);
+        self.turned_s = 0.0;
+        std::array::from_fn(|k| {
+            let rate_dps = if span_s > 0.0 {
+                (turned[k] / span_s).to_degrees()
+            } else {
+                0.0
+            };
+            let unit = self.unit.sample(&mut self.rng);
+            let (sigma, time_s) = (params.gyro_bias_wander_dps, params.gyro_bias_wander_time_s);
+            self.wander[k].step(frame_dt, sigma, time_s, unit);
+            let p = params.glitch_probability;
+            if p > 0.0 && self.rng.random::<f32>() < p {
+                return self.rng.random();
+            }
+            let noise = params.gyro_noise_dps * self.unit.sample(&mut self.rng);
+            let counts = (rate_dps + self.bias_dps[k] + self.wander[k].counts + noise) * params.gyro_counts_per_dps;
+            counts.round().clamp(i16::MIN as f32, i16::MAX as f32) as i16
+        })
+    }
+
+    /// The gyro's zero-rate offset on each axis right now (°/s): what its reading of a still
+    /// body averages.
+    pub fn offset_dps(&self) -> [f32; 3] {
+        std::array::from_fn(|k| self.bias_dps[k] + self.wander[k].counts)
+    }
+}
+
+/// Every channel of every leg, plus the inclinometer and the gyro, with a seeded noise source.
 pub struct SensorPipeline {
     params: SensorParams,
     channels: [[ChannelModel; CHANNELS_PER_LEG]; LEG_COUNT],
@@ -83,6 +185,7 @@ pub struct SensorPipeline {
     rng: ChaCha8Rng,
     unit: Normal<f32>,
     inclinometer: InclinometerCalibration,
+    gyro: RateGyro,
     physics_dt: f32,
     frame_dt: f32,
     /// The injected sensor faults.
@@ -122,6 +225,7 @@ impl SensorPipeline {
             unit,
             rng,
             inclinometer: InclinometerCalibration::new(params),
+            gyro: RateGyro::new(params, seed),
             physics_dt: rates.physics_dt() as f32,
             frame_dt: rates.frame_dt() as f32,
             faults: SensorFaults::new(seed),
@@ -129,8 +233,10 @@ impl SensorPipeline {
     }
 
     /// The analog stage, once per physics step: every potentiometer's signal, with its analog
-    /// noise, goes through its leg's analog differentiators.
+    /// noise, goes through its leg's analog differentiators, and the gyro averages the body's
+    /// rates of turn.
     pub fn sense_analog(&mut self, hexapod: &Hexapod) {
+        self.gyro.sense(hexapod.body_pose().1, self.physics_dt);
         let tau = self.params.velocity_filter_s;
         for (i, leg) in Leg::ALL.iter().enumerate() {
             let (angles, _) = hexapod.joint_state(*leg);
@@ -193,17 +299,24 @@ impl SensorPipeline {
     }
 
     /// Reads the frame body-sim sends: every leg's ten channels in leg order, then the
-    /// inclinometer (so the noise stream is the same wherever a frame is read).
+    /// inclinometer (so the noise stream is the same wherever a frame is read), then the gyro.
     pub fn read_frame(&mut self, hexapod: &Hexapod, ankle_stiffness_n_m: f32) -> FrameCounts {
         let legs = std::array::from_fn(|i| self.read_leg(i, &hexapod.channel_values(Leg::ALL[i], ankle_stiffness_n_m)));
         let [roll, pitch, _] = hexapod.body_roll_pitch_yaw();
         let (roll_counts, pitch_counts) = self.read_inclinometer(roll.to_degrees(), pitch.to_degrees());
+        let rate_counts = self.gyro.read(&self.params, self.frame_dt);
         self.faults.advance(self.frame_dt);
         FrameCounts {
             legs,
             roll_counts,
             pitch_counts,
+            rate_counts,
         }
+    }
+
+    /// The gyro's zero-rate offset on each axis right now (°/s).
+    pub fn gyro_offset_dps(&self) -> [f32; 3] {
+        self.gyro.offset_dps()
     }
 
     /// How far one channel's reading is off its nominal calibration's zero right now (counts):
@@ -390,5 +503,68 @@ mod tests {
         // A first-order lag: about 1 − 1/e of the step after one time constant.
         let early = at_tau.unwrap() / rate;
         assert!((0.55..0.72).contains(&early), "{early}");
+    }
+
+    /// The orientation of a body turned by `yaw` about the vertical and rolled by `roll` (rad).
+    fn orientation(yaw: f32, roll: f32) -> [f32; 4] {
+        (Quat::from_rotation_z(yaw) * Quat::from_rotation_x(roll)).to_array()
+    }
+
+    #[test]
+    fn the_gyro_reads_the_mean_rate_of_each_frame_about_the_bodys_own_axes() {
+        let p = SensorParams {
+            gyro_noise_dps: 0.0,
+            gyro_bias_spread_dps: 0.0,
+            gyro_bias_wander_dps: 0.0,
+            glitch_probability: 0.0,
+            ..SensorParams::default()
+        };
+        let mut gyro = RateGyro::new(&p, 3);
+        let (dt, frame_dt) = (0.001, 0.005);
+        // Rolled by 90° (its y axis up): a turn about the vertical is a turn about the body's y.
+        let roll = std::f32::consts::FRAC_PI_2;
+        let rate = 10.0f32.to_radians();
+        for k in 0..=5 {
+            gyro.sense(orientation(rate * k as f32 * dt, roll), dt);
+        }
+        let counts = gyro.read(&p, frame_dt);
+        assert_eq!(counts, [0, 1000, 0], "10 °/s at 100 counts per °/s");
+        // Still: nothing.
+        gyro.sense(orientation(rate * 5.0 * dt, roll), dt);
+        assert_eq!(gyro.read(&p, frame_dt), [0, 0, 0]);
+    }
+
+    #[test]
+    fn a_still_gyro_reads_its_offset_and_its_noise_stream_is_its_own() {
+        // (Without glitches: two or three in these frames would move the mean by 0.02 °/s.)
+        let p = SensorParams {
+            glitch_probability: 0.0,
+            ..SensorParams::default()
+        };
+        let mut gyro = RateGyro::new(&p, 11);
+        let frames = 20_000;
+        let mut sum = [0.0f64; 3];
+        let mut offset = [0.0f64; 3];
+        for _ in 0..frames {
+            for _ in 0..5 {
+                gyro.sense(orientation(0.3, 0.0), 0.001);
+            }
+            let counts = gyro.read(&p, 0.005);
+            for k in 0..3 {
+                sum[k] += counts[k] as f64 / p.gyro_counts_per_dps as f64;
+                offset[k] += gyro.offset_dps()[k] as f64;
+            }
+        }
+        for k in 0..3 {
+            let (mean, offset) = (sum[k] / frames as f64, offset[k] / frames as f64);
+            // The noise averages out to 0.04 °/s / √20000 = 0.0003 °/s (quantisation adds less).
+            assert!((mean - offset).abs() < 0.002, "axis {k}: {mean} against {offset}");
+            assert!(offset.abs() < 5.0 * (p.gyro_bias_spread_dps + p.gyro_bias_wander_dps) as f64);
+        }
+        // The channels' counts do not depend on whether the gyro is read.
+        let mut a = pipeline(&p, 4);
+        let mut b = pipeline(&p, 4);
+        b.gyro.read(&p, 0.005);
+        assert_eq!(a.read_leg(0, &VALUES), b.read_leg(0, &VALUES));
     }
 }

@@ -441,7 +441,7 @@ impl GaitCommand {
     }
 }
 
-/// The inclinometer and the tick, body-sim → main-proc, one per sensor frame.
+/// The inclinometer, the rate gyro and the tick, body-sim → main-proc, one per sensor frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("hannibal.BodyFrame")]
@@ -451,7 +451,9 @@ pub struct BodyFrame {
     pub roll_counts: u8,
     /// Inclinometer pitch, raw 8-bit counts over 360°.
     pub pitch_counts: u8,
-    pub reserved: [u8; 6],
+    /// Rate gyro, raw signed 16-bit counts: its mean rate about the body's x, y and z axes over
+    /// the frame (`sensors.gyro_counts_per_dps` counts per °/s).
+    pub rate_counts: [i16; 3],
 }
 
 /// Ground truth, body-sim → evaluators only (the launcher, tests). Controllers never read it.
@@ -902,7 +904,7 @@ crate::plain!(BodyFrame {
     stamp: Stamp,
     roll_counts: u8,
     pitch_counts: u8,
-    reserved: [u8; 6]
+    rate_counts: [i16; 3]
 });
 crate::plain!(GroundTruth {
     stamp: Stamp,

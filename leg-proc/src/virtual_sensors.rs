@@ -129,12 +129,14 @@ impl GroundContactSensor {
         };
         let stalled = loading_phase && above_bottom && held_up;
         // Held back by the ground: down where the ground is expected, and far behind the command
-        // for a while (a compliant probe lets a planted foot creep on, so it need not come to a
-        // full stop; higher up, a thigh that lags is only catching up with its command).
+        // for a while, and slow (a compliant probe lets a planted foot creep on, so it need not
+        // come to a full stop; higher up, or at full speed, a thigh that lags is only catching
+        // up with its command).
         let held_back = ctx.phase == StepPhase::StepDown
             && above_bottom
             && angle <= ctx.ground_shoulder
-            && angle - ctx.commanded_shoulder > p.position_held_rad;
+            && angle - ctx.commanded_shoulder > p.position_held_rad
+            && speed < p.position_held_max_rad_s;
         self.held_frames = if held_back { self.held_frames + 1 } else { 0 };
         if ctx.phase != StepPhase::StepDown {
             self.held_in_step_down = false;
@@ -358,27 +360,29 @@ mod tests {
         assert!(!step_in_hole(&c, &d, ContactSensorsWorking::ALL));
     }
 
+    /// In step-down, the command at -0.4 rad, below where the ground is expected (-0.2 rad);
+    /// `at_bottom`: the probe is at its deepest.
+    fn stepping_down_below_the_ground(at_bottom: bool) -> LegContext {
+        LegContext {
+            probe_at_bottom: at_bottom,
+            commanded_shoulder: -0.4,
+            ground_shoulder: -0.2,
+            ..ctx(StepPhase::StepDown)
+        }
+    }
+
     #[test]
     fn a_foot_the_ground_held_back_is_not_in_a_hole_when_it_reaches_the_bottom() {
         let p = ContactParams::default();
         let mut gc = GroundContactSensor::new(p.clone());
         // Dead load sensors (not yet declared broken) feel nothing; the thigh is held back below
         // where the ground is expected, far behind its command, for a while...
-        let held = LegContext {
-            commanded_shoulder: -0.4,
-            ground_shoulder: -0.2,
-            ..ctx(StepPhase::StepDown)
-        };
+        let held = stepping_down_below_the_ground(false);
         for _ in 0..p.position_stopped_frames {
             gc.update(&sensed(-0.25, -1.0, 0.0, 0.0), &held, ContactSensorsWorking::ALL);
         }
         // ... then the compliant probe lets it creep down to the bottom.
-        let bottom = LegContext {
-            probe_at_bottom: true,
-            commanded_shoulder: -0.4,
-            ground_shoulder: -0.2,
-            ..ctx(StepPhase::StepDown)
-        };
+        let bottom = stepping_down_below_the_ground(true);
         let d = gc.update(&sensed(-0.39, 0.0, 0.0, 0.0), &bottom, ContactSensorsWorking::ALL);
         assert!(d.filters.position_found_ground);
         assert!(
@@ -391,6 +395,24 @@ mod tests {
             &ctx(StepPhase::Swing),
             ContactSensorsWorking::ALL,
         );
+        let d = gc.update(&sensed(-0.39, 0.0, 0.0, 0.0), &bottom, ContactSensorsWorking::ALL);
+        assert!(step_in_hole(&bottom, &d, ContactSensorsWorking::ALL));
+    }
+
+    /// Regression: seed 3 at twice the default noise, L1 stepping down beyond the cliff's edge.
+    /// The step-down command outran the thigh by 0.1 to 0.24 rad for 30 ms while it swung down
+    /// at 5 to 6 rad/s; that was taken for the ground holding it back, so the foot at the probe's
+    /// bottom was not in a hole, and the walk waited 0.6 s for it.
+    #[test]
+    fn a_thigh_that_lags_a_fast_command_at_full_speed_was_not_held_back_by_the_ground() {
+        let p = ContactParams::default();
+        let mut gc = GroundContactSensor::new(p.clone());
+        let outrun = stepping_down_below_the_ground(false);
+        for _ in 0..2 * p.position_stopped_frames {
+            let d = gc.update(&sensed(-0.25, -5.5, 0.0, 0.0), &outrun, ContactSensorsWorking::ALL);
+            assert!(!d.filters.position_found_ground);
+        }
+        let bottom = stepping_down_below_the_ground(true);
         let d = gc.update(&sensed(-0.39, 0.0, 0.0, 0.0), &bottom, ContactSensorsWorking::ALL);
         assert!(step_in_hole(&bottom, &d, ContactSensorsWorking::ALL));
     }

@@ -8,8 +8,8 @@
 
 //! - [`known_holes`]: where the feet found holes, on the ground, so that the feet behind step
 //!   clear of them;
-//! - [`odometry`]: leg odometry, the body's heading and travel from its planted feet, which the
-//!   walk uses to hold its heading;
+//! - [`odometry`]: leg odometry, the body's heading and travel from its planted feet and its
+//!   gyro ([`gyro`]), which the walk uses to hold its heading;
 //! - [`liveness`]: which leg-procs main-proc hears from (a late status is not a dead leg);
 //! - [`lesion`]: each leg's lesion mechanism: a leg-pain level and a leg-injury agent per
 //!   critical potentiometer, lesion, retry and reintegration (paper §7.5.3, §7.5.4);
@@ -18,6 +18,7 @@
 
 pub mod gait;
 pub mod gait_change;
+pub mod gyro;
 pub mod known_holes;
 pub mod lesion;
 pub mod liveness;

@@ -184,7 +184,8 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
         walked_s = Some(now_s);
         walker.set_legs_in_use(lesions.walkable());
         walker.set_limp_legs(std::array::from_fn(|i| !liveness.alive(i)));
-        observer.body_frame(frame.roll_counts, frame.pitch_counts, frame.stamp.sim_seconds());
+        observer.body_frame(frame.roll_counts, frame.pitch_counts, frame.rate_counts, now_s);
+        walker.set_turn(observer.take_turn());
         let observations: [LegObservation; LEG_COUNT] = std::array::from_fn(|i| {
             // A leg whose potentiometer is broken cannot tell ground from hole: its outputs are
             // masked as a silent leg's are (ground contact true, no findings).

@@ -1,6 +1,6 @@
 //! What main-proc makes of its inputs before the walking behaviour sees them: each leg's sensed
 //! foot, in the body frame and in a level frame at the body (the leg's kinematics turned by the
-//! inclinometer's roll and pitch).
+//! inclinometer's roll and pitch), and the body's turn from its gyro ([`GyroHeading`]).
 //!
 //! The inclinometer is an 8-bit reading like every other (pitch spans a full turn, 1.4° a count),
 //! so a single frame of it carries a degree or more of noise, and now and then a glitch: the
@@ -12,6 +12,7 @@ use robot_model::StackConfig;
 use robot_model::calibration::InclinometerCalibration;
 use robot_model::kinematics::{LegKinematics, Vec3, level_height};
 
+use crate::gyro::GyroHeading;
 use crate::walking::LegObservation;
 
 fn median3(a: f32, b: f32, c: f32) -> f32 {
@@ -108,6 +109,9 @@ pub struct Observer {
     neutral_x: [f32; LEG_COUNT],
     inclinometer: Inclinometer,
     roll_pitch: (f32, f32),
+    /// The gyro's heading, `None` if leg odometry takes the turn from the feet alone
+    /// (`gait.heading_from_gyro` false).
+    gyro: Option<GyroHeading>,
     planted: [PlantedFoot; LEG_COUNT],
     foot_window: usize,
 }
@@ -133,14 +137,27 @@ impl Observer {
             }),
             inclinometer: Inclinometer::new(config),
             roll_pitch: (0.0, 0.0),
+            gyro: config
+                .gait
+                .heading_from_gyro
+                .then(|| GyroHeading::new(config.sensors.gyro_counts_per_dps)),
             planted: std::array::from_fn(|_| PlantedFoot::new()),
             foot_window: config.gait.foot_average_frames as usize,
         }
     }
 
-    /// Takes the body frame's inclinometer reading at simulation time `now_s`.
-    pub fn body_frame(&mut self, roll_counts: u8, pitch_counts: u8, now_s: f64) {
+    /// Takes the body frame's inclinometer and gyro readings at simulation time `now_s`.
+    pub fn body_frame(&mut self, roll_counts: u8, pitch_counts: u8, rate_counts: [i16; 3], now_s: f64) {
         self.roll_pitch = self.inclinometer.update(roll_counts, pitch_counts, now_s);
+        if let Some(gyro) = &mut self.gyro {
+            gyro.update(rate_counts, self.roll_pitch, now_s);
+        }
+    }
+
+    /// The body's turn by the gyro since this was last called (rad), for leg odometry; `None`
+    /// without the gyro.
+    pub fn take_turn(&mut self) -> Option<f64> {
+        self.gyro.as_mut().and_then(GyroHeading::take_turn)
     }
 
     /// The observation of leg `i` this frame: `None` if its leg-proc is silent. A planted foot

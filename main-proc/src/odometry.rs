@@ -1,9 +1,10 @@
-//! Leg odometry: the body's motion over the ground from its planted feet alone (no heading
-//! sensor). A foot that carries the body stays where it is on the ground, so from one frame to
-//! the next the supporting feet, seen from the body, move by the inverse of the body's own
-//! motion. The rigid planar motion that best maps the feet's places in this frame onto their
-//! places in the last one (least squares, over every foot supporting in both) is the body's
-//! step; the steps add up to its pose: heading and travel.
+//! Leg odometry: the body's motion over the ground from its planted feet, and its turn from the
+//! gyro where it is given. A foot that carries the body stays where it is on the ground, so from
+//! one frame to the next the supporting feet, seen from the body, move by the inverse of the
+//! body's own motion. The rigid planar motion that best maps the feet's places in this frame onto
+//! their places in the last one (least squares, over every foot supporting in both) is the body's
+//! step; the steps add up to its pose: heading and travel. With the gyro's turn, the rotation is
+//! the gyro's and the feet give the translation that goes with it.
 //!
 //! The feet it is given are main-proc's planted-foot means (the mean of each foot's places since
 //! it found the ground), so a frame's step carries little noise, and over a stance the steps of
@@ -44,9 +45,10 @@ impl LegOdometry {
     }
 
     /// One frame: `feet[i]` is leg i's foot place in the body frame (m) if it supports the body
-    /// now, else `None`. Returns the body's step (dx, dy in the last body frame, dheading), or
-    /// `None` if fewer than two feet supported in both frames.
-    pub fn update(&mut self, feet: &[Option<[f32; 3]>; LEG_COUNT]) -> Option<(f64, f64, f64)> {
+    /// now, else `None`; `turn` the gyro's turn since the last frame (rad), if there is one.
+    /// Returns the body's step (dx, dy in the last body frame, dheading), or `None` if fewer
+    /// than two feet supported in both frames (the gyro's turn is taken then all the same).
+    pub fn update(&mut self, feet: &[Option<[f32; 3]>; LEG_COUNT], turn: Option<f64>) -> Option<(f64, f64, f64)> {
         let now: [Option<[f64; 2]>; LEG_COUNT] = feet.map(|f| f.map(|f| [f[0] as f64, f[1] as f64]));
         let mut pairs = [([0.0; 2], [0.0; 2]); LEG_COUNT];
         let mut n = 0;
@@ -57,7 +59,10 @@ impl LegOdometry {
             }
         }
         self.last = now;
-        let step = rigid_step(&pairs[..n])?;
+        let Some(step) = rigid_step(&pairs[..n], turn) else {
+            self.pose.heading += turn.unwrap_or(0.0);
+            return None;
+        };
         let (dx, dy, dh) = step;
         let (s, c) = self.pose.heading.sin_cos();
         self.pose.x += c * dx - s * dy;
@@ -69,8 +74,8 @@ impl LegOdometry {
 
 /// The body's planar step from world-fixed points seen as `before` in the old body frame and
 /// `after` in the new one: the rotation `dh` and translation `(dx, dy)` with
-/// `before ≈ R(dh)·after + (dx, dy)`, in the least-squares sense.
-fn rigid_step(pairs: &[([f64; 2], [f64; 2])]) -> Option<(f64, f64, f64)> {
+/// `before ≈ R(dh)·after + (dx, dy)`, in the least-squares sense; with `turn`, `dh` is that.
+fn rigid_step(pairs: &[([f64; 2], [f64; 2])], turn: Option<f64>) -> Option<(f64, f64, f64)> {
     if pairs.len() < 2 {
         return None;
     }
@@ -89,10 +94,11 @@ fn rigid_step(pairs: &[([f64; 2], [f64; 2])]) -> Option<(f64, f64, f64)> {
         dot += ax * bx + ay * by;
         cross += ax * by - ay * bx;
     }
-    if dot.abs() + cross.abs() < 1e-12 {
-        return None;
-    }
-    let dh = cross.atan2(dot);
+    let dh = match turn {
+        Some(turn) => turn,
+        None if dot.abs() + cross.abs() < 1e-12 => return None,
+        None => cross.atan2(dot),
+    };
     let (s, c) = dh.sin_cos();
     let dx = bx - (c * ax - s * ay);
     let dy = by - (s * ax + c * ay);
@@ -120,12 +126,12 @@ mod tests {
         let mut odometry = LegOdometry::default();
         let mut truth = Pose::default();
         for _ in 0..100 {
-            odometry.update(&seen_from(truth, &world));
+            odometry.update(&seen_from(truth, &world), None);
             truth.x += 0.0005;
             truth.y += 0.0001;
             truth.heading += 0.001;
         }
-        odometry.update(&seen_from(truth, &world));
+        odometry.update(&seen_from(truth, &world), None);
         let p = odometry.pose();
         assert!((p.heading - truth.heading).abs() < 1e-4, "{p:?} vs {truth:?}");
         assert!(
@@ -135,16 +141,38 @@ mod tests {
     }
 
     #[test]
+    fn with_the_gyros_turn_the_heading_is_the_gyros_and_the_feet_give_the_travel() {
+        let world = [[0.2, 0.18], [0.0, -0.18], [-0.2, 0.18]];
+        let mut odometry = LegOdometry::default();
+        let mut truth = Pose::default();
+        let mut feet = seen_from(truth, &world);
+        for k in 0..100 {
+            odometry.update(&feet, Some(if k == 0 { 0.0 } else { 0.001 }));
+            truth.x += 0.0005;
+            truth.heading += 0.001;
+            feet = seen_from(truth, &world);
+        }
+        odometry.update(&feet, Some(0.001));
+        let p = odometry.pose();
+        assert!((p.heading - truth.heading).abs() < 1e-9, "{p:?} vs {truth:?}");
+        assert!((p.x - truth.x).abs() < 1e-4 && p.y.abs() < 2e-4, "{p:?} vs {truth:?}");
+        // The feet alone (or none) say nothing of the turn then: the gyro's is taken.
+        let before = odometry.pose().heading;
+        assert_eq!(odometry.update(&[None; LEG_COUNT], Some(0.01)), None);
+        assert!((odometry.pose().heading - before - 0.01).abs() < 1e-12);
+    }
+
+    #[test]
     fn one_supporting_foot_tells_nothing_and_feet_that_change_are_not_paired() {
         let mut odometry = LegOdometry::default();
         let mut feet = [None; LEG_COUNT];
         feet[0] = Some([0.2, 0.18, -0.09]);
-        assert_eq!(odometry.update(&feet), None);
-        assert_eq!(odometry.update(&feet), None);
+        assert_eq!(odometry.update(&feet, None), None);
+        assert_eq!(odometry.update(&feet, None), None);
         // Two feet, but the second only now: still nothing to pair.
         feet[1] = Some([0.0, -0.18, -0.09]);
-        assert_eq!(odometry.update(&feet), None);
-        let step = odometry.update(&feet).unwrap();
+        assert_eq!(odometry.update(&feet, None), None);
+        let step = odometry.update(&feet, None).unwrap();
         assert!(step.0.abs() < 1e-9 && step.2.abs() < 1e-9);
     }
 }

@@ -140,9 +140,11 @@ impl StackConfig {
             ("motor.no_load_speed_rad_s", m.no_load_speed_rad_s),
             ("sensors.velocity_filter_s", s.velocity_filter_s),
             ("contact.position_held_rad", c.position_held_rad),
+            ("contact.position_held_max_rad_s", c.position_held_max_rad_s),
             ("sensors.ankle_stiffness_n_m", s.ankle_stiffness_n_m),
             ("sensors.roll_range_deg", s.roll_range_deg),
             ("sensors.pitch_range_deg", s.pitch_range_deg),
+            ("sensors.gyro_counts_per_dps", s.gyro_counts_per_dps),
         ];
         let each = |key: &'static str, values: &[f32]| values.iter().map(move |v| (key, *v)).collect::<Vec<_>>();
         let positive = positive
@@ -162,6 +164,8 @@ impl StackConfig {
             ("gait.limp_hole_ahead_m", g.limp_hole_ahead_m),
             ("gait.limp_hole_keep_out_m", g.limp_hole_keep_out_m),
             ("gait.max_side_stride_m", g.max_side_stride_m),
+            // 0: no integral action.
+            ("gait.heading_integral_s", g.heading_integral_s),
             ("gait.end_of_reach_margin_m", g.end_of_reach_margin_m),
             ("gait.end_of_reach_stance_m", g.end_of_reach_stance_m),
             // 0: the vertical place is never filtered.
@@ -182,6 +186,11 @@ impl StackConfig {
             ),
             ("sensors.offset_spread_counts", s.offset_spread_counts),
             ("sensors.gain_spread", s.gain_spread),
+            ("sensors.gyro_noise_dps", s.gyro_noise_dps),
+            ("sensors.gyro_bias_spread_dps", s.gyro_bias_spread_dps),
+            ("sensors.gyro_bias_wander_dps", s.gyro_bias_wander_dps),
+            // 0: no wander.
+            ("sensors.gyro_bias_wander_time_s", s.gyro_bias_wander_time_s),
         ];
         for (key, v) in not_negative {
             if v < 0.0 {
@@ -507,6 +516,23 @@ pub struct SensorParams {
     /// What a channel with a `disconnect` fault reads (counts): its A/D input, no longer driven
     /// by the sensor, is pulled to this rail (0: the input's pull-down to ground).
     pub disconnected_counts: u8,
+    /// The body's yaw-rate gyro, a digital MEMS part (not on the 8-bit A/D): its signed 16-bit
+    /// reading has this many counts per °/s (100: 0.01 °/s a count, ±327 °/s) ...
+    pub gyro_counts_per_dps: f32,
+    /// ... white noise on each frame's reading (°/s, s.d.: 0.004 °/s/√Hz over the 100 Hz
+    /// bandwidth of a 200 Hz frame, a part of the ICM-42688 class) ...
+    pub gyro_noise_dps: f32,
+    /// ... the zero-rate offset left after the part's calibration at power-up (°/s, s.d.;
+    /// measured with the robot lying still and its motors off: a standing robot's servos jitter
+    /// the body by a tenth of a degree, too much to measure it in the half second it stands
+    /// before it walks) ...
+    pub gyro_bias_spread_dps: f32,
+    /// ... and an in-run bias instability: the offset wanders by this much (°/s, s.d., about
+    /// 11 °/h) ...
+    pub gyro_bias_wander_dps: f32,
+    /// ... this slowly (s, its correlation time; 0: no wander). A glitch replaces a reading with
+    /// a random one, with `glitch_probability`, as on every channel.
+    pub gyro_bias_wander_time_s: f32,
 }
 
 impl Default for SensorParams {
@@ -536,6 +562,11 @@ impl Default for SensorParams {
             roll_range_deg: 45.0,
             pitch_range_deg: 180.0,
             disconnected_counts: 0,
+            gyro_counts_per_dps: 100.0,
+            gyro_noise_dps: 0.04,
+            gyro_bias_spread_dps: 0.004,
+            gyro_bias_wander_dps: 0.003,
+            gyro_bias_wander_time_s: 100.0,
         }
     }
 }
@@ -732,8 +763,19 @@ pub struct GaitParams {
     /// Holding the heading: each side's stride is lengthened or shortened by this fraction per
     /// radian the body has turned from its start heading (by leg odometry) ...
     pub heading_gain: f32,
-    /// ... by at most this fraction.
+    /// ... by at most this fraction ...
     pub heading_max_correction: f32,
+    /// ... plus the heading's integral over the time walked divided by this (s; 0, the default:
+    /// none): integral action, which takes out the steady turn a robot's own legs give it (the
+    /// proportional correction alone leaves a heading offset of a degree or so), but made more
+    /// falls on the default world at 2 counts (the README's "Holding the heading").
+    pub heading_integral_s: f32,
+    /// The heading is held on fewer legs than six too (false: on six legs only; the README's
+    /// five-legs section measures both).
+    pub heading_on_fewer_legs: bool,
+    /// Leg odometry takes the body's turn from the yaw-rate gyro (true) or from the supporting
+    /// feet alone (false; they do not see most of the turning, see the README).
+    pub heading_from_gyro: bool,
     /// A limp leg (its leg-proc silent: no drive) drags its foot on the ground this far from the
     /// body's centre line (m; measured on the simulated robot, 0.13 to 0.17 m) ...
     pub limp_foot_track_m: f32,
@@ -862,6 +904,9 @@ impl Default for GaitParams {
             slip_frames: 3,
             heading_gain: 1.0,
             heading_max_correction: 0.3,
+            heading_integral_s: 0.0,
+            heading_on_fewer_legs: true,
+            heading_from_gyro: true,
             limp_foot_track_m: 0.155,
             limp_hole_ahead_m: 0.2,
             limp_hole_keep_out_m: 0.08,
@@ -906,6 +951,10 @@ pub struct ContactParams {
     pub position_stopped_rad_s: f32,
     pub position_stopped_frames: u32,
     pub position_held_rad: f32,
+    /// A thigh held back by the ground moves slower than this (rad/s; a compliant probe lets a
+    /// planted foot creep on): one that swings down at full speed after a command that outruns
+    /// it lags as far, in the air.
+    pub position_held_max_rad_s: f32,
     /// The thigh is within this angle of its deepest probe position: the foot found nothing (rad).
     pub hole_depth_margin_rad: f32,
     /// The step-down command has taken the foot down for this many frames before a slow thigh
@@ -925,6 +974,7 @@ impl Default for ContactParams {
             position_stopped_rad_s: 0.2,
             position_stopped_frames: 6,
             position_held_rad: 0.1,
+            position_held_max_rad_s: 2.0,
             hole_depth_margin_rad: 0.05,
             position_follow_frames: 3,
         }

@@ -237,7 +237,7 @@ pub fn walk_schedule(
         // As body-sim reads them.
         let frame = sensors.read_frame(&body, config.sensors.ankle_stiffness_n_m);
         let counts = frame.legs;
-        observer.body_frame(frame.roll_counts, frame.pitch_counts, t);
+        observer.body_frame(frame.roll_counts, frame.pitch_counts, frame.rate_counts, t);
         for (i, leg) in Leg::ALL.iter().enumerate() {
             if leg_procs[i] != LegProc::Running {
                 // Silent, and its leg limp.
@@ -303,10 +303,11 @@ pub fn walk_schedule(
             let stance = commands[i].phase == ipc_types::StepPhase::Stance as u8;
             (stance && obs[i].ground_contact).then(|| body.foot_in_body_frame(Leg::ALL[i]))
         });
-        true_joint_odometry.update(&supporting);
+        true_joint_odometry.update(&supporting, None);
         lesion_events.extend(lesions.frame(t).into_iter().map(|(l, e)| (t, Leg::ALL[l], e)));
         walker.set_legs_in_use(lesions.walkable());
         walker.set_limp_legs(std::array::from_fn(|i| leg_procs[i] != LegProc::Running));
+        walker.set_turn(observer.take_turn());
         commands = walker.tick(t, &obs);
         for &(finding, leg) in walker.findings() {
             let foot_world = body.foot_world(leg);

@@ -84,11 +84,16 @@ fn a_front_foot_caught_in_the_drop_beyond_the_cliff_edge_finds_the_cliff_instead
     assert_eq!(o.walker.state(), ipc_types::WalkState::StoppedAtCliff);
 }
 
+/// How far the heading swings within a step and while the correction turns the body back (°).
+const HEADING_SWING_DEG: f32 = 1.0;
+
 /// The short version of the flat-ground walk (paper Fig 8, first row: 3 pauses in 200 trials with
 /// every sensor working): four seeds, 60 s each, at most 3 pauses per 200 step cycles and no false
-/// finding.
+/// finding; and the heading held within 5° per 20 m walked (the README's 320 s runs), plus the
+/// degree it swings through within a step and while the correction turns the body back, which
+/// does not shrink with the distance.
 #[test]
-fn pauses_are_rare_on_flat_ground_with_every_sensor_working() {
+fn pauses_are_rare_and_the_heading_is_held_on_flat_ground_with_every_sensor_working() {
     let world = flat();
     let outcomes: Vec<_> = std::thread::scope(|s| {
         let world = &world;
@@ -100,14 +105,23 @@ fn pauses_are_rare_on_flat_ground_with_every_sensor_working() {
     let (mut cycles, mut pauses) = (0, 0);
     for (seed, o) in &outcomes {
         eprintln!(
-            "seed {seed}: {:.2} m, {} step cycles, {} pauses, {} findings",
+            "seed {seed}: {:.2} m, {} step cycles, {} pauses, {} findings, heading {:.2}° (the walker's {:.2}°)",
             o.truth.distance_m,
             o.walker.step_cycles,
             o.walker.pauses,
-            o.findings.len()
+            o.findings.len(),
+            o.yaw_deg,
+            o.walker.odometry().heading.to_degrees()
         );
         assert!(!o.truth.fell, "seed {seed} fell at {:?}", o.truth.fell_at_s);
         assert_eq!(o.false_findings().count(), 0, "seed {seed}");
+        let allowed_deg = 5.0 * o.truth.distance_m / 20.0 + HEADING_SWING_DEG;
+        assert!(
+            o.yaw_deg.abs() <= allowed_deg,
+            "seed {seed}: heading {:.2}° after {:.2} m (allowed {allowed_deg:.2}°)",
+            o.yaw_deg,
+            o.truth.distance_m
+        );
         cycles += o.walker.step_cycles;
         pauses += o.walker.pauses;
     }

@@ -308,7 +308,9 @@ fn a_local_failure_on_one_leg_and_a_global_one_on_another_at_once_are_masked_and
 /// first the walk goes on on five legs; on the second it stands (`safe-stand`), as no gait on
 /// four legs keeps `gait.min_stability_margin_m` with the body held at one place over its feet
 /// (README); it does not fall, and once both legs are repaired they are reintegrated and it walks
-/// on six again.
+/// on six again. (Regression: R1 then L3, seed 6, with the heading held by the gyro: L2, straining
+/// in the four-legged stand, was held for giving way there, its step never came, and the robot
+/// stood on after both legs were reintegrated.)
 #[test]
 fn two_non_adjacent_legs_lost_one_after_the_other_leave_the_robot_standing_safely_until_repaired() {
     let (first_s, second_s, clear_s, seconds) = (5.0, 11.0, 18.0, 32.0);

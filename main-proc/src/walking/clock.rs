@@ -269,9 +269,39 @@ impl Walker {
     pub(super) fn leg_stride(&self, i: usize) -> f32 {
         let stride = self.walking_stride();
         let side = if Leg::ALL[i].is_left() { 1.0 } else { -1.0 };
-        let max = self.params.heading_max_correction;
-        let correction = (self.params.heading_gain * self.odometry.pose().heading as f32).clamp(-max, max);
-        stride + side * correction * stride.abs()
+        stride + side * self.heading_correction() * stride.abs()
+    }
+
+    /// The heading correction: the fraction by which the left strides are lengthened and the
+    /// right ones shortened, proportional to the heading turned and to its integral over the
+    /// time walked (`gait.heading_gain`, `gait.heading_integral_s`), at most
+    /// `gait.heading_max_correction` either way; none on fewer legs than six unless
+    /// `gait.heading_on_fewer_legs`.
+    pub(super) fn heading_correction(&self) -> f32 {
+        let p = &self.params;
+        if !self.gait.on_every_leg() && !p.heading_on_fewer_legs {
+            return 0.0;
+        }
+        let integral = if p.heading_integral_s > 0.0 {
+            self.heading_integral / p.heading_integral_s as f64
+        } else {
+            0.0
+        };
+        let max = p.heading_max_correction;
+        (p.heading_gain * (self.odometry.pose().heading + integral) as f32).clamp(-max, max)
+    }
+
+    /// Adds `dt` seconds of walking to the heading's integral (nothing while the walk stands or
+    /// holds, or while the heading is not held), kept where its share of the correction stays
+    /// within the largest correction.
+    pub(super) fn integrate_heading(&mut self, dt: f64) {
+        let p = &self.params;
+        let held = self.gait.on_every_leg() || p.heading_on_fewer_legs;
+        if self.state != WalkState::Walking || !held || p.heading_integral_s <= 0.0 || p.heading_gain <= 0.0 {
+            return;
+        }
+        let limit = (p.heading_max_correction / p.heading_gain * p.heading_integral_s) as f64;
+        self.heading_integral = (self.heading_integral + self.odometry.pose().heading * dt).clamp(-limit, limit);
     }
 
     /// True if leg `i` ends its stance (lifts) as the clock advances by `dc` step cycles.
@@ -590,6 +620,56 @@ mod tests {
         let right = w.leg_stride(Leg::R2.index());
         assert!(left > stride && right < stride, "left {left}, right {right}");
         assert!((left + right - 2.0 * stride).abs() < 1e-6, "the mean stride is kept");
+    }
+
+    /// A robot whose own legs turn it to the right at 0.23 °/s, and whose longer left strides
+    /// turn it right at 0.2 rad/s per unit of correction (the gyro tells the walker its turn): the
+    /// proportional
+    /// correction alone leaves it 1.1° off its heading; the integral action takes that out.
+    #[test]
+    fn the_heading_corrections_integral_action_takes_out_a_steady_turn_of_the_robots_own() {
+        let heading_after = |heading_integral_s: f32| {
+            let params = GaitParams {
+                heading_integral_s,
+                ..GaitParams::default()
+            };
+            let mut w = Walker::new(params, &BodyGeometry::default());
+            let obs = all(true);
+            let mut t = 0.0;
+            while t < 120.0 {
+                let rate = -0.004 - 0.2 * w.heading_correction() as f64;
+                w.set_turn(Some(rate * DT));
+                w.tick(t, &obs);
+                t += DT;
+            }
+            assert_eq!(w.state(), WalkState::Walking);
+            w.odometry().heading
+        };
+        let proportional = heading_after(0.0);
+        assert!((proportional + 0.02).abs() < 0.002, "{}", proportional.to_degrees());
+        let with_integral = heading_after(10.0);
+        assert!(
+            with_integral.abs() < 0.1 * proportional.abs(),
+            "{}",
+            with_integral.to_degrees()
+        );
+    }
+
+    #[test]
+    fn on_fewer_legs_the_heading_is_not_corrected_unless_asked() {
+        let five = std::array::from_fn(|i| i != Leg::L2.index());
+        for on_fewer_legs in [false, true] {
+            let params = GaitParams {
+                heading_on_fewer_legs: on_fewer_legs,
+                ..GaitParams::default()
+            };
+            let mut w = Walker::new(params.clone(), &BodyGeometry::default());
+            w.set_turn(Some(0.1));
+            w.tick(0.0, &all(true));
+            assert!(w.heading_correction() > 0.0, "six legs: corrected");
+            w.gait = Gait::for_legs(five, &params, &w.neutral).expect("a gait on five legs");
+            assert_eq!(w.heading_correction() > 0.0, on_fewer_legs, "five legs");
+        }
     }
 
     #[test]

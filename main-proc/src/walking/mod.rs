@@ -121,8 +121,13 @@ pub struct Walker {
     lifted_before: [bool; LEG_COUNT],
     /// Per leg: ticks in a row it has had ground contact.
     contact_ticks: [u32; LEG_COUNT],
-    /// The body's heading and travel from its supporting feet.
+    /// The body's heading and travel from its supporting feet and the gyro's turn.
     odometry: LegOdometry,
+    /// The gyro's turn since the last tick (rad), if there is one ([`Walker::set_turn`]).
+    turn: Option<f64>,
+    /// The heading's integral over the time walked (rad·s), for the heading correction's
+    /// integral action.
+    heading_integral: f64,
     /// What this tick found about the ground (holes, perches, slips, a cliff), per leg.
     findings: Vec<(Finding, Leg)>,
     pub pauses: u64,
@@ -170,6 +175,8 @@ impl Walker {
             lifted_before: [false; LEG_COUNT],
             contact_ticks: [0; LEG_COUNT],
             odometry: LegOdometry::default(),
+            turn: None,
+            heading_integral: 0.0,
             findings: Vec::with_capacity(LEG_COUNT),
             pauses: 0,
             step_cycles: 0,
@@ -226,6 +233,12 @@ impl Walker {
         self.odometry.pose()
     }
 
+    /// The body's turn by its gyro since the last tick (rad), for the next tick's leg odometry;
+    /// `None`: the supporting feet tell the turn.
+    pub fn set_turn(&mut self, turn: Option<f64>) {
+        self.turn = turn;
+    }
+
     /// One tick at simulation time `now_s`: the command for every leg.
     pub fn tick(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> [LegCommand; LEG_COUNT] {
         let heard: [bool; LEG_COUNT] = std::array::from_fn(|i| legs[i].alive);
@@ -270,7 +283,8 @@ impl Walker {
         self.side_stride = self.side_stride_clear_of_holes();
         let supporting: [Option<[f32; 3]>; LEG_COUNT] =
             std::array::from_fn(|i| self.supports(i, legs).then_some(legs[i].foot));
-        self.odometry.update(&supporting);
+        self.odometry.update(&supporting, self.turn.take());
+        self.integrate_heading(dt);
         let mut commands: [LegCommand; LEG_COUNT] = std::array::from_fn(|i| self.command(i, now_s, legs));
         self.note_commands(&mut commands, now_s, legs);
         commands

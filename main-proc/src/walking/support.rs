@@ -630,7 +630,9 @@ impl Walker {
     /// 16 mm (a middle leg, 1 count) and 19 mm (2 counts) on the default world. True while the
     /// walk holds for a leg that gave way.
     pub(super) fn check_legs_giving_way(&mut self, now_s: f64, legs: &[LegObservation; LEG_COUNT]) -> bool {
-        let walking = matches!(self.state, WalkState::Walking | WalkState::Paused);
+        // (Not in a safe stand: every foot is down there, and the fewer legs strain by design;
+        // a leg held for giving way there would step, and hold the return to a gait for good.)
+        let walking = matches!(self.state, WalkState::Walking | WalkState::Paused) && !self.standing_safe;
         let supporting: [bool; LEG_COUNT] = std::array::from_fn(|i| self.in_stance(i, legs));
         let feet_caught = self.caught_feet_down();
         // With every foot down, each carries a share of the body that a working servo holds
