@@ -314,11 +314,6 @@ impl SensorPipeline {
         }
     }
 
-    /// The gyro's zero-rate offset on each axis right now (°/s).
-    pub fn gyro_offset_dps(&self) -> [f32; 3] {
-        self.gyro.offset_dps()
-    }
-
     /// How far one channel's reading is off its nominal calibration's zero right now (counts):
     /// its own calibration offset, its wander and an injected offset or drift. What a perfect
     /// recalibration of its DC offset would find.

@@ -12,10 +12,7 @@
 //! integrated into the body's attitude (a unit quaternion), and the heading is the attitude's
 //! yaw. A single glitch on an axis is dropped by a median of three readings.
 
-/// The median of three numbers.
-fn median3(a: f64, b: f64, c: f64) -> f64 {
-    a.max(b).min(a.min(b).max(c))
-}
+use crate::observer::median3;
 
 /// A rotation as a unit quaternion `[w, x, y, z]`.
 type Quaternion = [f64; 4];

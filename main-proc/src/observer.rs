@@ -15,8 +15,16 @@ use robot_model::kinematics::{LegKinematics, Vec3, level_height};
 use crate::gyro::GyroHeading;
 use crate::walking::LegObservation;
 
-fn median3(a: f32, b: f32, c: f32) -> f32 {
-    a.max(b).min(a.min(b).max(c))
+/// The median of three readings (a single glitch among them is dropped).
+pub(crate) fn median3<T: PartialOrd + Copy>(a: T, b: T, c: T) -> T {
+    let (low, high) = if a <= b { (a, b) } else { (b, a) };
+    if c <= low {
+        low
+    } else if c >= high {
+        high
+    } else {
+        c
+    }
 }
 
 /// The body's roll and pitch from the inclinometer's counts, filtered.

@@ -279,7 +279,7 @@ impl Walker {
     /// `gait.heading_on_fewer_legs`.
     pub(super) fn heading_correction(&self) -> f32 {
         let p = &self.params;
-        if !self.gait.on_every_leg() && !p.heading_on_fewer_legs {
+        if !self.heading_held() {
             return 0.0;
         }
         let integral = if p.heading_integral_s > 0.0 {
@@ -291,13 +291,22 @@ impl Walker {
         (p.heading_gain * (self.odometry.pose().heading + integral) as f32).clamp(-max, max)
     }
 
+    /// True if the walk holds its heading now: on six legs, or on fewer with
+    /// `gait.heading_on_fewer_legs`.
+    fn heading_held(&self) -> bool {
+        self.gait.on_every_leg() || self.params.heading_on_fewer_legs
+    }
+
     /// Adds `dt` seconds of walking to the heading's integral (nothing while the walk stands or
     /// holds, or while the heading is not held), kept where its share of the correction stays
     /// within the largest correction.
     pub(super) fn integrate_heading(&mut self, dt: f64) {
         let p = &self.params;
-        let held = self.gait.on_every_leg() || p.heading_on_fewer_legs;
-        if self.state != WalkState::Walking || !held || p.heading_integral_s <= 0.0 || p.heading_gain <= 0.0 {
+        if self.state != WalkState::Walking
+            || !self.heading_held()
+            || p.heading_integral_s <= 0.0
+            || p.heading_gain <= 0.0
+        {
             return;
         }
         let limit = (p.heading_max_correction / p.heading_gain * p.heading_integral_s) as f64;
@@ -623,9 +632,9 @@ mod tests {
     }
 
     /// A robot whose own legs turn it to the right at 0.23 °/s, and whose longer left strides
-    /// turn it right at 0.2 rad/s per unit of correction (the gyro tells the walker its turn): the
-    /// proportional
-    /// correction alone leaves it 1.1° off its heading; the integral action takes that out.
+    /// turn it right at 0.2 rad/s per unit of correction (the gyro tells the walker its turn):
+    /// the proportional correction alone leaves it 1.1° off its heading; the integral action
+    /// takes that out.
     #[test]
     fn the_heading_corrections_integral_action_takes_out_a_steady_turn_of_the_robots_own() {
         let heading_after = |heading_integral_s: f32| {
