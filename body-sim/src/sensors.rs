@@ -80,6 +80,12 @@ impl Wander {
     }
 }
 
+/// A glitch: with probability `p` per sample, the sample is replaced by a random value
+/// (`any`), as a converter's rare wrong reading is.
+fn glitch<T>(rng: &mut ChaCha8Rng, p: f32, any: impl FnOnce(&mut ChaCha8Rng) -> T) -> Option<T> {
+    (p > 0.0 && rng.random::<f32>() < p).then(|| any(rng))
+}
+
 /// The body's rate gyro: on each axis the mean rate of turn over a frame, with the part's offset,
 /// its wander and noise, as signed 16-bit counts.
 #[derive(Debug, Clone)]
@@ -158,9 +164,8 @@ impl RateGyro {
             let unit = self.unit.sample(&mut self.rng);
             let (sigma, time_s) = (params.gyro_bias_wander_dps, params.gyro_bias_wander_time_s);
             self.wander[k].step(frame_dt, sigma, time_s, unit);
-            let p = params.glitch_probability;
-            if p > 0.0 && self.rng.random::<f32>() < p {
-                return self.rng.random();
+            if let Some(any) = glitch(&mut self.rng, params.glitch_probability, |rng| rng.random()) {
+                return any;
             }
             let noise = params.gyro_noise_dps * self.unit.sample(&mut self.rng);
             let counts = (rate_dps + self.bias_dps[k] + self.wander[k].counts + noise) * params.gyro_counts_per_dps;
@@ -256,9 +261,9 @@ impl SensorPipeline {
 
     /// One A/D conversion: noise, then the converter, where a rare glitch replaces the sample.
     fn convert(&mut self, counts: f32) -> u8 {
-        let p = self.params.glitch_probability;
-        if p > 0.0 && self.rng.random::<f32>() < p {
-            return self.rng.random_range(0..=FULL_SCALE_COUNTS as u8);
+        let full_scale = |rng: &mut ChaCha8Rng| rng.random_range(0..=FULL_SCALE_COUNTS as u8);
+        if let Some(any) = glitch(&mut self.rng, self.params.glitch_probability, full_scale) {
+            return any;
         }
         quantise(counts + self.params.noise_counts * self.unit.sample(&mut self.rng))
     }
