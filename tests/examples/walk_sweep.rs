@@ -16,14 +16,20 @@
 //! kill, stop, cont and restart events (the closed loop has no main-proc or body-sim process to
 //! signal).
 //!
+//! `--kill LEGS@TIMES` (for example `L2,R3@5.0,8.1`) is the five-legged sweep: every seed is
+//! walked once per leg and time, that leg's leg-proc killed at that time and not restarted (a
+//! `kill` added to the timeline), and the totals end with a line per killed leg: how many runs
+//! stopped at the real cliff without a fall, at a false cliff without a fall, fell (into a hole,
+//! over the cliff), or none of these (still walking, or in a safe stand).
+//!
 //! `cargo run --release -p system-tests --example walk_sweep -- [--world FILE] [--seconds S]
-//! [--seeds A-B] [--noise COUNTS] [--config FILE] [--faults FILE]`
+//! [--seeds A-B] [--noise COUNTS] [--config FILE] [--faults FILE] [--kill LEGS@TIMES]`
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
-use ipc_types::{CHANNELS_PER_LEG, Channel, LEG_COUNT};
-use robot_model::schedule::FaultSchedule;
+use ipc_types::{CHANNELS_PER_LEG, Channel, LEG_COUNT, Leg};
+use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledSignal};
 use robot_model::{StackConfig, World};
 use system_tests::fall_witness::{AtDrop, CAUSE_WINDOW_S, DropEvent, DropSite, FallWitness};
 use system_tests::{Outcome, leg_of_process_event, walk_schedule};
@@ -31,8 +37,55 @@ use system_tests::{Outcome, leg_of_process_event, walk_schedule};
 /// What a foot last did at a drop before a fall, and the rim landing before it.
 type Cause = Option<(AtDrop, Option<AtDrop>)>;
 
-/// One run: its seed, how it went, whether a sensor was declared broken, and the cause of its fall.
-type Run = (u64, Outcome, bool, Cause);
+/// A leg-proc killed at a time (s), not restarted.
+type Kill = (Leg, f64);
+
+/// One run: the leg-proc it killed, its seed, how it went, whether a sensor was declared broken,
+/// and the cause of its fall.
+struct Run {
+    kill: Option<Kill>,
+    seed: u64,
+    outcome: Outcome,
+    declared_broken: bool,
+    cause: Cause,
+}
+
+/// Reads `--kill LEGS@TIMES`: comma-separated legs and times (s).
+fn parse_kills(spec: &str) -> Result<Vec<Kill>, String> {
+    let (legs, times) = spec
+        .split_once('@')
+        .ok_or_else(|| format!("--kill {spec}: expected LEGS@TIMES, for example L2,R3@5.0,8.1"))?;
+    let legs = legs
+        .split(',')
+        .map(|l| {
+            l.parse::<Leg>()
+                .map_err(|_| format!("--kill {spec}: no leg `{l}` (L1 ... R3)"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let times = times
+        .split(',')
+        .map(|t| match t.parse::<f64>() {
+            Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
+            _ => Err(format!("--kill {spec}: `{t}` is not a time in seconds")),
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(legs.iter().flat_map(|&l| times.iter().map(move |&t| (l, t))).collect())
+}
+
+/// `schedule` with leg-proc `kill` killed (and not restarted), its process events in time order.
+fn with_kill(schedule: &FaultSchedule, kill: Option<Kill>) -> FaultSchedule {
+    let mut schedule = schedule.clone();
+    if let Some((leg, at_s)) = kill {
+        schedule.process_events.push(ScheduledSignal {
+            at_s,
+            action: ProcessAction::Kill,
+            process: format!("leg-{leg}"),
+            line: 0,
+        });
+        schedule.process_events.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+    }
+    schedule
+}
 
 /// How a run that stopped at a cliff stopped, by truth: `Some(true)` at the world's cliff without
 /// a fall, `Some(false)` at a cliff truth says is not there; `None` if it did not stop at one (or
@@ -88,18 +141,34 @@ fn main() {
             (a.parse::<u64>().unwrap(), b.parse::<u64>().unwrap())
         })
         .unwrap_or((1, 8));
-    let next = Arc::new(AtomicU64::new(a));
+    let kills: Vec<Option<Kill>> = match get("--kill") {
+        Some(spec) => parse_kills(&spec)
+            .unwrap_or_else(|e| {
+                eprintln!("walk_sweep: {e}");
+                std::process::exit(2)
+            })
+            .into_iter()
+            .map(Some)
+            .collect(),
+        None => vec![None],
+    };
+    let jobs: Arc<Vec<(Option<Kill>, u64)>> =
+        Arc::new(kills.iter().flat_map(|&k| (a..=b).map(move |seed| (k, seed))).collect());
+    let next = Arc::new(AtomicUsize::new(0));
     let results: Arc<Mutex<Vec<Run>>> = Arc::default();
     let threads: Vec<_> = (0..2)
         .map(|_| {
-            let (next, results, world, config, schedule) =
-                (next.clone(), results.clone(), world.clone(), config.clone(), schedule.clone());
+            let (next, jobs, results, world, config, schedule) = (
+                next.clone(),
+                jobs.clone(),
+                results.clone(),
+                world.clone(),
+                config.clone(),
+                schedule.clone(),
+            );
             std::thread::spawn(move || {
-                loop {
-                    let seed = next.fetch_add(1, Ordering::SeqCst);
-                    if seed > b {
-                        break;
-                    }
+                while let Some(&(kill, seed)) = jobs.get(next.fetch_add(1, Ordering::SeqCst)) {
+                    let schedule = with_kill(&schedule, kill);
                     // Each sensor as it is declared broken (its leg, channel and time, as text).
                     let mut broken = [0u16; LEG_COUNT];
                     let mut verdicts = Vec::new();
@@ -114,8 +183,12 @@ fn main() {
                         broken[i] = f.out.broken_channels;
                     });
                     let false_findings = o.false_findings().count();
+                    let which = match kill {
+                        Some((leg, t)) => format!("{leg} killed at {t:.1} s, seed {seed:3}"),
+                        None => format!("seed {seed:3}"),
+                    };
                     println!(
-                        "seed {seed:3}: x {:5.2} y {:5.2} yaw {:6.1}° (odometry {:6.1}°, from true joints {:6.1}°) {:>16} fell {:5} cycles {:3} pauses {:3} holes {:2} findings {:2} false {:2} early-contact {}/{} in-hole {:.2} s roll {:.1} pitch {:.1} fell-at {:?} gave-way {} cliff {}",
+                        "{which}: x {:5.2} y {:5.2} yaw {:6.1}° (odometry {:6.1}°, from true joints {:6.1}°) {:>16} fell {:5} cycles {:3} pauses {:3} holes {:2} findings {:2} false {:2} early-contact {}/{} in-hole {:.2} s roll {:.1} pitch {:.1} fell-at {:?} gave-way {} cliff {}",
                         o.body_position[0],
                         o.body_position[1],
                         o.yaw_deg,
@@ -165,7 +238,13 @@ fn main() {
                             None => println!("    fell at {t:.2} s: no foot at a hole or the cliff in the {CAUSE_WINDOW_S} s before"),
                         }
                     }
-                    results.lock().unwrap().push((seed, o, !verdicts.is_empty(), cause));
+                    results.lock().unwrap().push(Run {
+                        kill,
+                        seed,
+                        outcome: o,
+                        declared_broken: !verdicts.is_empty(),
+                        cause,
+                    });
                 }
             })
         })
@@ -173,36 +252,42 @@ fn main() {
     for t in threads {
         t.join().unwrap();
     }
-    let r = results.lock().unwrap();
+    let mut r = results.lock().unwrap();
+    r.sort_by(|x, y| {
+        (x.kill.map(|(l, t)| (l.index(), t)), x.seed)
+            .partial_cmp(&(y.kill.map(|(l, t)| (l.index(), t)), y.seed))
+            .unwrap()
+    });
     let n = r.len();
-    let fell = r.iter().filter(|(_, o, _, _)| o.truth.fell).count();
+    let fell = r.iter().filter(|x| x.outcome.truth.fell).count();
     let cliff = r
         .iter()
-        .filter(|(_, o, _, _)| o.walker.state() == ipc_types::WalkState::StoppedAtCliff)
+        .filter(|x| x.outcome.walker.state() == ipc_types::WalkState::StoppedAtCliff)
         .count();
     let real_cliff = r
         .iter()
-        .filter(|(_, o, _, _)| stopped_at_real_cliff(o) == Some(true))
+        .filter(|x| stopped_at_real_cliff(&x.outcome) == Some(true))
         .count();
     let false_cliff = r
         .iter()
-        .filter(|(_, o, _, _)| stopped_at_real_cliff(o) == Some(false))
+        .filter(|x| stopped_at_real_cliff(&x.outcome) == Some(false))
         .count();
-    let false_total: usize = r.iter().map(|(_, o, _, _)| o.false_findings().count()).sum();
+    let false_total: usize = r.iter().map(|x| x.outcome.false_findings().count()).sum();
     // A robot that fell (on its side, its feet in the air) goes on finding holes about it.
     let false_after_fall: usize = r
         .iter()
-        .filter_map(|(_, o, _, _)| {
+        .filter_map(|x| {
+            let o = &x.outcome;
             o.truth
                 .fell_at_s
                 .map(|t| o.false_findings().filter(|f| f.sim_s > t).count())
         })
         .sum();
-    let pauses: u64 = r.iter().map(|(_, o, _, _)| o.walker.pauses).sum();
-    let cycles: u64 = r.iter().map(|(_, o, _, _)| o.walker.step_cycles).sum();
-    let given_way: u32 = r.iter().map(|(_, o, _, _)| o.walker.legs_given_way).sum();
-    let with_verdicts = r.iter().filter(|(_, _, v, _)| *v).count();
-    let lesioned = r.iter().filter(|(_, o, _, _)| !o.lesion_events.is_empty()).count();
+    let pauses: u64 = r.iter().map(|x| x.outcome.walker.pauses).sum();
+    let cycles: u64 = r.iter().map(|x| x.outcome.walker.step_cycles).sum();
+    let given_way: u32 = r.iter().map(|x| x.outcome.walker.legs_given_way).sum();
+    let with_verdicts = r.iter().filter(|x| x.declared_broken).count();
+    let lesioned = r.iter().filter(|x| !x.outcome.lesion_events.is_empty()).count();
     println!(
         "{n} runs: {fell} fell, {cliff} stopped at the cliff ({real_cliff} at the real cliff without a fall, {false_cliff} at a false cliff), {false_total} false findings ({:.2} a run, {false_after_fall} of them after a fall), {pauses} pauses in {cycles} step cycles, {given_way} holds for a leg giving way, {with_verdicts} with a sensor declared broken, {lesioned} with a leg lesioned",
         false_total as f64 / n as f64
@@ -210,7 +295,8 @@ fn main() {
     // The runs where a limp foot went into a hole before any fall, and how they ended.
     let caught: Vec<&Run> = r
         .iter()
-        .filter(|(_, o, _, _)| {
+        .filter(|x| {
+            let o = &x.outcome;
             o.limp_feet_in_drops
                 .iter()
                 .find(|e| matches!(e.drop, DropSite::Hole(_)))
@@ -221,23 +307,19 @@ fn main() {
         println!(
             "limp feet: {} runs with a limp foot in a hole before any fall: {} of them fell, {} stopped at the real cliff, {} at a false cliff",
             caught.len(),
-            caught.iter().filter(|(_, o, _, _)| o.truth.fell).count(),
+            caught.iter().filter(|x| x.outcome.truth.fell).count(),
             caught
                 .iter()
-                .filter(|(_, o, _, _)| stopped_at_real_cliff(o) == Some(true))
+                .filter(|x| stopped_at_real_cliff(&x.outcome) == Some(true))
                 .count(),
             caught
                 .iter()
-                .filter(|(_, o, _, _)| stopped_at_real_cliff(o) == Some(false))
+                .filter(|x| stopped_at_real_cliff(&x.outcome) == Some(false))
                 .count(),
         );
     }
     if fell > 0 {
-        let causes: Vec<&Cause> = r
-            .iter()
-            .filter(|(_, o, _, _)| o.truth.fell)
-            .map(|(_, _, _, c)| c)
-            .collect();
+        let causes: Vec<&Cause> = r.iter().filter(|x| x.outcome.truth.fell).map(|x| &x.cause).collect();
         let count = |f: &dyn Fn(&Cause) -> bool| causes.iter().filter(|c| f(c)).count();
         println!(
             "falls: {} after a foot went into a hole or over the cliff ({} of them after landing on its rim), {} after a landing on a rim, {} with no foot at a drop in the {CAUSE_WINDOW_S} s before",
@@ -247,4 +329,49 @@ fn main() {
             count(&|c| c.is_none()),
         );
     }
+    if kills.iter().any(Option::is_some) {
+        print_by_killed_leg(&r);
+    }
+}
+
+/// The five-legged sweep's line per killed leg: how its runs ended by truth (each run in one
+/// column: at the real cliff without a fall, at a false cliff without a fall, fallen, or neither:
+/// still walking or in a safe stand), and where the falls were (the drop of the last foot event
+/// before each, if any).
+fn print_by_killed_leg(runs: &[Run]) {
+    println!(
+        "| leg killed | runs | at the real cliff | at a false cliff | fell (into a hole, over the cliff, elsewhere) | neither |"
+    );
+    println!("|---|---|---|---|---|---|");
+    let mut legs: Vec<Leg> = runs.iter().filter_map(|x| x.kill.map(|(l, _)| l)).collect();
+    legs.dedup();
+    let row = |name: String, runs: Vec<&Run>| {
+        let fell: Vec<&&Run> = runs.iter().filter(|x| x.outcome.truth.fell).collect();
+        let at = |site: fn(&DropSite) -> bool| {
+            fell.iter()
+                .filter(|x| x.cause.as_ref().is_some_and(|(l, _)| site(&l.drop)))
+                .count()
+        };
+        let (hole, cliff) = (at(|d| matches!(d, DropSite::Hole(_))), at(|d| *d == DropSite::Cliff));
+        let stopped = |real: bool| {
+            runs.iter()
+                .filter(|x| !x.outcome.truth.fell && stopped_at_real_cliff(&x.outcome) == Some(real))
+                .count()
+        };
+        let (real, false_cliff) = (stopped(true), stopped(false));
+        println!(
+            "| {name} | {} | {real} | {false_cliff} | {} ({hole}, {cliff}, {}) | {} |",
+            runs.len(),
+            fell.len(),
+            fell.len() - hole - cliff,
+            runs.len() - real - false_cliff - fell.len(),
+        );
+    };
+    for leg in legs {
+        row(
+            leg.to_string(),
+            runs.iter().filter(|x| x.kill.is_some_and(|(l, _)| l == leg)).collect(),
+        );
+    }
+    row("all".to_string(), runs.iter().collect());
 }
