@@ -13,6 +13,11 @@ use crate::servo::{JointServo, PlantedFootFilter};
 use crate::trajectory::FootTrajectory;
 use crate::virtual_sensors::{ContactDecision, ContactSensorsWorking, GroundContactSensor, LegContext, step_in_hole};
 
+/// The distance between two points (m).
+fn distance(a: Vec3, b: Vec3) -> f32 {
+    a.iter().zip(&b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt()
+}
+
 /// Reconfiguration: with a ground-contact sensor broken (and the position sensor left to see
 /// the ground stop the leg), the step-down probes compliantly, so that the ground stops the leg
 /// (and the position sensor sees it) instead of the leg lifting the body on a planted foot.
@@ -161,6 +166,7 @@ impl LegController {
             filters: &filters,
             joint_angle: sensed.joint_angle,
             commanded_angle: target,
+            foot_off_target_m: distance(sensed.foot, foot_target),
         });
         self.decoder.offset_correction = self.network.offsets();
         self.decoder.potentiometer_trusted = std::array::from_fn(|j| self.network.potentiometer_usable(Joint::ALL[j]));

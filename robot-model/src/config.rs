@@ -1299,6 +1299,13 @@ pub struct NetworkParams {
     /// (seeds 1-6, 60 s) stay within 0.13 (hip), 0.23 (shoulder) and 0.37 rad (knee, on a foot
     /// slipping off an edge); a shoulder without its actuator folds by a radian under the body.
     pub follow_stance_rad: f32,
+    /// ... and only while the foot stands more than this far from where it is servoed (m): near
+    /// the edge of a leg's reach a few millimetres of the foot take a large angle of the knee, so
+    /// a loaded leg at the back of its stroke on five legs stood 0.5 rad off at the knee with its
+    /// foot 12 mm from its target, and its potentiometer was declared broken. A shoulder without
+    /// its actuator takes its foot 56 mm off in 0.2 s, and is lesioned as soon as without this
+    /// bound (at 40 mm, 0.4 step cycles later).
+    pub follow_stance_m: f32,
     /// In a step's swing, from its second window on, the shoulder (which lifts the leg) is
     /// within this of its command (rad): a working servo has caught up with the lift by then.
     /// Fault-free walks of the default world (seeds 1-8, 120 s, at 1 and 2 counts) leave it in
@@ -1376,6 +1383,7 @@ impl Default for NetworkParams {
             follow_hold_rad: 0.2,
             follow_settle_s: 0.5,
             follow_stance_rad: 0.5,
+            follow_stance_m: 0.025,
             follow_swing_rad: 0.2,
             rate_tolerance_rad_s: 1.2,
             rate_command_tolerance_rad_s: 2.0,
@@ -1444,6 +1452,7 @@ impl NetworkParams {
             ("network.follow_lag_rad", n.follow_lag_rad),
             ("network.follow_time_constant_s", n.follow_time_constant_s),
             ("network.follow_stance_rad", n.follow_stance_rad),
+            ("network.follow_stance_m", n.follow_stance_m),
             ("network.rate_tolerance_rad_s", n.rate_tolerance_rad_s),
             ("network.rate_command_tolerance_rad_s", n.rate_command_tolerance_rad_s),
             ("network.rate_step_agree_counts", n.rate_step_agree_counts),

@@ -396,17 +396,68 @@ fn two_non_adjacent_legs_lost_one_after_the_other_leave_the_robot_standing_safel
 
 /// A closed-loop walk on `world` for `seconds`, L3's leg-proc killed at 5 s.
 fn walk_with_l3_killed(world: &World, config: &StackConfig, seconds: f64, seed: u64) -> system_tests::Outcome {
+    walk_with_killed(world, config, seconds, seed, Leg::L3, 5.0, &mut |_| {})
+}
+
+/// A closed-loop walk on `world` for `seconds`, `leg`'s leg-proc killed at `at_s` and not
+/// restarted, every leg's frame shown to `watch`.
+fn walk_with_killed(
+    world: &World,
+    config: &StackConfig,
+    seconds: f64,
+    seed: u64,
+    leg: Leg,
+    at_s: f64,
+    watch: &mut dyn FnMut(&system_tests::LegFrame),
+) -> system_tests::Outcome {
     use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledSignal};
     let schedule = FaultSchedule {
         events: Vec::new(),
         process_events: vec![ScheduledSignal {
-            at_s: 5.0,
+            at_s,
             action: ProcessAction::Kill,
-            process: "leg-L3".into(),
+            process: format!("leg-{leg}"),
             line: 0,
         }],
     };
-    system_tests::walk_schedule(world, config, seconds, seed, &schedule, &mut |_| {})
+    system_tests::walk_schedule(world, config, seconds, seed, &schedule, watch)
+}
+
+/// On five legs, a middle leg lost, the legs beside it carry more of the body, and a rear one
+/// at the back of its stroke stood with its knee 0.5 rad off its command, its foot 12 mm from
+/// where it was servoed (near the edge of the reach a few millimetres of the foot take a large
+/// angle of the knee): its knee potentiometer was declared broken as a joint giving way, and
+/// the leg lesioned, leaving four legs (L2 killed at 8.1 s, seeds 1 and 8: L3 at 13.1 s; R2 at
+/// 5 s, seed 8: R1 at 11 s). A joint gives way only with its foot off its place
+/// (`network.follow_stance_m`).
+#[test]
+fn a_loaded_leg_beside_a_lost_middle_leg_is_not_declared_broken_at_the_edge_of_its_reach() {
+    let world = World::builtin_default();
+    let config = StackConfig::default();
+    let runs = vec![(Leg::L2, 8.1, 1u64), (Leg::L2, 8.1, 8), (Leg::R2, 5.0, 8)];
+    let results = in_parallel(runs, |(lost, at_s, seed)| {
+        let mut declared = Vec::new();
+        let o = walk_with_killed(&world, &config, 20.0, seed, lost, at_s, &mut |f| {
+            if f.leg != lost && f.out.broken_channels != 0 && declared.is_empty() {
+                declared.push(format!("{} {:#x} at {:.2} s", f.leg, f.out.broken_channels, f.sim_s));
+            }
+        });
+        (lost, seed, o, declared)
+    });
+    for (lost, seed, o, declared) in results {
+        let others: Vec<_> = o
+            .lesion_events
+            .iter()
+            .filter(|(_, l, e)| *l != lost && *e == LesionEvent::Lesioned)
+            .collect();
+        eprintln!(
+            "{lost} killed, seed {seed}: {} m walked, sensors declared broken on the other legs: {declared:?}",
+            o.body_position[0]
+        );
+        assert!(declared.is_empty(), "{lost} killed, seed {seed}: {declared:?}");
+        assert!(others.is_empty(), "{lost} killed, seed {seed}: {others:?}");
+        assert!(!o.truth.fell, "{lost} killed, seed {seed}: fell");
+    }
 }
 
 /// A killed leg-proc's leg is limp, and the walk drags its foot along the ground: on the default

@@ -68,6 +68,8 @@ pub struct NetworkInput<'a> {
     /// Sensed and commanded joint angles (rad).
     pub joint_angle: [f32; JOINTS_PER_LEG],
     pub commanded_angle: [f32; JOINTS_PER_LEG],
+    /// How far the sensed foot is from where it is servoed (m).
+    pub foot_off_target_m: f32,
 }
 
 /// The kinds of check that excite or inhibit a sensor's pain.
@@ -587,7 +589,7 @@ impl LowLevelNetwork {
         } else if in_air && input.now_s - self.command_still_since[j] >= p.follow_settle_s as f64 {
             Some(joint_held(angle - command, p))
         } else if input.phase == StepPhase::Stance && self.frames_in_phase > p.phase_settle_frames {
-            joint_gives_way(angle - command, p).then_some(false)
+            joint_gives_way(angle - command, input.foot_off_target_m, p).then_some(false)
         } else {
             None
         }
@@ -795,6 +797,13 @@ mod tests {
                     filters: &ContactFilters::default(),
                     joint_angle: angles,
                     commanded_angle: commanded,
+                    // The foot moves about 0.1 m for each radian of a joint's error.
+                    foot_off_target_m: 0.1
+                        * angles
+                            .iter()
+                            .zip(&commanded)
+                            .map(|(a, c)| (a - c).abs())
+                            .fold(0.0, f32::max),
                 });
                 self.now_s += dt;
             }

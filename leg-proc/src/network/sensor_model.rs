@@ -153,10 +153,11 @@ pub fn joint_lifted(off: f32, params: &NetworkParams) -> bool {
     off.abs() <= params.follow_swing_rad
 }
 
-/// In stance, a driven joint `off` its command (rad) by more than `follow_stance_rad` gives way
-/// under its load: its actuator is lost (or its potentiometer lies).
-pub fn joint_gives_way(off: f32, params: &NetworkParams) -> bool {
-    off.abs() > params.follow_stance_rad
+/// In stance, a driven joint `off` its command (rad) by more than `follow_stance_rad`, its foot
+/// `foot_off_m` from where it is servoed by more than `follow_stance_m`, gives way under its load:
+/// its actuator is lost (or its potentiometer lies).
+pub fn joint_gives_way(off: f32, foot_off_m: f32, params: &NetworkParams) -> bool {
+    off.abs() > params.follow_stance_rad && foot_off_m > params.follow_stance_m
 }
 
 #[cfg(test)]
@@ -182,8 +183,12 @@ mod tests {
         );
         assert!(joint_held(-0.05, &p) && !joint_held(0.4, &p), "held up, or hanging");
         assert!(
-            !joint_gives_way(0.3, &p) && joint_gives_way(-1.0, &p),
+            !joint_gives_way(0.3, 0.06, &p) && joint_gives_way(-1.0, 0.06, &p),
             "loaded, or folded"
+        );
+        assert!(
+            !joint_gives_way(-0.6, 0.012, &p),
+            "a knee far off its command at the edge of the reach, its foot where it is servoed"
         );
         assert!(
             joint_lifted(-0.05, &p) && !joint_lifted(-0.3, &p),
