@@ -27,6 +27,9 @@ pub(super) struct Cliff {
     /// When a front leg (L1 or R1) last stepped in a hole, and which.
     pub(super) front_hole_s: Option<f64>,
     pub(super) front_hole_leg: Option<usize>,
+    /// That finding was a perch (the foot found ground, lower than usual), not a step into a
+    /// hole or a slip.
+    pub(super) front_hole_perch: bool,
     /// Backing off from a cliff: the front leg held up, and the weight shift once every other
     /// foot is down.
     pub(super) held_up: Option<usize>,
@@ -257,6 +260,7 @@ impl Walker {
                 // A front foot finding no ground again soon after is a cliff: the window counts
                 // from here, not from the hole that started the step back.
                 self.cliff.front_hole_s = Some(now_s);
+                self.cliff.front_hole_perch = false;
             }
             Some(s) if s.done && self.footholds.replacing.iter().all(Option::is_none) => {
                 tracing::warn!(sim_s = now_s, "every foot down: stepping back from the cliff");
@@ -680,6 +684,42 @@ mod tests {
             let sum = (forward.phase_offset[i] + w.gait.phase_offset[i]).rem_euclid(1.0);
             assert!((sum - sum.round()).abs() < 1e-5, "{}: {sum}", Leg::ALL[i]);
         }
+    }
+
+    /// A walker that walks 3 s on flat ground (on the five legs other than `lost`, if any), then
+    /// finds `first` under L1 and, 0.5 s later, `second` under R1: whether the walk backs off
+    /// from a cliff.
+    fn backs_off_after_two_front_findings(lost: Option<Leg>, first: Finding, second: Finding) -> bool {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        if let Some(lost) = lost {
+            walk_on_five_legs(&mut w, lost);
+        }
+        let (mut t, obs) = (0.0, all(true));
+        while t < 3.0 {
+            w.tick(t, &obs);
+            t += DT;
+        }
+        assert_eq!(w.state(), WalkState::Walking);
+        w.on_hole(Leg::L1.index(), t, first);
+        assert_eq!(w.state(), WalkState::Walking, "one front finding is no cliff");
+        w.on_hole(Leg::R1.index(), t + 0.5, second);
+        let backing_off = w.state() == WalkState::BackingOff;
+        assert_eq!(backing_off, w.findings.iter().any(|f| f.0 == Finding::Cliff));
+        backing_off
+    }
+
+    #[test]
+    fn two_front_perches_on_six_legs_are_two_rims_not_a_cliff() {
+        use Finding::{Hole, Perch, Slip};
+        assert!(!backs_off_after_two_front_findings(None, Perch, Perch));
+        for (first, second) in [(Perch, Hole), (Hole, Perch), (Hole, Hole), (Slip, Perch)] {
+            assert!(
+                backs_off_after_two_front_findings(None, first, second),
+                "{first} then {second}"
+            );
+        }
+        // On fewer legs two front perches still make a cliff.
+        assert!(backs_off_after_two_front_findings(Some(Leg::R3), Perch, Perch));
     }
 
     #[test]

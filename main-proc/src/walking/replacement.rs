@@ -212,10 +212,17 @@ impl Walker {
         if leg.is_front() && self.cliff.retreat_until.is_none() && !self.only_front_leg(i) {
             // Repeated holes at the front, on either side, mean the ground ahead is gone. (With
             // one front leg left, its repeats are the two rims of one hole as often: it tries its
-            // footholds, and runs out of them at a cliff.)
+            // footholds, and runs out of them at a cliff.) On six legs two perches are not
+            // enough: each foot found ground there, and at twice the default noise two false
+            // perches of one front foot fall within the window now and then; one of the two
+            // must have found no ground or slipped. (On fewer legs the walk stops there as
+            // before: walking on from two perches there made more falls than false cliffs saved.)
+            let perch = finding == Finding::Perch;
             let previous = self.cliff.front_hole_s.replace(now_s);
+            let previous_perch = std::mem::replace(&mut self.cliff.front_hole_perch, perch);
             self.cliff.front_hole_leg = Some(i);
-            if previous.is_some_and(|t| now_s - t <= window) {
+            let two_perches = perch && previous_perch && self.gait.on_every_leg();
+            if previous.is_some_and(|t| now_s - t <= window) && !two_perches {
                 return self.stop_at_cliff(i, now_s);
             }
         }
