@@ -29,10 +29,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use ipc_types::{CHANNELS_PER_LEG, Channel, LEG_COUNT, Leg};
-use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledSignal};
+use robot_model::schedule::{FaultSchedule, ProcessAction};
 use robot_model::{StackConfig, World};
 use system_tests::fall_witness::{AtDrop, CAUSE_WINDOW_S, DropEvent, DropSite, FallWitness};
-use system_tests::{Outcome, leg_of_process_event, walk_schedule};
+use system_tests::{Outcome, leg_of_process_event, leg_proc_event_at, walk_schedule};
 
 /// What a foot last did at a drop before a fall, and the rim landing before it.
 type Cause = Option<(AtDrop, Option<AtDrop>)>;
@@ -76,12 +76,9 @@ fn parse_kills(spec: &str) -> Result<Vec<Kill>, String> {
 fn with_kill(schedule: &FaultSchedule, kill: Option<Kill>) -> FaultSchedule {
     let mut schedule = schedule.clone();
     if let Some((leg, at_s)) = kill {
-        schedule.process_events.push(ScheduledSignal {
-            at_s,
-            action: ProcessAction::Kill,
-            process: format!("leg-{leg}"),
-            line: 0,
-        });
+        schedule
+            .process_events
+            .push(leg_proc_event_at(at_s, leg, ProcessAction::Kill));
         schedule.process_events.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
     }
     schedule
@@ -256,7 +253,7 @@ fn main() {
     r.sort_by(|x, y| {
         (x.kill.map(|(l, t)| (l.index(), t)), x.seed)
             .partial_cmp(&(y.kill.map(|(l, t)| (l.index(), t)), y.seed))
-            .unwrap()
+            .expect("kill times are finite")
     });
     let n = r.len();
     let fell = r.iter().filter(|x| x.outcome.truth.fell).count();

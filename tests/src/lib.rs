@@ -404,6 +404,17 @@ pub fn fault_at(
     }
 }
 
+/// A process event `action` of `leg`'s leg-proc at `at_s`, as a timeline holds it (the inverse
+/// of [`leg_of_process_event`]).
+pub fn leg_proc_event_at(at_s: f64, leg: Leg, action: ProcessAction) -> ScheduledSignal {
+    ScheduledSignal {
+        at_s,
+        action,
+        process: format!("leg-{leg}"),
+        line: 0,
+    }
+}
+
 /// A row of the paper's Fig 8 for L1: which of its ground-contact sensors work.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Fig8Sensors {

@@ -410,15 +410,10 @@ fn walk_with_killed(
     at_s: f64,
     watch: &mut dyn FnMut(&system_tests::LegFrame),
 ) -> system_tests::Outcome {
-    use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledSignal};
+    use robot_model::schedule::{FaultSchedule, ProcessAction};
     let schedule = FaultSchedule {
         events: Vec::new(),
-        process_events: vec![ScheduledSignal {
-            at_s,
-            action: ProcessAction::Kill,
-            process: format!("leg-{leg}"),
-            line: 0,
-        }],
+        process_events: vec![system_tests::leg_proc_event_at(at_s, leg, ProcessAction::Kill)],
     };
     system_tests::walk_schedule(world, config, seconds, seed, &schedule, watch)
 }
@@ -436,10 +431,11 @@ fn a_loaded_leg_beside_a_lost_middle_leg_is_not_declared_broken_at_the_edge_of_i
     let config = StackConfig::default();
     let runs = vec![(Leg::L2, 8.1, 1u64), (Leg::L2, 8.1, 8), (Leg::R2, 5.0, 8)];
     let results = in_parallel(runs, |(lost, at_s, seed)| {
-        let mut declared = Vec::new();
+        // The first sensor of another leg declared broken: its leg, channels and time.
+        let mut declared = None;
         let o = walk_with_killed(&world, &config, 20.0, seed, lost, at_s, &mut |f| {
-            if f.leg != lost && f.out.broken_channels != 0 && declared.is_empty() {
-                declared.push(format!("{} {:#x} at {:.2} s", f.leg, f.out.broken_channels, f.sim_s));
+            if f.leg != lost && f.out.broken_channels != 0 {
+                declared.get_or_insert_with(|| format!("{} {:#x} at {:.2} s", f.leg, f.out.broken_channels, f.sim_s));
             }
         });
         (lost, seed, o, declared)
@@ -454,7 +450,7 @@ fn a_loaded_leg_beside_a_lost_middle_leg_is_not_declared_broken_at_the_edge_of_i
             "{lost} killed, seed {seed}: {} m walked, sensors declared broken on the other legs: {declared:?}",
             o.body_position[0]
         );
-        assert!(declared.is_empty(), "{lost} killed, seed {seed}: {declared:?}");
+        assert!(declared.is_none(), "{lost} killed, seed {seed}: {declared:?}");
         assert!(others.is_empty(), "{lost} killed, seed {seed}: {others:?}");
         assert!(!o.truth.fell, "{lost} killed, seed {seed}: fell");
     }
@@ -524,22 +520,19 @@ fn a_limp_legs_foot_is_side_stepped_clear_of_a_hole_the_front_feet_found() {
 /// had) is brought back through retry and reintegration, and the walk is on six legs again.
 #[test]
 fn a_killed_or_stopped_leg_proc_in_the_closed_loop_is_lesioned_and_once_back_reintegrated() {
-    use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledSignal};
+    use robot_model::schedule::{FaultSchedule, ProcessAction};
     let (fail_s, back_s, seconds) = (6.0, 14.0, 26.0);
     let runs = [
         (Leg::L2, ProcessAction::Kill, ProcessAction::Restart, 3u64),
         (Leg::R1, ProcessAction::Stop, ProcessAction::Cont, 4),
     ];
     let results = in_parallel(runs.to_vec(), |(leg, fail, back, seed)| {
-        let signal = |at_s: f64, action: ProcessAction| ScheduledSignal {
-            at_s,
-            action,
-            process: format!("leg-{leg}"),
-            line: 0,
-        };
         let schedule = FaultSchedule {
             events: Vec::new(),
-            process_events: vec![signal(fail_s, fail), signal(back_s, back)],
+            process_events: vec![
+                system_tests::leg_proc_event_at(fail_s, leg, fail),
+                system_tests::leg_proc_event_at(back_s, leg, back),
+            ],
         };
         let mut usable_at = Vec::new();
         let o = system_tests::walk_schedule(&flat(), &StackConfig::default(), seconds, seed, &schedule, &mut |f| {
