@@ -187,6 +187,10 @@ pub struct LegStatus {
     pub duty: [f32; JOINTS_PER_LEG],
     /// Per channel, the DC offset recalibration has found (counts, subtracted from the reading).
     pub offset_counts: [f32; CHANNELS_PER_LEG],
+    /// The foot's vertical load by the leg's strain gauge (N; its `broken_channels` bit says
+    /// whether the gauge can be believed). A foot sliding off a rim leaves its load behind.
+    pub foot_load_n: f32,
+    pub reserved3: [u8; 4],
 }
 
 impl LegStatus {
@@ -203,6 +207,7 @@ impl LegStatus {
         check_finite("leg status", "foot_position", &self.foot_position)?;
         check_range("leg status", "duty", &self.duty, -1.0, 1.0)?;
         check_finite("leg status", "offset_counts", &self.offset_counts)?;
+        check_finite("leg status", "foot_load_n", &[self.foot_load_n])?;
         if let Some(&pain) = self.pain.iter().find(|p| **p > MAX_PAIN) {
             return Err(InvalidMessage::BadCode {
                 message: "leg status",
@@ -852,6 +857,8 @@ crate::plain!(LegStatus {
     foot_position: [f32; 3],
     duty: [f32; JOINTS_PER_LEG],
     offset_counts: [f32; CHANNELS_PER_LEG],
+    foot_load_n: f32,
+    reserved3: [u8; 4],
 });
 crate::plain!(InjuryMessage {
     stamp: Stamp,
@@ -1007,7 +1014,7 @@ mod tests {
         assert_eq!(size_of::<Stamp>(), 24);
         assert_eq!(size_of::<SensorFrame>(), 40);
         assert_eq!(size_of::<ServoCommand>(), 48);
-        assert_eq!(size_of::<LegStatus>(), 136);
+        assert_eq!(size_of::<LegStatus>(), 144);
         assert_eq!(size_of::<InjuryMessage>(), 32);
         assert_eq!(size_of::<SensorInjury>(), 32);
         assert_eq!(size_of::<LegLesion>(), 32);
@@ -1032,6 +1039,17 @@ mod tests {
         };
         let err = cmd.validate().unwrap_err().to_string();
         assert!(err.contains("duty") && err.contains("NaN"), "{err}");
+    }
+
+    #[test]
+    fn a_leg_status_with_a_nan_foot_load_is_rejected_with_its_field_named() {
+        let status = LegStatus {
+            leg: 1,
+            foot_load_n: f32::NAN,
+            ..Default::default()
+        };
+        let err = status.validate().unwrap_err().to_string();
+        assert!(err.contains("foot_load_n") && err.contains("NaN"), "{err}");
     }
 
     #[test]

@@ -9,7 +9,7 @@ use crate::NameError;
 use crate::names::Leg;
 
 /// Bumped whenever a payload's layout changes (see the size test in `msg`).
-pub const LAYOUT_VERSION: u32 = 8;
+pub const LAYOUT_VERSION: u32 = 9;
 
 /// The namespace used when none is given.
 pub const DEFAULT_NAMESPACE: &str = "default";
@@ -266,12 +266,12 @@ mod tests {
         let ns = Namespace::new("t-42").unwrap();
         assert_eq!(
             ns.service_name(Topic::Sensor(Leg::R2)),
-            "hannibal/v8/t-42/leg/R2/sensor"
+            "hannibal/v9/t-42/leg/R2/sensor"
         );
-        assert_eq!(ns.event_name(Topic::Servo), "hannibal/v8/t-42/servo/event");
-        assert_eq!(ns.service_name(Topic::FindingVerdict), "hannibal/v8/t-42/truth/finding");
-        assert_eq!(ns.service_name(Topic::Finding), "hannibal/v8/t-42/walk-finding");
-        assert_eq!(ns.service_name(Topic::AppliedFault), "hannibal/v8/t-42/truth/fault");
+        assert_eq!(ns.event_name(Topic::Servo), "hannibal/v9/t-42/servo/event");
+        assert_eq!(ns.service_name(Topic::FindingVerdict), "hannibal/v9/t-42/truth/finding");
+        assert_eq!(ns.service_name(Topic::Finding), "hannibal/v9/t-42/walk-finding");
+        assert_eq!(ns.service_name(Topic::AppliedFault), "hannibal/v9/t-42/truth/fault");
         assert_eq!(ns.file_prefix(), "hannibal_t-42_");
         assert_eq!(ns.node_name("leg-L1"), "hannibal/t-42/leg-L1");
     }

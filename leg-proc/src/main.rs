@@ -185,6 +185,7 @@ fn run(args: &Args, config: StackConfig) -> Result<()> {
                 foot_position: out.sensed.foot,
                 duty: out.duty,
                 offset_counts: out.offset_counts,
+                foot_load_n: out.sensed.gauge[1],
                 ..Default::default()
             })
             .context("leg status")?;

@@ -108,6 +108,16 @@ impl GyroHeading {
         *self.turn.get_or_insert(0.0) += wrap(yaw(*attitude) - before);
     }
 
+    /// The body's roll and pitch by the integrated rates (rad; they drift: what the gyro adds to
+    /// the inclinometer is their change over a short time), once it has a reading.
+    pub fn roll_pitch(&self) -> Option<(f64, f64)> {
+        let [w, x, y, z] = self.attitude?;
+        Some((
+            (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y)),
+            (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin(),
+        ))
+    }
+
     /// The body's turn since this was last called (rad, counter-clockwise), or `None` if no
     /// reading came since.
     pub fn take_turn(&mut self) -> Option<f64> {

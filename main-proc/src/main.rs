@@ -18,7 +18,7 @@ use ipc_types::{Joint, LEG_COUNT, Leg, Topic, monotonic_ns};
 use main_proc::gait::leg_bits;
 use main_proc::lesion::{LesionEvent, LesionState, Lesions};
 use main_proc::liveness::{Change, Liveness};
-use main_proc::observer::{LegReport, Observer};
+use main_proc::observer::{LegReport, Observer, believed_load};
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::StackConfig;
 use tracing::{info, warn};
@@ -196,6 +196,7 @@ fn run(args: &Args, config: StackConfig, started: &[Leg], upward: &mut LatencyLo
                 foot: s.foot_position,
                 contact_sensors: s.contact_sensors_used,
                 shoulder_duty: s.duty[Joint::Shoulder.index()],
+                load_n: believed_load(s.broken_channels, s.foot_load_n),
             });
             observer.observe(i, report)
         });

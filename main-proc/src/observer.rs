@@ -7,7 +7,7 @@
 //! level frame uses its filtered attitude ([`Inclinometer`]): a median of three frames, which
 //! drops a single glitch, then a first-order low-pass.
 
-use ipc_types::{LEG_COUNT, Leg};
+use ipc_types::{Channel, Joint, LEG_COUNT, Leg};
 use robot_model::StackConfig;
 use robot_model::calibration::InclinometerCalibration;
 use robot_model::kinematics::{LegKinematics, Vec3, level_height};
@@ -69,6 +69,45 @@ impl Inclinometer {
     }
 }
 
+/// The body's roll and pitch for a check that must see a tilt at once: the filtered
+/// inclinometer's (right on average, but its filter's time late) with the gyro's change of
+/// attitude over that time added. A complementary filter: the gyro's integrated roll and pitch,
+/// high-passed by the inclinometer's own low-pass, carries what the low-pass has not yet let
+/// through, and the gyro's slow drift does not pass.
+#[derive(Debug, Clone)]
+pub struct QuickTilt {
+    /// Time constant of the inclinometer's low-pass (s).
+    filter_s: f64,
+    /// The gyro's roll and pitch low-passed as the inclinometer is (rad), and when (s).
+    gyro_low_passed: Option<((f64, f64), f64)>,
+}
+
+impl QuickTilt {
+    pub fn new(filter_s: f64) -> Self {
+        QuickTilt {
+            filter_s: filter_s.max(1e-6),
+            gyro_low_passed: None,
+        }
+    }
+
+    /// Takes the filtered inclinometer's roll and pitch and the gyro's integrated ones (rad) at
+    /// simulation time `now_s`; returns the quick roll and pitch (rad).
+    pub fn update(&mut self, inclined: (f32, f32), gyro: (f64, f64), now_s: f64) -> (f32, f32) {
+        let low = match self.gyro_low_passed {
+            Some((old, t)) => {
+                let a = ((now_s - t).max(0.0) / self.filter_s).min(1.0);
+                (old.0 + a * (gyro.0 - old.0), old.1 + a * (gyro.1 - old.1))
+            }
+            None => gyro,
+        };
+        self.gyro_low_passed = Some((low, now_s));
+        (
+            inclined.0 + (gyro.0 - low.0) as f32,
+            inclined.1 + (gyro.1 - low.1) as f32,
+        )
+    }
+}
+
 /// The mean of a foot's sensed positions since it last found the ground, over at most a window
 /// of frames: a planted foot hardly moves, so the mean keeps its place and drops most of the
 /// potentiometers' noise; a foot in the air is taken as it is sensed.
@@ -117,11 +156,21 @@ pub struct Observer {
     neutral_x: [f32; LEG_COUNT],
     inclinometer: Inclinometer,
     roll_pitch: (f32, f32),
+    /// The quick level frame of the slip check (`None` without the gyro: the filtered one).
+    quick_tilt: Option<QuickTilt>,
+    quick_roll_pitch: (f32, f32),
     /// The gyro's heading, `None` if leg odometry takes the turn from the feet alone
     /// (`gait.heading_from_gyro` false).
     gyro: Option<GyroHeading>,
     planted: [PlantedFoot; LEG_COUNT],
     foot_window: usize,
+    /// Per leg: its planted foot's mean over the slip check's shorter window.
+    slip_feet: [PlantedFoot; LEG_COUNT],
+    slip_foot_window: usize,
+    /// Per leg: its last loads (N) over that window, newest at `loads_next`, `loads_len` of them.
+    loads: [[f32; MAX_FOOT_WINDOW]; LEG_COUNT],
+    loads_len: [usize; LEG_COUNT],
+    loads_next: [usize; LEG_COUNT],
 }
 
 /// One leg's report, as its leg status carries it.
@@ -135,6 +184,17 @@ pub struct LegReport {
     pub contact_sensors: u8,
     /// The shoulder servo's duty cycle (−1 to 1).
     pub shoulder_duty: f32,
+    /// The foot's vertical load by the leg's strain gauge (N); `None` if that gauge is declared
+    /// broken.
+    pub load_n: Option<f32>,
+}
+
+/// The foot's vertical load as a leg status reports it (N): `None` if the strain gauge it comes
+/// from (the shoulder's force channel) is declared broken (`broken_channels`, one bit per
+/// channel).
+pub fn believed_load(broken_channels: u16, load_n: f32) -> Option<f32> {
+    let gauge = Channel::force_of(Joint::Shoulder).index();
+    (broken_channels >> gauge & 1 == 0).then_some(load_n)
 }
 
 impl Observer {
@@ -145,20 +205,34 @@ impl Observer {
             }),
             inclinometer: Inclinometer::new(config),
             roll_pitch: (0.0, 0.0),
+            quick_tilt: config
+                .gait
+                .heading_from_gyro
+                .then(|| QuickTilt::new(config.gait.inclinometer_filter_s as f64)),
+            quick_roll_pitch: (0.0, 0.0),
             gyro: config
                 .gait
                 .heading_from_gyro
                 .then(|| GyroHeading::new(config.sensors.gyro_counts_per_dps)),
             planted: std::array::from_fn(|_| PlantedFoot::new()),
             foot_window: config.gait.foot_average_frames as usize,
+            slip_feet: std::array::from_fn(|_| PlantedFoot::new()),
+            slip_foot_window: config.gait.slip_foot_frames as usize,
+            loads: [[0.0; MAX_FOOT_WINDOW]; LEG_COUNT],
+            loads_len: [0; LEG_COUNT],
+            loads_next: [0; LEG_COUNT],
         }
     }
 
     /// Takes the body frame's inclinometer and gyro readings at simulation time `now_s`.
     pub fn body_frame(&mut self, roll_counts: u8, pitch_counts: u8, rate_counts: [i16; 3], now_s: f64) {
         self.roll_pitch = self.inclinometer.update(roll_counts, pitch_counts, now_s);
+        self.quick_roll_pitch = self.roll_pitch;
         if let Some(gyro) = &mut self.gyro {
             gyro.update(rate_counts, self.roll_pitch, now_s);
+            if let (Some(quick), Some(gyro_tilt)) = (&mut self.quick_tilt, gyro.roll_pitch()) {
+                self.quick_roll_pitch = quick.update(self.roll_pitch, gyro_tilt, now_s);
+            }
         }
     }
 
@@ -173,16 +247,36 @@ impl Observer {
     pub fn observe(&mut self, i: usize, report: Option<LegReport>) -> LegObservation {
         let Some(r) = report else {
             self.planted[i].update([0.0; 3], false, self.foot_window);
+            self.slip_feet[i].update([0.0; 3], false, self.slip_foot_window);
+            (self.loads_len[i], self.loads_next[i]) = (0, 0);
             return LegObservation::default();
         };
         let foot = self.planted[i].update(r.foot, r.ground_contact, self.foot_window);
         let (roll, pitch) = self.roll_pitch;
+        let slip_foot = self.slip_feet[i].update(r.foot, r.ground_contact, self.slip_foot_window);
+        let (quick_roll, quick_pitch) = self.quick_roll_pitch;
+        let window = self.slip_foot_window.clamp(1, MAX_FOOT_WINDOW);
+        let foot_load_n = match r.load_n {
+            Some(load) => {
+                self.loads[i][self.loads_next[i]] = load;
+                self.loads_next[i] = (self.loads_next[i] + 1) % window;
+                self.loads_len[i] = (self.loads_len[i] + 1).min(window);
+                let n = self.loads_len[i];
+                Some(self.loads[i][..n].iter().sum::<f32>() / n as f32)
+            }
+            None => {
+                (self.loads_len[i], self.loads_next[i]) = (0, 0);
+                None
+            }
+        };
         LegObservation {
             alive: true,
             ground_contact: r.ground_contact,
             step_in_hole: r.step_in_hole,
             foot_dx: foot[0] - self.neutral_x[i],
             foot_z_level: level_height(foot, roll, pitch),
+            foot_z_quick: level_height(slip_foot, quick_roll, quick_pitch),
+            foot_load_n,
             foot,
             foot_z_above_mean: r.foot[2] - foot[2],
             contact_sensors: r.contact_sensors,
@@ -206,6 +300,7 @@ mod tests {
                 foot: [0.2, 0.18, z],
                 contact_sensors: 3,
                 shoulder_duty: 0.0,
+                load_n: None,
             })
         };
         assert_eq!(o.observe(0, report(-0.05, false)).foot[2], -0.05);
@@ -229,5 +324,73 @@ mod tests {
         }
         let (roll, pitch) = inc.update(255, 0, t);
         assert!((roll.to_degrees() - 2.0).abs() < 0.4 && (pitch.to_degrees() + 3.0).abs() < 1.5);
+    }
+
+    #[test]
+    fn the_quick_tilt_follows_a_fast_tilt_at_once_and_keeps_the_inclinometers_level_against_gyro_drift() {
+        const TAU: f64 = 0.1;
+        const DT: f64 = 0.005;
+        let mut quick = QuickTilt::new(TAU);
+        // The body pitches by 3 degrees in 50 ms (a foot sliding off a rim), then stands. The
+        // gyro's integrated pitch starts 0.5 degrees off and drifts by 0.2 degrees a second.
+        let true_pitch = |t: f64| 3f64.to_radians() * ((t - 1.0) / 0.05).clamp(0.0, 1.0);
+        let gyro_pitch = |t: f64| true_pitch(t) + 0.5f64.to_radians() + 0.2f64.to_radians() * t;
+        let mut inclined = 0.0f64;
+        let mut t = 0.0;
+        let mut at_end_of_tilt = None;
+        while t < 3.0 {
+            inclined += DT / TAU * (true_pitch(t) - inclined);
+            let (_, pitch) = quick.update((0.0, inclined as f32), (0.0, gyro_pitch(t)), t);
+            if (t - 1.05).abs() < DT / 2.0 {
+                at_end_of_tilt = Some((pitch as f64, inclined));
+            }
+            t += DT;
+        }
+        let (quick_pitch, inclined_pitch) = at_end_of_tilt.unwrap();
+        let target = 3f64.to_radians();
+        assert!(
+            (target - inclined_pitch).to_degrees() > 1.0,
+            "the inclinometer lags: {inclined_pitch}"
+        );
+        assert!(
+            (target - quick_pitch).abs().to_degrees() < 0.2,
+            "{}",
+            quick_pitch.to_degrees()
+        );
+        let (_, settled) = quick.update((0.0, inclined as f32), (0.0, gyro_pitch(t)), t);
+        assert!(
+            (settled as f64 - target).abs().to_degrees() < 0.1,
+            "the gyro's offset and drift do not pass: {}",
+            settled.to_degrees()
+        );
+    }
+
+    #[test]
+    fn a_foots_load_is_its_mean_over_the_slip_window_and_unknown_once_its_gauge_is_declared_broken() {
+        let config = StackConfig::default();
+        let window = config.gait.slip_foot_frames as usize;
+        let mut o = Observer::new(&config);
+        let report = |load_n: Option<f32>| {
+            Some(LegReport {
+                ground_contact: true,
+                foot: [0.2, 0.18, -0.09],
+                contact_sensors: 3,
+                load_n,
+                ..Default::default()
+            })
+        };
+        for _ in 0..window {
+            o.observe(0, report(Some(12.0)));
+        }
+        let mut load = None;
+        for _ in 0..window - 1 {
+            load = o.observe(0, report(Some(0.0))).foot_load_n;
+        }
+        let expected = 12.0 / window as f32;
+        assert!((load.unwrap() - expected).abs() < 1e-5, "{load:?}");
+        assert_eq!(o.observe(0, report(None)).foot_load_n, None);
+        let gauge = Channel::force_of(Joint::Shoulder).index();
+        assert_eq!(believed_load(1 << gauge, 12.0), None);
+        assert_eq!(believed_load(1 << Channel::Ankle.index(), 12.0), Some(12.0));
     }
 }

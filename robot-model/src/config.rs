@@ -757,6 +757,16 @@ pub struct GaitParams {
     /// the ground, over at most this many frames (40 ms): a fifth of the noise of one frame's
     /// potentiometers, for a foot that moves a millimetre in that time.
     pub foot_average_frames: u32,
+    /// The slip check against two other feet (one tripod alone on the ground) takes each foot's
+    /// place as the mean of its sensed places over at most this many frames (20 ms), in a level
+    /// frame that follows the body's tilt at once (the filtered inclinometer with the gyro's
+    /// change of attitude added): a foot sliding off a rim tips the body with it, and the
+    /// filtered inclinometer alone saw that only when the body was nearly down. The planted
+    /// foot's longer mean would lag that frame.
+    pub slip_foot_frames: u32,
+    /// A supporting foot that sinks below the others while its strain gauge still reads more
+    /// than this vertical load (the mean over `slip_foot_frames`) has not slipped (N).
+    pub slip_load_n: f32,
     /// A supporting foot must be seen sunk below the others this many frames in a row to have
     /// slipped (one noisy frame is not a slip).
     pub slip_frames: u32,
@@ -901,6 +911,8 @@ impl Default for GaitParams {
             perch_new_gait_allowance_m: 0.003,
             inclinometer_filter_s: 0.1,
             foot_average_frames: 8,
+            slip_foot_frames: 4,
+            slip_load_n: 3.0,
             slip_frames: 3,
             heading_gain: 1.0,
             heading_max_correction: 0.3,

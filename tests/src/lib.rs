@@ -14,7 +14,7 @@ use ipc_types::msg::Stamp;
 use ipc_types::{Finding, LEG_COUNT, Leg};
 use leg_proc::controller::{LegController, LegOutput};
 use main_proc::lesion::{LesionEvent, Lesions};
-use main_proc::observer::{LegReport, Observer};
+use main_proc::observer::{LegReport, Observer, believed_load};
 use main_proc::odometry::LegOdometry;
 use main_proc::walking::{LegObservation, Walker};
 use robot_model::schedule::{FaultSchedule, ProcessAction, ScheduledFault, ScheduledSignal};
@@ -295,6 +295,7 @@ pub fn walk_schedule(
                     foot: out.sensed.foot,
                     contact_sensors: out.contact.sensors_used,
                     shoulder_duty: out.duty[ipc_types::Joint::Shoulder.index()],
+                    load_n: believed_load(out.broken_channels, out.sensed.gauge[1]),
                 }),
             );
         }

@@ -353,8 +353,10 @@ mod tests {
             let slip = w.hole_replacements == 1 && t > 3.0 && phase(&cmds[r1]) == StepPhase::Swing;
             if slip && w.state() == WalkState::Walking {
                 obs[l1].foot_z_level = standing_on_flat_ground()[l1].foot_z_level - 0.03;
+                obs[l1].foot_z_quick = standing_on_flat_ground()[l1].foot_z_quick - 0.03;
             } else {
                 obs[l1].foot_z_level = standing_on_flat_ground()[l1].foot_z_level;
+                obs[l1].foot_z_quick = standing_on_flat_ground()[l1].foot_z_quick;
             }
             if w.state() == WalkState::BackingOff
                 && phase(&cmds[r1]) == StepPhase::StepDown

@@ -60,6 +60,13 @@ pub struct LegObservation {
     /// Sensed foot height in a level frame at the body (the foot turned by the filtered
     /// inclinometer's roll and pitch) (m).
     pub foot_z_level: f32,
+    /// The same in a level frame that follows the body's tilt at once: the filtered
+    /// inclinometer's roll and pitch with the gyro's change of them over the filter's time
+    /// added (a complementary filter) (m).
+    pub foot_z_quick: f32,
+    /// The foot's vertical load by its strain gauge, the mean over the slip check's window (N);
+    /// `None` if the gauge is declared broken or not reported.
+    pub foot_load_n: Option<f32>,
     /// Sensed foot position in the body frame (m): for a foot with ground contact, the mean of
     /// its sensed places since it landed (see `crate::observer`).
     pub foot: [f32; 3],
@@ -457,6 +464,7 @@ mod testing {
                 ground_contact: true,
                 foot,
                 foot_z_level: foot[2],
+                foot_z_quick: foot[2],
                 ..Default::default()
             }
         })

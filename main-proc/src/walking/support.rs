@@ -441,9 +441,11 @@ impl Walker {
     /// True if supporting foot `i` has sunk by more than the slip depth below where it stood
     /// earlier in this stance, against the other supporting feet. With three or more others, its
     /// height is taken above the plane through them, in the body frame (which needs no
-    /// inclinometer: the body's tilt does not change it); with two, in the level frame against
-    /// their mean. Each foot is compared with itself: a leg whose sensors read it a few
-    /// millimetres low is not slipping.
+    /// inclinometer: the body's tilt does not change it); with two, in the quick level frame
+    /// (`LegObservation::foot_z_quick`) against their mean: a foot sliding off a rim tips the body
+    /// with it, which the filtered inclinometer alone shows only once the body is nearly down.
+    /// Each foot is compared with itself: a leg whose sensors read it a few millimetres low is
+    /// not slipping.
     pub(super) fn sank_below_support(
         &mut self,
         i: usize,
@@ -457,7 +459,7 @@ impl Walker {
         // contact not decided, is not yet on it).
         for j in (0..LEG_COUNT).filter(|&j| j != i && supporting[j] && legs[j].ground_contact) {
             feet[others] = legs[j].foot;
-            level_sum += legs[j].foot_z_level;
+            level_sum += legs[j].foot_z_quick;
             others += 1;
             reference |= 1 << j;
         }
@@ -465,7 +467,7 @@ impl Walker {
             Some(h) if others >= 3 => h,
             // (Three or more feet near a line, on one side of the body, leave nothing to judge
             // by: the level frame lags a body that rolls over them.)
-            _ if others == 2 => legs[i].foot_z_level - level_sum / others as f32,
+            _ if others == 2 => legs[i].foot_z_quick - level_sum / others as f32,
             _ => return false,
         };
         let forget = self.params.support_slip_m * dt as f32 / self.params.slip_window_s;
@@ -523,7 +525,11 @@ impl Walker {
             if !supporting[i] {
                 self.support.stance_height[i] = None;
             }
-            let sunk = supporting[i] && self.sank_below_support(i, dt, &supporting, legs);
+            // A foot that slides off a rim leaves its load behind. One that sinks against the
+            // others while it still carries load stands where it stood: one of the others rose
+            // (the body tipping off a foot whose contact is not yet decided lost).
+            let loaded = legs[i].foot_load_n.is_some_and(|l| l > self.params.slip_load_n);
+            let sunk = supporting[i] && self.sank_below_support(i, dt, &supporting, legs) && !loaded;
             self.support.sunk_frames[i] = if sunk { self.support.sunk_frames[i] + 1 } else { 0 };
         }
         for i in (0..LEG_COUNT).filter(|&i| supporting[i]) {
@@ -1168,6 +1174,7 @@ mod tests {
                 // Mid-swing of one tripod, a foot of the other slips 3 cm down into a hole.
                 let slipped = (0..LEG_COUNT).find(|i| phase(&cmds[*i]) == StepPhase::Stance).unwrap();
                 obs[slipped].foot_z_level -= 0.03;
+                obs[slipped].foot_z_quick -= 0.03;
                 obs[slipped].foot[2] -= 0.03;
                 // One frame is not yet a slip (it could be noise); a few in a row are.
                 let mut next = w.tick(t + DT, &obs);
@@ -1186,6 +1193,7 @@ mod tests {
                 );
                 caught = true;
                 obs[slipped].foot_z_level += 0.03;
+                obs[slipped].foot_z_quick += 0.03;
                 obs[slipped].foot[2] += 0.03;
             }
             t += DT;
@@ -1199,6 +1207,62 @@ mod tests {
             w.footholds.replacing,
             w.support.catching
         );
+    }
+
+    /// Mid-swing of one tripod, `sink` lowers a supporting foot of the other (the tripod carries
+    /// the body alone: two other feet down) and holds it there for a few frames more than a slip
+    /// takes: whether the walk took it for a slip (the foot re-placed).
+    fn slips_when(sink: impl Fn(&mut LegObservation)) -> bool {
+        let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
+        let mut obs = standing_on_flat_ground();
+        let mut t = 0.0;
+        while t < 4.0 {
+            let cmds = w.tick(t, &obs);
+            for i in 0..LEG_COUNT {
+                obs[i].ground_contact = matches!(phase(&cmds[i]), StepPhase::StepDown | StepPhase::Stance);
+            }
+            if t > 2.0 && (0..LEG_COUNT).any(|i| phase(&cmds[i]) == StepPhase::Swing) {
+                let foot = (0..LEG_COUNT).find(|i| phase(&cmds[*i]) == StepPhase::Stance).unwrap();
+                sink(&mut obs[foot]);
+                let mut next = cmds;
+                for k in 1..=GaitParams::default().slip_frames + 2 {
+                    next = w.tick(t + k as f64 * DT, &obs);
+                }
+                return phase(&next[foot]) != StepPhase::Stance;
+            }
+            t += DT;
+        }
+        panic!("no tripod swung");
+    }
+
+    #[test]
+    fn a_foot_sinking_against_two_others_is_judged_in_the_level_frame_that_follows_the_tilt_at_once() {
+        assert!(slips_when(|o| o.foot_z_quick -= 0.03));
+        assert!(
+            !slips_when(|o| o.foot_z_level -= 0.03),
+            "the filtered frame alone is not what the slip check judges by"
+        );
+    }
+
+    #[test]
+    fn a_foot_that_still_carries_its_load_as_it_sinks_against_the_others_has_not_slipped() {
+        let sink = |load_n: Option<f32>| {
+            move |o: &mut LegObservation| {
+                o.foot_z_quick -= 0.03;
+                o.foot_z_level -= 0.03;
+                o.foot_load_n = load_n;
+            }
+        };
+        let slip_load_n = GaitParams::default().slip_load_n;
+        assert!(
+            !slips_when(sink(Some(slip_load_n + 5.0))),
+            "the body tipped off another foot"
+        );
+        assert!(
+            slips_when(sink(Some(0.5))),
+            "a foot that slid off a rim carries nothing"
+        );
+        assert!(slips_when(sink(None)), "a broken gauge does not hide a slip");
     }
 
     #[test]
@@ -1240,6 +1304,7 @@ mod tests {
             };
             obs[r1].foot[2] = ground.foot[2] + height;
             obs[r1].foot_z_level = ground.foot_z_level + height;
+            obs[r1].foot_z_quick = ground.foot_z_quick + height;
             t += DT;
         }
         assert_eq!(coming_down, Some(10), "the scenario happened");
@@ -1266,6 +1331,7 @@ mod tests {
                 // the front, so R1 comes down on ground it stood on, not where it is; L2, far
                 // behind the edge, comes straight down.
                 obs[l1].foot_z_level -= 0.03;
+                obs[l1].foot_z_quick -= 0.03;
                 obs[l1].foot[2] -= 0.03;
                 let mut next = cmds;
                 for k in 1..=params.slip_frames {
@@ -1303,6 +1369,7 @@ mod tests {
                 obs[r1].foot[0] += r1_ahead_m;
                 obs[r1].foot_z_level -= r1_low_m;
                 obs[l1].foot_z_level -= 0.03;
+                obs[l1].foot_z_quick -= 0.03;
                 obs[l1].foot[2] -= 0.03;
                 for _ in 1..=params.slip_frames {
                     t += DT;
