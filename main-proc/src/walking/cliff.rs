@@ -36,6 +36,8 @@ pub(super) struct Cliff {
     pub(super) shift: Option<WeightShift>,
     /// Walking backwards from a cliff until the step-cycle clock reaches this value.
     pub(super) retreat_until: Option<f64>,
+    /// The step cycles of a retreat that a gait change cut short: walked once the new gait walks.
+    pub(super) retreat_left: Option<f64>,
     /// Backing off from one front foot's hole, not a cliff: once the held foot is down, the walk
     /// goes on ([`Walker::step_back_from_hole`]).
     pub(super) walk_on: bool,
@@ -265,19 +267,44 @@ impl Walker {
             Some(s) if s.done && self.footholds.replacing.iter().all(Option::is_none) => {
                 tracing::warn!(sim_s = now_s, "every foot down: stepping back from the cliff");
                 self.cliff.shift = None;
-                // The gait restarts from a touch-down: on six legs where one tripod has just
-                // landed and the other is about to lift; on fewer, run backwards.
-                let touch_down = self.next_touch_down(self.clock);
-                if (0..LEG_COUNT).all(|i| self.in_walk(i)) {
-                    self.clock = touch_down;
-                } else {
-                    self.reverse_gait(touch_down);
-                }
-                self.cliff.retreat_until =
-                    Some(self.next_touch_down(self.clock + self.params.cliff_retreat_cycles as f64));
+                self.step_back_for(self.params.cliff_retreat_cycles as f64);
             }
             _ => {}
         }
+    }
+
+    /// Walks backwards from the cliff for `cycles` step cycles. The gait restarts from a
+    /// touch-down: on six legs where one tripod has just landed and the other is about to lift;
+    /// on fewer, run backwards.
+    fn step_back_for(&mut self, cycles: f64) {
+        let touch_down = self.next_touch_down(self.clock);
+        if (0..LEG_COUNT).all(|i| self.in_walk(i)) {
+            self.clock = touch_down;
+        } else {
+            self.reverse_gait(touch_down);
+        }
+        self.cliff.retreat_until = Some(self.next_touch_down(self.clock + cycles));
+    }
+
+    /// The new gait walks after a change that cut a retreat from the cliff short: the rest of
+    /// the retreat is walked on it. Cut short, the retreat may leave a front foot on the cliff's
+    /// rim, where the edge's corner pushes a ball foot whose centre is past it outwards, and the
+    /// standing robot slides towards the drop (seed 27 at twice the default noise: 8 cm in 76
+    /// s, every foot with it).
+    pub(super) fn resume_retreat(&mut self, now_s: f64) {
+        let Some(left) = self.cliff.retreat_left.take() else {
+            return;
+        };
+        if self.state != WalkState::StoppedAtCliff || self.standing_safe {
+            return;
+        }
+        tracing::warn!(
+            sim_s = now_s,
+            cycles = left,
+            "the new gait walks: stepping back from the cliff again"
+        );
+        self.state = WalkState::BackingOff;
+        self.step_back_for(left);
     }
 
     /// The gait at step-cycle clock `at` (a touch-down), turned round for walking backwards: the
@@ -688,10 +715,9 @@ mod tests {
         }
     }
 
-    /// A walker that walks 3 s on flat ground (on the five legs other than `lost`, if any), then
-    /// finds `first` under L1 and, 0.5 s later, `second` under R1: whether the walk backs off
-    /// from a cliff.
-    fn backs_off_after_two_front_findings(lost: Option<Leg>, first: Finding, second: Finding) -> bool {
+    /// A walker that has walked 3 s on flat ground, on the five legs other than `lost` if any,
+    /// and the time.
+    fn walked_3_s(lost: Option<Leg>) -> (Walker, f64) {
         let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         if let Some(lost) = lost {
             walk_on_five_legs(&mut w, lost);
@@ -702,6 +728,14 @@ mod tests {
             t += DT;
         }
         assert_eq!(w.state(), WalkState::Walking);
+        (w, t)
+    }
+
+    /// A walker that walks 3 s on flat ground (on the five legs other than `lost`, if any), then
+    /// finds `first` under L1 and, 0.5 s later, `second` under R1: whether the walk backs off
+    /// from a cliff.
+    fn backs_off_after_two_front_findings(lost: Option<Leg>, first: Finding, second: Finding) -> bool {
+        let (mut w, t) = walked_3_s(lost);
         w.on_hole(Leg::L1.index(), t, first);
         assert_eq!(w.state(), WalkState::Walking, "one front finding is no cliff");
         w.on_hole(Leg::R1.index(), t + 0.5, second);
@@ -722,6 +756,30 @@ mod tests {
         }
         // On fewer legs two front perches still make a cliff.
         assert!(backs_off_after_two_front_findings(Some(Leg::R3), Perch, Perch));
+    }
+
+    #[test]
+    fn three_perches_of_one_front_foot_on_six_legs_do_not_run_it_out_of_footholds() {
+        let perches = |lost: Option<Leg>| {
+            let (mut w, t) = walked_3_s(lost);
+            let l1 = Leg::L1.index();
+            for k in 0..3 {
+                w.on_hole(l1, t + 0.5 * k as f64, Finding::Perch);
+            }
+            w
+        };
+        let w = perches(None);
+        assert_eq!(w.state(), WalkState::Walking, "each attempt found ground");
+        assert_eq!(
+            w.footholds.replacing[Leg::L1.index()].and_then(|r| r.attempt),
+            Some(0),
+            "the foot starts again from its first foothold"
+        );
+        assert_eq!(
+            perches(Some(Leg::R3)).state(),
+            WalkState::BackingOff,
+            "on fewer legs: a cliff"
+        );
     }
 
     #[test]
@@ -791,6 +849,16 @@ mod tests {
     /// edge of a cliff), and loses `second` `delay_s` after it starts backing off. Returns the
     /// walker after 40 s.
     fn leg_lost_while_backing_off(first: Option<Leg>, second: Leg, delay_s: f64) -> Walker {
+        leg_lost_while_backing_off_watched(first, second, delay_s, &mut |_| {})
+    }
+
+    /// [`leg_lost_while_backing_off`], showing the walker after every tick to `watch`.
+    fn leg_lost_while_backing_off_watched(
+        first: Option<Leg>,
+        second: Leg,
+        delay_s: f64,
+        watch: &mut dyn FnMut(&Walker),
+    ) -> Walker {
         let mut w = Walker::new(GaitParams::default(), &BodyGeometry::default());
         let mut obs = all(true);
         let mut in_use = [true; LEG_COUNT];
@@ -803,6 +871,7 @@ mod tests {
                 w.set_legs_in_use(in_use);
             }
             let cmds = w.tick(t, &obs);
+            watch(&w);
             if w.state() == WalkState::BackingOff {
                 backing_off_from.get_or_insert(t);
             }
@@ -844,6 +913,24 @@ mod tests {
                 };
                 assert_eq!(w.state(), expected, "{case}");
             }
+        }
+    }
+
+    #[test]
+    fn a_retreat_from_the_cliff_cut_short_by_a_gait_change_is_walked_on_in_the_new_gait() {
+        // (Cut short, the retreat left a front foot on the cliff's rim, and the standing robot
+        // slid over the edge.)
+        for second in [Leg::L2, Leg::R3] {
+            let (mut cut_short, mut resumed) = (false, false);
+            let w = leg_lost_while_backing_off_watched(None, second, 3.0, &mut |w| {
+                let changed = w.change.is_none() && !w.gait.usable[second.index()];
+                cut_short |= w.state() == WalkState::StoppedAtCliff && w.cliff.retreat_left.is_some();
+                resumed |= cut_short && changed && w.state() == WalkState::BackingOff;
+            });
+            assert!(cut_short, "{second}: the gait change cut the retreat short");
+            assert!(resumed, "{second}: the rest of the retreat is walked in the new gait");
+            assert_eq!(w.state(), WalkState::StoppedAtCliff, "{second}");
+            assert!(w.cliff.retreat_left.is_none());
         }
     }
 }

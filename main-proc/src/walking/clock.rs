@@ -158,6 +158,7 @@ impl Walker {
                 self.standing_safe = true;
             }
         }
+        self.resume_retreat(now_s);
     }
 
     /// The step phase and progress of leg `i` at the current clock.
@@ -482,6 +483,7 @@ impl Walker {
                             .retreat_until
                             .filter(|end| self.clock >= *end || change_waits)
                         {
+                            self.cliff.retreat_left = (change_waits && self.clock < end).then_some(end - self.clock);
                             self.clock = self.clock.min(end);
                             self.cliff.retreat_until = None;
                             self.state = WalkState::StoppedAtCliff;

@@ -37,6 +37,9 @@ pub(super) struct Footholds {
     pub(super) safe_dx: [f32; LEG_COUNT],
     /// Per leg: when it last stepped in a hole, and the foothold attempt that followed.
     pub(super) last_attempt: [Option<(f64, usize)>; LEG_COUNT],
+    /// Per leg: every finding of its chain of attempts so far was a perch (the foot found
+    /// ground each time).
+    pub(super) perches_only: [bool; LEG_COUNT],
     /// Per leg: its foot is down where a re-placement put it, and is not checked again.
     pub(super) touch_down_accepted: [bool; LEG_COUNT],
     /// Where the feet found holes, on the ground.
@@ -51,6 +54,7 @@ impl Footholds {
             replacing: [None; LEG_COUNT],
             safe_dx: [0.0; LEG_COUNT],
             last_attempt: [None; LEG_COUNT],
+            perches_only: [false; LEG_COUNT],
             touch_down_accepted: [false; LEG_COUNT],
             known_holes: KnownHoles::default(),
             foothold_dx: [0.0; LEG_COUNT],
@@ -206,8 +210,11 @@ impl Walker {
             Some(Replacement { attempt: Some(a), .. }) => Some(a + 1),
             Some(Replacement { attempt: None, .. }) => None,
         };
+        let perch = finding == Finding::Perch;
         if let Some(a) = next {
             self.footholds.last_attempt[i] = Some((now_s, a));
+            let chain = &mut self.footholds.perches_only[i];
+            *chain = perch && (a == 0 || *chain);
         }
         if leg.is_front() && self.cliff.retreat_until.is_none() && !self.only_front_leg(i) {
             // Repeated holes at the front, on either side, mean the ground ahead is gone. (With
@@ -217,7 +224,6 @@ impl Walker {
             // perches of one front foot fall within the window now and then; one of the two
             // must have found no ground or slipped. (On fewer legs the walk stops there as
             // before: walking on from two perches there made more falls than false cliffs saved.)
-            let perch = finding == Finding::Perch;
             let previous = self.cliff.front_hole_s.replace(now_s);
             let previous_perch = std::mem::replace(&mut self.cliff.front_hole_perch, perch);
             self.cliff.front_hole_leg = Some(i);
@@ -228,9 +234,16 @@ impl Walker {
         }
         // Only the front legs meet ground nobody has stood on: a middle or rear foot that has
         // tried every foothold starts again from the first.
+        // A front foot that found ground at every attempt, perched each time, has not run out of
+        // footholds on six legs: at twice the default noise three false perches of one front
+        // foot come a step cycle apart now and then. One of them must have found no ground or
+        // slipped; it starts again from the first.
         let offsets = self.params.replace_offsets_m.len();
+        let perched_through = self.footholds.perches_only[i] && self.gait.on_every_leg();
         let next = match next {
-            Some(a) if a >= offsets && (!leg.is_front() || self.cliff.retreat_until.is_some()) => Some(a % offsets),
+            Some(a) if a >= offsets && (!leg.is_front() || self.cliff.retreat_until.is_some() || perched_through) => {
+                Some(a % offsets)
+            }
             other => other,
         };
         match next {
