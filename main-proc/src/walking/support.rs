@@ -527,7 +527,8 @@ impl Walker {
             }
             // A foot that slides off a rim leaves its load behind. One that sinks against the
             // others while it still carries load stands where it stood: one of the others rose
-            // (the body tipping off a foot whose contact is not yet decided lost).
+            // (the body tipping off a foot that left the ground before its contact decision
+            // said so).
             let loaded = legs[i].foot_load_n.is_some_and(|l| l > self.params.slip_load_n);
             let sunk = supporting[i] && self.sank_below_support(i, dt, &supporting, legs) && !loaded;
             self.support.sunk_frames[i] = if sunk { self.support.sunk_frames[i] + 1 } else { 0 };
