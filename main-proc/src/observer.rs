@@ -27,6 +27,12 @@ pub(crate) fn median3<T: PartialOrd + Copy>(a: T, b: T, c: T) -> T {
     }
 }
 
+/// The weight a first-order low-pass of time constant `filter_s` gives a sample that comes
+/// `elapsed_s` after the one before.
+fn low_pass_weight(elapsed_s: f64, filter_s: f64) -> f64 {
+    (elapsed_s.max(0.0) / filter_s.max(1e-6)).min(1.0)
+}
+
 /// The body's roll and pitch from the inclinometer's counts, filtered.
 #[derive(Debug, Clone)]
 pub struct Inclinometer {
@@ -59,7 +65,7 @@ impl Inclinometer {
         let median = [median3(r[0][0], r[1][0], r[2][0]), median3(r[0][1], r[1][1], r[2][1])];
         let filtered = match self.filtered {
             Some((old, t)) => {
-                let a = ((now_s - t).max(0.0) / self.filter_s.max(1e-6)).min(1.0) as f32;
+                let a = low_pass_weight(now_s - t, self.filter_s) as f32;
                 [old[0] + a * (median[0] - old[0]), old[1] + a * (median[1] - old[1])]
             }
             None => median,
@@ -85,7 +91,7 @@ pub struct QuickTilt {
 impl QuickTilt {
     pub fn new(filter_s: f64) -> Self {
         QuickTilt {
-            filter_s: filter_s.max(1e-6),
+            filter_s,
             gyro_low_passed: None,
         }
     }
@@ -95,7 +101,7 @@ impl QuickTilt {
     pub fn update(&mut self, inclined: (f32, f32), gyro: (f64, f64), now_s: f64) -> (f32, f32) {
         let low = match self.gyro_low_passed {
             Some((old, t)) => {
-                let a = ((now_s - t).max(0.0) / self.filter_s).min(1.0);
+                let a = low_pass_weight(now_s - t, self.filter_s);
                 (old.0 + a * (gyro.0 - old.0), old.1 + a * (gyro.1 - old.1))
             }
             None => gyro,
@@ -108,41 +114,44 @@ impl QuickTilt {
     }
 }
 
-/// The mean of a foot's sensed positions since it last found the ground, over at most a window
-/// of frames: a planted foot hardly moves, so the mean keeps its place and drops most of the
-/// potentiometers' noise; a foot in the air is taken as it is sensed.
+/// The mean of a value's samples since it was last reset, over at most a window of frames. A
+/// planted foot's place (`RecentMean<3>`, since the foot found the ground): a planted foot hardly
+/// moves, so the mean keeps its place and drops most of the potentiometers' noise, and a foot in
+/// the air is taken as it is sensed. A foot's load (`RecentMean<1>`).
 #[derive(Debug, Clone)]
-struct PlantedFoot {
-    recent: [Vec3; MAX_FOOT_WINDOW],
+struct RecentMean<const D: usize> {
+    recent: [[f32; D]; MAX_FOOT_WINDOW],
     len: usize,
     next: usize,
 }
 
-/// Longest window of the planted foot's mean (frames).
+/// Longest window of a mean (frames).
 const MAX_FOOT_WINDOW: usize = 32;
 
-impl PlantedFoot {
+impl<const D: usize> RecentMean<D> {
     fn new() -> Self {
-        PlantedFoot {
-            recent: [[0.0; 3]; MAX_FOOT_WINDOW],
+        RecentMean {
+            recent: [[0.0; D]; MAX_FOOT_WINDOW],
             len: 0,
             next: 0,
         }
     }
 
-    fn update(&mut self, foot: Vec3, planted: bool, window: usize) -> Vec3 {
-        if !planted {
+    /// Takes `value` into the mean over the last `window` frames and returns the mean; with
+    /// `keep` false, forgets every sample and returns `value` as it is.
+    fn update(&mut self, value: [f32; D], keep: bool, window: usize) -> [f32; D] {
+        if !keep {
             self.len = 0;
             self.next = 0;
-            return foot;
+            return value;
         }
         let window = window.clamp(1, MAX_FOOT_WINDOW);
-        self.recent[self.next] = foot;
+        self.recent[self.next] = value;
         self.next = (self.next + 1) % window;
         self.len = (self.len + 1).min(window);
-        let mut sum = [0.0f32; 3];
+        let mut sum = [0.0f32; D];
         for f in &self.recent[..self.len] {
-            for k in 0..3 {
+            for k in 0..D {
                 sum[k] += f[k];
             }
         }
@@ -162,15 +171,13 @@ pub struct Observer {
     /// The gyro's heading, `None` if leg odometry takes the turn from the feet alone
     /// (`gait.heading_from_gyro` false).
     gyro: Option<GyroHeading>,
-    planted: [PlantedFoot; LEG_COUNT],
+    planted: [RecentMean<3>; LEG_COUNT],
     foot_window: usize,
     /// Per leg: its planted foot's mean over the slip check's shorter window.
-    slip_feet: [PlantedFoot; LEG_COUNT],
+    slip_feet: [RecentMean<3>; LEG_COUNT],
     slip_foot_window: usize,
-    /// Per leg: its last loads (N) over that window, newest at `loads_next`, `loads_len` of them.
-    loads: [[f32; MAX_FOOT_WINDOW]; LEG_COUNT],
-    loads_len: [usize; LEG_COUNT],
-    loads_next: [usize; LEG_COUNT],
+    /// Per leg: the mean of its foot's load over that window (N).
+    loads: [RecentMean<1>; LEG_COUNT],
 }
 
 /// One leg's report, as its leg status carries it.
@@ -214,13 +221,11 @@ impl Observer {
                 .gait
                 .heading_from_gyro
                 .then(|| GyroHeading::new(config.sensors.gyro_counts_per_dps)),
-            planted: std::array::from_fn(|_| PlantedFoot::new()),
+            planted: std::array::from_fn(|_| RecentMean::new()),
             foot_window: config.gait.foot_average_frames as usize,
-            slip_feet: std::array::from_fn(|_| PlantedFoot::new()),
+            slip_feet: std::array::from_fn(|_| RecentMean::new()),
             slip_foot_window: config.gait.slip_foot_frames as usize,
-            loads: [[0.0; MAX_FOOT_WINDOW]; LEG_COUNT],
-            loads_len: [0; LEG_COUNT],
-            loads_next: [0; LEG_COUNT],
+            loads: std::array::from_fn(|_| RecentMean::new()),
         }
     }
 
@@ -248,27 +253,15 @@ impl Observer {
         let Some(r) = report else {
             self.planted[i].update([0.0; 3], false, self.foot_window);
             self.slip_feet[i].update([0.0; 3], false, self.slip_foot_window);
-            (self.loads_len[i], self.loads_next[i]) = (0, 0);
+            self.loads[i].update([0.0], false, self.slip_foot_window);
             return LegObservation::default();
         };
         let foot = self.planted[i].update(r.foot, r.ground_contact, self.foot_window);
         let (roll, pitch) = self.roll_pitch;
         let slip_foot = self.slip_feet[i].update(r.foot, r.ground_contact, self.slip_foot_window);
         let (quick_roll, quick_pitch) = self.quick_roll_pitch;
-        let window = self.slip_foot_window.clamp(1, MAX_FOOT_WINDOW);
-        let foot_load_n = match r.load_n {
-            Some(load) => {
-                self.loads[i][self.loads_next[i]] = load;
-                self.loads_next[i] = (self.loads_next[i] + 1) % window;
-                self.loads_len[i] = (self.loads_len[i] + 1).min(window);
-                let n = self.loads_len[i];
-                Some(self.loads[i][..n].iter().sum::<f32>() / n as f32)
-            }
-            None => {
-                (self.loads_len[i], self.loads_next[i]) = (0, 0);
-                None
-            }
-        };
+        let [load] = self.loads[i].update([r.load_n.unwrap_or(0.0)], r.load_n.is_some(), self.slip_foot_window);
+        let foot_load_n = r.load_n.map(|_| load);
         LegObservation {
             alive: true,
             ground_contact: r.ground_contact,
